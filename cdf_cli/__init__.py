@@ -1,0 +1,1 @@
+"""The `cdf` command line: the only layer that knows every subcommand."""

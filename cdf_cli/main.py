@@ -1,0 +1,38 @@
+"""`cdf` entry point: builds the parser from each subcommand module and dispatches."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+
+from cdf_fabric.errors import FabricError
+
+from . import fabric_commands
+
+# Each module exposes register(subparsers); its parsers set `func(args) -> int`.
+COMMAND_MODULES = [fabric_commands]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="cdf", description="CDF-Glove teleoperation fabric: every process of the rig is one subcommand.")
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more logging (-vv for debug)")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for module in COMMAND_MODULES:
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    level = logging.WARNING - 10 * min(args.verbose, 2)
+    logging.basicConfig(level=level, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    try:
+        return int(args.func(args) or 0)
+    except FabricError as exc:
+        print(f"cdf {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130

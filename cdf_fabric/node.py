@@ -1,0 +1,208 @@
+"""Node runtime: session, liveliness, 1 Hz status, signals, clean shutdown.
+
+Every `cdf` process that joins the fabric is a `Node`:
+
+    with Node(NodeIdentity("glove", "left"), zenoh_cfg) as node:
+        pub = node.publisher(GLOVE_JOINTS, "left")
+        node.run_loop(200.0, step)       # or node.wait() for event-driven nodes
+
+The session is closed in the node's own shutdown path (not atexit), because a
+Zenoh session with a callback subscriber still open hangs the interpreter at
+exit.  SIGINT and SIGTERM set the stop event; the loop returns and the
+context manager publishes a final `stopping` status and closes everything.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import signal
+import threading
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import zenoh
+
+from .messages import HEALTH_STATES, NodeStatus
+from .pubsub import DropCounter, Handler, Publisher, Subscription
+from .rate import RateLoop
+from .session import ZenohConfig, open_session
+from .streams import LIVELINESS_PREFIX, NODE_SIDES, NODE_STATUS, StreamSpec
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class NodeIdentity:
+    """Who a node is on the fabric: `<device>/<side>` (side left, right or both)."""
+
+    device: str
+    side: str = "both"
+
+    def __post_init__(self) -> None:
+        if not self.device or "/" in self.device or any(c in self.device for c in "*$?#@"):
+            raise ValueError(f"device name {self.device!r} must be one plain key chunk")
+        if self.side not in NODE_SIDES:
+            raise ValueError(f"side must be one of {NODE_SIDES}, got {self.side!r}")
+
+    @property
+    def name(self) -> str:
+        return f"{self.device}/{self.side}"
+
+
+def config_hash(obj: object) -> str:
+    """Short, stable content hash of a JSON-serialisable configuration."""
+    blob = json.dumps(obj, sort_keys=True, default=str).encode()
+    return hashlib.sha256(blob).hexdigest()[:16]
+
+
+class Node:
+    """A fabric process: one Zenoh session, a liveliness token and a status stream."""
+
+    def __init__(self, identity: NodeIdentity, zenoh_cfg: ZenohConfig, config_digest: str = "",
+                 status_period_s: float = 1.0, handle_signals: bool = True):
+        self.identity = identity
+        self.zenoh_cfg = zenoh_cfg
+        self.config_digest = config_digest
+        self.status_period_s = status_period_s
+        self.handle_signals = handle_signals
+        self.stop = threading.Event()
+        self.counters: Counter[str] = Counter()
+        self.drops = DropCounter()
+        self.health = "starting"
+        self.loop: RateLoop | None = None
+        self.extra_stats: Callable[[], dict[str, float]] | None = None
+        self.extra_counters: Callable[[], dict[str, int]] | None = None
+        self.session: zenoh.Session | None = None
+        self._publishers: list[Publisher] = []
+        self._subscriptions: list[Subscription] = []
+        self._token = None
+        self._status_pub: Publisher | None = None
+        self._status_thread: threading.Thread | None = None
+        self._started = time.monotonic()
+        self._old_handlers: dict[int, object] = {}
+
+    # lifecycle -----------------------------------------------------------
+    def open(self) -> Node:
+        """Open the session (raises FabricConnectError), declare liveliness, start status."""
+        if self.handle_signals and threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._old_handlers[sig] = signal.signal(sig, self._on_signal)
+        self.session = open_session(self.zenoh_cfg)
+        self._token = self.session.liveliness().declare_token(
+            f"{LIVELINESS_PREFIX}/{self.identity.device}/{self.identity.side}")
+        self._status_pub = Publisher(self.session, NODE_STATUS,
+                                     NODE_STATUS.key(self.identity.side, self.identity.device))
+        self._status_thread = threading.Thread(target=self._status_loop, name="status", daemon=True)
+        self._status_thread.start()
+        return self
+
+    def _on_signal(self, signum: int, frame: object) -> None:
+        log.info("%s: signal %d, stopping", self.identity.name, signum)
+        self.stop.set()
+
+    def close(self) -> None:
+        """Publish a final status, undeclare everything and close the session. Idempotent."""
+        self.stop.set()
+        if self._status_thread is not None:
+            self._status_thread.join(timeout=2.0)
+            self._status_thread = None
+        if self.session is None:
+            return
+        self.health = "stopping"
+        try:
+            self.publish_status()
+        except Exception as exc:  # the router may be gone; shutting down regardless
+            log.debug("final status not sent: %s", exc)
+        for sub in self._subscriptions:
+            sub.close()
+        for pub in self._publishers:
+            pub.close()
+        if self._status_pub is not None:
+            self._status_pub.close()
+        if self._token is not None:
+            try:
+                self._token.undeclare()
+            except Exception:  # session may already be closing
+                pass
+        self.session.close()
+        self.session = None
+        for sig, handler in self._old_handlers.items():
+            signal.signal(sig, handler)
+        self._old_handlers.clear()
+
+    def __enter__(self) -> Node:
+        return self.open()
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # fabric helpers ------------------------------------------------------
+    def _require_session(self) -> zenoh.Session:
+        if self.session is None:
+            raise RuntimeError("node is not open")
+        return self.session
+
+    def publisher(self, spec: StreamSpec, side: str | None = None) -> Publisher:
+        """A publisher for one stream on this node's side (or the given side)."""
+        pub = Publisher(self._require_session(), spec, spec.key(side or self.identity.side))
+        self._publishers.append(pub)
+        return pub
+
+    def subscribe(self, key_expr: str, handler: Handler, spec: StreamSpec | None = None) -> Subscription:
+        """Subscribe with validation; drops are counted in this node's status."""
+        sub = Subscription(self._require_session(), key_expr, handler, spec=spec, drops=self.drops)
+        self._subscriptions.append(sub)
+        return sub
+
+    def set_health(self, health: str) -> None:
+        if health not in HEALTH_STATES:
+            raise ValueError(f"health must be one of {HEALTH_STATES}")
+        self.health = health
+
+    # status --------------------------------------------------------------
+    def status_message(self) -> NodeStatus:
+        counters = dict(self.counters)
+        counters.update(self.drops.snapshot())
+        if self.extra_counters is not None:
+            counters.update(self.extra_counters())
+        stats: dict[str, float] = {}
+        if self.loop is not None:
+            stats.update(self.loop.stats())
+            counters["loop_overruns"] = self.loop.overruns
+            counters["loop_cycles"] = self.loop.cycles
+        if self.extra_stats is not None:
+            stats.update(self.extra_stats())
+        return NodeStatus(node=self.identity.name, health=self.health, counters=counters, stats=stats,
+                          config_hash=self.config_digest, uptime_s=time.monotonic() - self._started)
+
+    def publish_status(self) -> None:
+        if self._status_pub is not None:
+            self._status_pub.put(self.status_message())
+
+    def _status_loop(self) -> None:
+        while not self.stop.wait(self.status_period_s):
+            try:
+                self.publish_status()
+            except Exception as exc:  # status must never take the node down
+                log.warning("%s: status not published: %s", self.identity.name, exc)
+
+    # running -------------------------------------------------------------
+    def run_loop(self, hz: float, step: Callable[[], None]) -> None:
+        """Call `step` at `hz` until stopped. Exceptions from step propagate (after close)."""
+        if self.health == "starting":
+            self.health = "ok"
+        self.loop = RateLoop(hz, self.stop)
+        while not self.stop.is_set():
+            step()
+            if not self.loop.wait():
+                break
+
+    def wait(self, timeout_s: float | None = None) -> None:
+        """Block until stopped (or timeout) for event-driven nodes."""
+        if self.health == "starting":
+            self.health = "ok"
+        self.stop.wait(timeout_s)

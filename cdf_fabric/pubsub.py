@@ -1,0 +1,182 @@
+"""Typed publishers and validating subscribers over a Zenoh session.
+
+A `Publisher` stamps each message with its sequence number and publish time
+and uses the QoS of its stream.  A `Subscription` decodes every sample,
+counts what it drops (per key and reason) and hands only valid messages to
+application code.  `Latest` keeps the newest valid message with its arrival
+time, for fixed-rate loops that need "the current value, unless stale".
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import zenoh
+
+from .errors import MessageError
+from .schema import Message, decode
+from .streams import StreamSpec, stream_for_key
+
+
+class Publisher:
+    """Publishes one stream's messages on one key, with the stream's QoS."""
+
+    def __init__(self, session: zenoh.Session, spec: StreamSpec, key: str):
+        self.spec = spec
+        self.key = key
+        self._pub = session.declare_publisher(
+            key, priority=spec.priority, congestion_control=spec.congestion, express=spec.express)
+        self._seq = 0
+        self._lock = threading.Lock()
+        self.sent = 0
+
+    def put(self, msg: Message) -> Message:
+        """Stamp seq and pub_ns (and src_ns if unset), validate, publish. Returns the stamped message."""
+        if not isinstance(msg, self.spec.schema):
+            raise TypeError(f"{self.key} carries {self.spec.schema.__name__}, not {type(msg).__name__}")
+        with self._lock:
+            msg.seq = self._seq
+            self._seq += 1
+            msg.pub_ns = time.time_ns()
+            if msg.src_ns == 0:
+                msg.src_ns = msg.pub_ns
+            payload = msg.encode()
+            self._pub.put(payload)
+            self.sent += 1
+        return msg
+
+    def close(self) -> None:
+        try:
+            self._pub.undeclare()
+        except Exception:  # session already closed: nothing left to undeclare
+            pass
+
+
+Handler = Callable[[Message, str, int], None]
+
+
+class DropCounter:
+    """Thread-safe counts of dropped samples, by key and by reason."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self.by_key: Counter[str] = Counter()
+        self.by_reason: Counter[str] = Counter()
+        self.last_error: str = ""
+
+    def drop(self, key: str, reason: str, detail: str) -> None:
+        with self._lock:
+            self.by_key[key] += 1
+            self.by_reason[reason] += 1
+            self.last_error = f"{key}: {detail}"
+
+    @property
+    def total(self) -> int:
+        with self._lock:
+            return sum(self.by_key.values())
+
+    def snapshot(self) -> dict[str, int]:
+        """Counters for the status message: drop_<reason> and drops total."""
+        with self._lock:
+            out = {f"drop_{reason}": n for reason, n in self.by_reason.items()}
+            out["drops"] = sum(self.by_key.values())
+            return out
+
+
+def strip_namespace(key: str, namespace: str) -> str:
+    """Remove the rig namespace from a key seen by a session without that namespace."""
+    if namespace and key.startswith(namespace + "/"):
+        return key[len(namespace) + 1:]
+    return key
+
+
+class Subscription:
+    """Subscribes a key expression, decodes by stream, drops and counts invalid samples.
+
+    `spec` fixes the expected schema; without it the schema is looked up per
+    key in the stream registry (for wildcard tools such as echo and doctor)
+    and keys outside the contract are counted as `unknown_key` drops.
+    The handler runs on Zenoh's callback thread: keep it short.
+    """
+
+    def __init__(self, session: zenoh.Session, key_expr: str, handler: Handler,
+                 spec: StreamSpec | None = None, drops: DropCounter | None = None,
+                 on_invalid: Callable[[str, MessageError], None] | None = None):
+        self.key_expr = key_expr
+        self.spec = spec
+        self.handler = handler
+        self.drops = drops or DropCounter()
+        self.on_invalid = on_invalid
+        self.received = 0
+        self.delivered = 0
+        self._sub = session.declare_subscriber(key_expr, self._on_sample)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        recv_ns = time.time_ns()
+        key = str(sample.key_expr)
+        self.received += 1
+        spec = self.spec or stream_for_key(key)
+        try:
+            if spec is None:
+                raise MessageError("unknown_key", f"{key} is not a stream of the contract")
+            msg = decode(spec.schema, sample.payload.to_bytes())
+        except MessageError as err:
+            self.drops.drop(key, err.reason, str(err))
+            if self.on_invalid is not None:
+                self.on_invalid(key, err)
+            return
+        self.delivered += 1
+        try:
+            self.handler(msg, key, recv_ns)
+        except Exception as exc:  # a faulty handler must not kill Zenoh's thread; count it
+            self.drops.drop(key, "handler_error", f"{type(exc).__name__}: {exc}")
+
+    def close(self) -> None:
+        try:
+            self._sub.undeclare()
+        except Exception:  # session already closed
+            pass
+
+
+@dataclass
+class Stamped:
+    """A message with its key and arrival times (wall ns and monotonic s)."""
+
+    msg: Message
+    key: str
+    recv_ns: int
+    recv_mono: float
+
+
+class Latest:
+    """The newest valid message of a subscription, with its age."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._value: Stamped | None = None
+        self.count = 0
+
+    def __call__(self, msg: Message, key: str, recv_ns: int) -> None:
+        stamped = Stamped(msg, key, recv_ns, time.monotonic())
+        with self._lock:
+            self._value = stamped
+            self.count += 1
+
+    def get(self, max_age_s: float | None = None) -> Stamped | None:
+        """The newest value, or None if there is none or it is older than max_age_s."""
+        with self._lock:
+            value = self._value
+        if value is None:
+            return None
+        if max_age_s is not None and time.monotonic() - value.recv_mono > max_age_s:
+            return None
+        return value
+
+    def age_s(self) -> float | None:
+        with self._lock:
+            value = self._value
+        return None if value is None else time.monotonic() - value.recv_mono

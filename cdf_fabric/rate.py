@@ -1,0 +1,68 @@
+"""Fixed-rate loop timing with jitter and overrun statistics."""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+
+import numpy as np
+
+
+class RateLoop:
+    """Paces a loop at `hz` and records how well it keeps time.
+
+    Call `wait()` at the end of each cycle.  Deadlines are absolute
+    (start + k * period), so a slow cycle does not shift every later one; when
+    a cycle overruns by more than a whole period the schedule is reset instead
+    of bursting to catch up.  `stop` (an Event) makes waits return at once.
+    """
+
+    def __init__(self, hz: float, stop: threading.Event | None = None, window: int = 2000):
+        if hz <= 0:
+            raise ValueError("rate must be positive")
+        self.period = 1.0 / hz
+        self.stop = stop or threading.Event()
+        self._next = time.perf_counter() + self.period
+        self._cycle_start = time.perf_counter()
+        self._last_tick = self._cycle_start
+        self.cycles = 0
+        self.overruns = 0
+        self._jitter_us: deque[float] = deque(maxlen=window)
+        self._busy_us: deque[float] = deque(maxlen=window)
+        self._periods: deque[float] = deque(maxlen=window)
+
+    def wait(self) -> bool:
+        """Sleep until the next deadline; return False when stop is set."""
+        now = time.perf_counter()
+        self._busy_us.append((now - self._cycle_start) * 1e6)
+        self.cycles += 1
+        if now > self._next:
+            self.overruns += 1
+            if now - self._next > self.period:
+                self._next = now
+        else:
+            if self.stop.wait(self._next - now):
+                return False
+        woke = time.perf_counter()
+        self._jitter_us.append((woke - self._next) * 1e6)
+        self._periods.append(woke - self._last_tick)
+        self._last_tick = woke
+        self._cycle_start = woke
+        self._next += self.period
+        return not self.stop.is_set()
+
+    def stats(self) -> dict[str, float]:
+        """Achieved rate (Hz), wake-up jitter p50/p99 (us), busy time p50/p99 (us)."""
+        out: dict[str, float] = {"loop_target_hz": 1.0 / self.period}
+        if self._periods:
+            out["loop_hz"] = 1.0 / float(np.mean(self._periods))
+        if self._jitter_us:
+            j = np.asarray(self._jitter_us)
+            out["jitter_p50_us"] = float(np.percentile(j, 50))
+            out["jitter_p99_us"] = float(np.percentile(j, 99))
+        if self._busy_us:
+            b = np.asarray(self._busy_us)
+            out["busy_p50_us"] = float(np.percentile(b, 50))
+            out["busy_p99_us"] = float(np.percentile(b, 99))
+        return out

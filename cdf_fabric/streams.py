@@ -1,0 +1,103 @@
+"""The stream registry: every key template, its schema, QoS and who uses it.
+
+This table is the code side of keyexprs.md; `tests/test_keyexprs_contract.py`
+fails when the two disagree.  Keys are relative to the rig namespace, which
+Zenoh's `namespace` setting prefixes on the wire.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import zenoh
+
+from . import messages as m
+from .errors import ConfigError
+from .schema import Message
+
+SIDES = ("left", "right")
+# Nodes that serve no single side (router, doctor, recorder, haptics --side both) use "both".
+NODE_SIDES = ("left", "right", "both")
+
+
+@dataclass(frozen=True)
+class StreamSpec:
+    """One stream of the contract."""
+
+    template: str            # e.g. "glove/{side}/joints"; {device} only for status
+    schema: type[Message]
+    producer: str
+    consumers: str
+    rate: str
+    priority: zenoh.Priority
+    congestion: zenoh.CongestionControl
+    express: bool
+
+    @property
+    def parts(self) -> list[str]:
+        return self.template.split("/")
+
+    def key(self, side: str, device: str | None = None) -> str:
+        """The concrete key for one side (and device, for status)."""
+        allowed = NODE_SIDES if "{device}" in self.template else SIDES
+        if side not in allowed:
+            raise ConfigError(f"side must be one of {allowed}, got {side!r}")
+        return self.template.format(side=side, device=device or "")
+
+    def matches(self, key: str) -> bool:
+        """Whether a concrete key (namespace already stripped) belongs to this stream."""
+        got = key.split("/")
+        want = self.parts
+        if len(got) != len(want):
+            return False
+        for g, w in zip(got, want, strict=True):
+            if w == "{side}":
+                allowed = NODE_SIDES if "{device}" in self.template else SIDES
+                if g not in allowed:
+                    return False
+            elif w == "{device}":
+                if not g or g.startswith("@"):
+                    return False
+            elif g != w:
+                return False
+        return True
+
+
+P, CC = zenoh.Priority, zenoh.CongestionControl
+
+GLOVE_RAW = StreamSpec("glove/{side}/raw", m.GloveRaw, "glove bridge", "recorder, monitor",
+                       "board rate (>= 200 Hz)", P.DATA, CC.DROP, False)
+GLOVE_JOINTS = StreamSpec("glove/{side}/joints", m.GloveJoints, "glove bridge",
+                          "hand bridge, monitor, recorder", "board rate (>= 200 Hz)", P.REAL_TIME, CC.DROP, True)
+GLOVE_SERVO = StreamSpec("glove/{side}/servo", m.GloveServo, "glove bridge", "monitor, recorder",
+                         "board rate (>= 200 Hz)", P.DATA, CC.DROP, False)
+HAPTICS_COMMAND = StreamSpec("haptics/{side}/command", m.HapticsCommand, "haptics", "glove bridge, monitor, recorder",
+                             "on change + 50 Hz keepalive", P.REAL_TIME, CC.DROP, True)
+HAPTICS_RELEASE = StreamSpec("haptics/{side}/release", m.HapticsRelease, "haptics", "monitor, recorder, operator",
+                             "event", P.INTERACTIVE_HIGH, CC.BLOCK, True)
+HAND_COMMAND = StreamSpec("hand/{side}/command", m.HandCommand, "hand bridge", "monitor, recorder",
+                          "hand rate (>= 80 Hz)", P.DATA_HIGH, CC.DROP, False)
+HAND_STATE = StreamSpec("hand/{side}/state", m.HandState, "hand bridge", "monitor, recorder",
+                        "hand rate (>= 80 Hz)", P.DATA_HIGH, CC.DROP, False)
+HAND_CURRENT = StreamSpec("hand/{side}/current", m.HandCurrent, "hand bridge", "haptics, monitor, recorder",
+                          "hand rate (>= 80 Hz)", P.REAL_TIME, CC.DROP, True)
+TRACKER_POSE = StreamSpec("tracker/{side}/pose", m.TrackerPose, "arm tracker", "arm controller, monitor, recorder",
+                          ">= 90 Hz", P.DATA_HIGH, CC.DROP, True)
+NODE_STATUS = StreamSpec("{device}/{side}/status", m.NodeStatus, "every node", "doctor, monitor, launch",
+                         "1 Hz", P.DATA_LOW, CC.DROP, False)
+
+STREAMS: tuple[StreamSpec, ...] = (
+    GLOVE_RAW, GLOVE_JOINTS, GLOVE_SERVO, HAPTICS_COMMAND, HAPTICS_RELEASE,
+    HAND_COMMAND, HAND_STATE, HAND_CURRENT, TRACKER_POSE, NODE_STATUS,
+)
+
+# Liveliness tokens: every node declares LIVELINESS_PREFIX/<device>/<side>.
+LIVELINESS_PREFIX = "live"
+
+
+def stream_for_key(key: str) -> StreamSpec | None:
+    """The stream a concrete key belongs to (specific streams before status), or None."""
+    for spec in STREAMS:
+        if spec.matches(key):
+            return spec
+    return None

@@ -1,0 +1,1 @@
+"""Fabric-wide tools that belong to no device: router, echo, doctor."""

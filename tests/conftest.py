@@ -1,0 +1,140 @@
+"""Shared fixtures: free loopback ports, `cdf` subprocesses, leak checks.
+
+Everything binds 127.0.0.1 with multicast scouting off (the fabric default).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+PY = sys.executable
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def endpoint(port: int) -> str:
+    return f"tcp/127.0.0.1:{port}"
+
+
+class Procs:
+    """Starts child processes and guarantees none outlives the test."""
+
+    def __init__(self) -> None:
+        self.children: list[subprocess.Popen] = []
+
+    def start(self, args: list[str], **kw) -> subprocess.Popen:
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        env.update(kw.pop("env", {}))
+        proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                cwd=REPO, env=env, **kw)
+        self.children.append(proc)
+        return proc
+
+    def cdf(self, *args: str, **kw) -> subprocess.Popen:
+        return self.start([PY, "-m", "cdf_cli", *args], **kw)
+
+    def helper(self, name: str, *args: str, **kw) -> subprocess.Popen:
+        return self.start([PY, str(REPO / "tests" / "helpers" / f"{name}.py"), *args], **kw)
+
+    def cleanup(self) -> list[str]:
+        leaked = []
+        for proc in self.children:
+            if proc.poll() is None:
+                leaked.append(" ".join(map(str, proc.args)))
+                proc.send_signal(signal.SIGTERM)
+                try:
+                    proc.wait(timeout=3)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait()
+            for stream in (proc.stdout, proc.stderr):
+                if stream:
+                    stream.close()
+        return leaked
+
+
+@pytest.fixture
+def procs() -> Iterator[Procs]:
+    p = Procs()
+    yield p
+    p.cleanup()
+
+
+@pytest.fixture
+def router(procs: Procs) -> Iterator[str]:
+    """A `cdf router` process on a free loopback port; yields its endpoint."""
+    ep = endpoint(free_port())
+    proc = procs.cdf("router", "--listen", ep)
+    wait_for_line(proc, "listening", timeout=10)
+    yield ep
+
+
+def wait_for_line(proc: subprocess.Popen, needle: str, timeout: float = 10.0) -> str:
+    """Read proc's stdout until a line contains needle; fail with its stderr otherwise."""
+    deadline = time.monotonic() + timeout
+    lines: list[str] = []
+
+    def reader() -> None:
+        for line in proc.stdout:
+            lines.append(line)
+            if needle in line:
+                return
+
+    t = threading.Thread(target=reader, daemon=True)
+    t.start()
+    t.join(max(0.0, deadline - time.monotonic()))
+    for line in lines:
+        if needle in line:
+            return line
+    if proc.poll() is not None:
+        raise AssertionError(f"process exited {proc.returncode} before '{needle}': {proc.stderr.read()}")
+    raise AssertionError(f"no '{needle}' within {timeout} s; got {lines!r}")
+
+
+def json_lines(text: str) -> list[dict]:
+    return [json.loads(line) for line in text.splitlines() if line.strip().startswith("{")]
+
+
+@pytest.fixture(autouse=True)
+def no_thread_leaks() -> Iterator[None]:
+    """Fail a test that leaves non-daemon threads running."""
+    before = {t.ident for t in threading.enumerate()}
+    yield
+    leaked = [t for t in threading.enumerate()
+              if t.ident not in before and t.is_alive() and not t.daemon]
+    assert not leaked, f"test leaked threads: {leaked}"
+
+
+@pytest.fixture
+def zsession():
+    """Factory of in-test Zenoh sessions (client of a router by default); all closed at teardown."""
+    from cdf_fabric.session import ZenohConfig, open_session
+
+    sessions = []
+
+    def make(connect: str | None = None, mode: str = "client", listen: str | None = None, namespace: str = ""):
+        cfg = ZenohConfig(mode=mode, connect=[connect] if connect else [], listen=[listen] if listen else [],
+                          namespace=namespace)
+        s = open_session(cfg)
+        sessions.append(s)
+        return s
+
+    yield make
+    for s in sessions:
+        s.close()

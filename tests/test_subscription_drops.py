@@ -1,0 +1,119 @@
+"""Malformed payloads sent over real Zenoh are counted as drops and never reach the handler."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import msgpack
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from cdf_fabric.messages import GloveJoints
+from cdf_fabric.pubsub import Latest, Publisher, Subscription
+from cdf_fabric.streams import GLOVE_JOINTS
+
+from .conftest import endpoint, free_port
+
+
+def _valid_dict() -> dict:
+    return GloveJoints(angles=[0.0] * 20, calib_hash="", seq=1, src_ns=1, pub_ns=1).to_dict()
+
+
+def _bad_payloads():
+    """Random bytes, wrong versions, NaN/inf, wrong lengths, wrong types."""
+    def mutated(name, value):
+        d = _valid_dict()
+        d[name] = value
+        return msgpack.packb(d)
+
+    wrong_length = st.integers(0, 40).filter(lambda n: n != 20).map(lambda n: mutated("angles", [0.0] * n))
+    non_finite = st.sampled_from([math.nan, math.inf, -math.inf]).map(
+        lambda x: mutated("angles", [0.0] * 19 + [x]))
+    wrong_version = st.integers(-5, 100).filter(lambda v: v != 1).map(lambda v: mutated("v", v))
+    wrong_type = st.sampled_from(["angles", "seq", "src_ns", "calib_hash"]).flatmap(
+        lambda name: st.one_of(st.text(max_size=3), st.binary(max_size=3), st.none(), st.booleans())
+        .filter(lambda v: not (name == "calib_hash" and isinstance(v, str)))
+        .map(lambda v: mutated(name, v)))
+    garbage = st.binary(min_size=1, max_size=200)
+    return st.one_of(garbage, wrong_length, non_finite, wrong_version, wrong_type)
+
+
+def test_hypothesis_malformed_payloads_are_dropped_over_zenoh(zsession):
+    ep = endpoint(free_port())
+    zsession(mode="router", listen=ep)
+    sender = zsession(ep)
+    receiver = zsession(ep)
+    delivered = []
+    sub = Subscription(receiver, "glove/left/joints", lambda msg, key, t: delivered.append(msg), spec=GLOVE_JOINTS)
+    raw_pub = sender.declare_publisher("glove/left/joints")
+    time.sleep(0.5)
+    sent = []
+
+    @settings(max_examples=300, deadline=None, suppress_health_check=list(HealthCheck))
+    @given(_bad_payloads())
+    def send(payload):
+        raw_pub.put(payload)
+        sent.append(payload)
+
+    try:
+        send()
+        # A valid sentinel proves the path works and orders after the garbage.
+        good = Publisher(sender, GLOVE_JOINTS, "glove/left/joints")
+        good.put(GloveJoints(angles=[0.1] * 20, calib_hash=""))
+        deadline = time.monotonic() + 10
+        while sub.received < len(sent) + 1 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert sub.received == len(sent) + 1
+        assert sub.drops.total == len(sent)
+        assert sub.drops.by_key["glove/left/joints"] == len(sent)
+        assert len(delivered) == 1 and delivered[0].angles == [0.1] * 20
+        good.close()
+    finally:
+        raw_pub.undeclare()
+        sub.close()
+
+
+def test_latest_reports_staleness(zsession):
+    ep = endpoint(free_port())
+    zsession(mode="router", listen=ep)
+    pub_s, sub_s = zsession(ep), zsession(ep)
+    latest = Latest()
+    sub = Subscription(sub_s, "glove/left/joints", latest, spec=GLOVE_JOINTS)
+    pub = Publisher(pub_s, GLOVE_JOINTS, "glove/left/joints")
+    time.sleep(0.3)
+    try:
+        assert latest.get() is None
+        pub.put(GloveJoints(angles=[0.0] * 20, calib_hash=""))
+        deadline = time.monotonic() + 5
+        while latest.get() is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert latest.get(max_age_s=1.0) is not None
+        time.sleep(0.25)
+        assert latest.get(max_age_s=0.2) is None
+        assert latest.get(max_age_s=5.0).msg.seq == 0
+    finally:
+        pub.close()
+        sub.close()
+
+
+def test_handler_exception_is_counted_not_raised(zsession):
+    ep = endpoint(free_port())
+    zsession(mode="router", listen=ep)
+    pub_s, sub_s = zsession(ep), zsession(ep)
+
+    def boom(msg, key, t):
+        raise RuntimeError("app bug")
+
+    sub = Subscription(sub_s, "glove/left/joints", boom, spec=GLOVE_JOINTS)
+    pub = Publisher(pub_s, GLOVE_JOINTS, "glove/left/joints")
+    time.sleep(0.3)
+    try:
+        pub.put(GloveJoints(angles=[0.0] * 20, calib_hash=""))
+        deadline = time.monotonic() + 5
+        while sub.drops.total == 0 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert sub.drops.by_reason["handler_error"] == 1
+    finally:
+        pub.close()
+        sub.close()
