@@ -8,10 +8,10 @@ import sys
 
 from cdf_fabric.errors import FabricError
 
-from . import fabric_commands
+from . import emulate_commands, fabric_commands, glove_commands
 
 # Each module exposes register(subparsers); its parsers set `func(args) -> int`.
-COMMAND_MODULES = [fabric_commands]
+COMMAND_MODULES = [fabric_commands, emulate_commands]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -21,6 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for module in COMMAND_MODULES:
         module.register(sub)
+    glove_commands.register_nodes(sub)
     return parser
 
 

@@ -1,0 +1,84 @@
+"""Subcommands of the glove side: `cdf emulate glove`, `cdf glove`, `cdf calibrate glove`."""
+
+from __future__ import annotations
+
+import argparse
+
+from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
+
+
+def _emulate_glove(args: argparse.Namespace) -> int:
+    from glove_bridge.emulator.firmware import FirmwareConfig
+    from glove_bridge.emulator.main import GloveEmulatorConfig, run_glove_emulator
+    from glove_bridge.emulator.operator_hand import OperatorHandConfig
+    from glove_bridge.emulator.pty_link import LinkConfig
+
+    cfg = GloveEmulatorConfig(
+        link=LinkConfig(link=args.link, baud=args.baud, drop_pct=args.drop_pct, corrupt_pct=args.corrupt_pct,
+                        delay_ms=args.delay_ms, disconnect_after_s=args.disconnect_after,
+                        reconnect_after_s=args.reconnect_after, seed=args.seed),
+        hand=OperatorHandConfig(static_pose=args.pose, noise_counts=args.noise, seed=args.seed,
+                                drift_counts_per_min=args.drift),
+        firmware=FirmwareConfig(zero_error_counts=args.zero_error, seed=args.seed),
+        pose_sequence=tuple(p for p in (args.pose_sequence or "").split(",") if p),
+    )
+    return run_glove_emulator(cfg)
+
+
+def register_emulators(emulate_sub: argparse._SubParsersAction) -> None:
+    p = emulate_sub.add_parser("glove", help="emulate a CDF glove control board on a pseudo-terminal")
+    p.add_argument("--link", required=True, metavar="PATH", help="symlink to create for the emulated port")
+    p.add_argument("--baud", type=int, default=500_000, help="modelled line rate (default 500000)")
+    p.add_argument("--pose", default=None, help="hold one static pose (flat, fist, pinch, grasp, spread) "
+                                                "instead of cycling motions")
+    p.add_argument("--pose-sequence", default=None, metavar="P1,P2,..",
+                   help="hold P1; each SIGUSR1 moves to the next pose (scripted calibration)")
+    p.add_argument("--noise", type=float, default=0.6, help="per-channel noise, counts std (default 0.6)")
+    p.add_argument("--drift", type=float, default=3.0, help="slow drift amplitude, counts (default 3)")
+    p.add_argument("--zero-error", type=float, default=0.0, metavar="COUNTS",
+                   help="error of the zeros stored in flash at boot (std, counts; default 0)")
+    p.add_argument("--drop-pct", type=float, default=0.0, help="%% of requests left unanswered")
+    p.add_argument("--corrupt-pct", type=float, default=0.0, help="%% of replies with one bit flipped")
+    p.add_argument("--delay-ms", type=float, default=0.0, help="extra delay before every reply")
+    p.add_argument("--disconnect-after", type=float, default=None, metavar="S", help="unplug after S seconds")
+    p.add_argument("--reconnect-after", type=float, default=None, metavar="S",
+                   help="with --disconnect-after: plug back in S seconds later")
+    p.add_argument("--seed", type=int, default=1, help="random seed of noise and faults")
+    p.set_defaults(func=_emulate_glove)
+
+
+def _board_config(args: argparse.Namespace):
+    from glove_bridge.board import BoardConfig
+
+    return BoardConfig(port=args.port, baud=args.baud, reply_timeout_s=args.reply_timeout_ms / 1000.0,
+                       retries=args.retries)
+
+
+def _add_board_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--side", required=True, choices=("left", "right"))
+    p.add_argument("--port", required=True, metavar="PATH", help="serial port of the glove board (or pyserial URL)")
+    p.add_argument("--baud", type=int, default=500_000, help="line rate (default 500000)")
+    p.add_argument("--reply-timeout-ms", type=float, default=15.0, help="reply timeout per request (default 15)")
+    p.add_argument("--retries", type=int, default=2, help="retries per transaction (default 2)")
+
+
+def _glove(args: argparse.Namespace) -> int:
+    from glove_bridge.node import GloveBridgeConfig, run_glove_bridge
+
+    cfg = GloveBridgeConfig(side=args.side, board=_board_config(args), calibration_file=args.calibration,
+                            rate_hz=args.rate, haptics_timeout_s=args.haptics_timeout_ms / 1000.0,
+                            degraded_after=args.degraded_after, open_wait_s=args.open_wait)
+    return run_glove_bridge(cfg, zenoh_config_from_args(args))
+
+
+def register_nodes(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("glove", help="glove bridge: board -> glove/{side}/joints; haptics -> servos and LRAs")
+    _add_board_args(p)
+    p.add_argument("--calibration", default=None, metavar="FILE", help="calibration file from `cdf calibrate glove`")
+    p.add_argument("--rate", type=float, default=250.0, help="cycle rate cap in Hz (default 250)")
+    p.add_argument("--haptics-timeout-ms", type=float, default=200.0,
+                   help="older haptics commands release (LRAs off, torque off); default 200")
+    p.add_argument("--degraded-after", type=int, default=5, help="failed cycles before health=degraded (default 5)")
+    p.add_argument("--open-wait", type=float, default=5.0, metavar="S", help="wait S seconds for the port at start")
+    add_zenoh_args(p)
+    p.set_defaults(func=_glove)

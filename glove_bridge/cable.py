@@ -1,0 +1,126 @@
+"""Force-feedback cable following (paper eq. 4-7).
+
+The force-feedback cable runs along the back of the finger from a guide O1 on
+the hand's back plate through guides A1, A2 (proximal phalanx), B1, B2
+(middle phalanx) and C1, C2 (distal phalanx, C2 the anchor on the DIP
+sleeve).  With frames chained by eq. 7,
+
+    T_{n-1,n}(theta_n) = [[cos, -sin, 0, -l_{n-1}], [sin, cos, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]
+
+(the finger extends along -x, flexion is +theta about z and bends it towards
+-y, so the back of the finger is +y), the path length is eq. 5
+
+    L_a = |A1'-O1| + |A2'-A1'| + |B1'-A2'| + |B2'-B1'| + |C1'-B2'| + |C2'-C1'| + sigma
+
+and the servo angle eq. 4 is theta_s = L_a / r_s.  The bridge commands the
+servo by the change of L_a from the calibrated flat pose, so that a straight
+finger sits at exactly `sigma` of slack.  Guide points and r_s are not in the
+paper: they are configuration with the defaults below (guides 8 mm above the
+joint axes, 6 mm either side of each joint).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cdf_fabric.joints import FINGERS, GLOVE_JOINT_INDEX
+
+from .registers import SERVO_TICKS_PER_TURN
+
+
+@dataclass(frozen=True)
+class CableGeometry:
+    """Finger segment lengths l0..l3 (mm, paper values) and the cable guide points.
+
+    Guide points are (x, y) in the frame they belong to: O1 in frame 0 (hand
+    back), A* in frame 1 (proximal phalanx), B* in frame 2, C* in frame 3.
+    """
+
+    l0: float = 35.71
+    l1: float = 44.33
+    l2: float = 24.21
+    l3: float = 23.51
+    height: float = 8.0          # guide height above the joint axes (back of the finger)
+    margin: float = 6.0          # distance of the guides either side of each joint
+
+    def guides(self) -> dict[str, tuple[float, float]]:
+        h, d = self.height, self.margin
+        return {
+            "O1": (-(self.l0 - d), h),
+            "A1": (-d, h), "A2": (-(self.l1 - d), h),
+            "B1": (-d, h), "B2": (-(self.l2 - d), h),
+            "C1": (-d, h), "C2": (-(self.l3 - d), h),
+        }
+
+
+@dataclass(frozen=True)
+class CableConfig:
+    """Cable-following parameters.
+
+    r_s: servo output flange radius (mm); not in the paper, default 10 mm.
+    sigma: cable slack (mm), paper value 2 mm.
+    servo_sign: +1 if positive servo ticks pay out cable, per finger.
+    """
+
+    r_s: float = 10.0
+    sigma: float = 2.0
+    geometry: dict[str, CableGeometry] = field(default_factory=lambda: {f: CableGeometry() for f in FINGERS})
+    servo_sign: dict[str, int] = field(default_factory=lambda: {f: 1 for f in FINGERS})
+
+
+def transform(theta: float, length: float) -> np.ndarray:
+    """Eq. 7 as a planar homogeneous matrix (the z row and column are identity)."""
+    c, s = math.cos(theta), math.sin(theta)
+    return np.array([[c, -s, -length], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def path_points(theta: tuple[float, float, float], geom: CableGeometry) -> list[np.ndarray]:
+    """O1, A1', A2', B1', B2', C1', C2' in the base frame (eq. 6)."""
+    g = geom.guides()
+    t01 = transform(theta[0], geom.l0)
+    t02 = t01 @ transform(theta[1], geom.l1)
+    t03 = t02 @ transform(theta[2], geom.l2)
+
+    def p(name: str, t: np.ndarray | None) -> np.ndarray:
+        v = np.array([g[name][0], g[name][1], 1.0])
+        return (v if t is None else t @ v)[:2]
+
+    return [p("O1", None), p("A1", t01), p("A2", t01), p("B1", t02), p("B2", t02), p("C1", t03), p("C2", t03)]
+
+
+def cable_length(theta: tuple[float, float, float], geom: CableGeometry, sigma: float) -> float:
+    """Eq. 5: the cable path length (mm) for joint angles (MCP, PIP, DIP), plus slack sigma."""
+    pts = path_points(theta, geom)
+    return float(sum(np.linalg.norm(b - a) for a, b in zip(pts, pts[1:], strict=False))) + sigma
+
+
+def finger_chain(joints: np.ndarray, finger: str) -> tuple[float, float, float]:
+    """The three flexion angles the cable crosses: MCP, PIP, DIP (thumb: MCP, IP, 0)."""
+    j = GLOVE_JOINT_INDEX
+    if finger == "thumb":
+        return float(joints[j["thumb_mcp"]]), float(joints[j["thumb_ip"]]), 0.0
+    return float(joints[j[f"{finger}_mcp"]]), float(joints[j[f"{finger}_pip"]]), float(joints[j[f"{finger}_dip"]])
+
+
+class CableFollower:
+    """Servo targets that keep each force-feedback cable at `sigma` of slack."""
+
+    def __init__(self, cfg: CableConfig = CableConfig()):
+        self.cfg = cfg
+        # Length in the calibrated flat pose without slack: the servo zero.
+        self._flat = {f: cable_length((0.0, 0.0, 0.0), cfg.geometry[f], 0.0) for f in FINGERS}
+
+    def servo_angles(self, joints: np.ndarray) -> np.ndarray:
+        """Eq. 4: servo angle (rad) relative to the servo zero, per finger."""
+        out = np.zeros(len(FINGERS))
+        for i, finger in enumerate(FINGERS):
+            length = cable_length(finger_chain(joints, finger), self.cfg.geometry[finger], self.cfg.sigma)
+            out[i] = self.cfg.servo_sign[finger] * (length - self._flat[finger]) / self.cfg.r_s
+        return out
+
+    def servo_ticks(self, joints: np.ndarray) -> np.ndarray:
+        """Servo targets in ticks relative to the servo zero (4096 ticks per turn)."""
+        return np.rint(self.servo_angles(joints) * SERVO_TICKS_PER_TURN / (2 * math.pi)).astype(np.int64)

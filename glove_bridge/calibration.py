@@ -1,0 +1,145 @@
+"""Per-joint glove calibration: scale, offset and range, in a versioned, hashed file.
+
+Guided procedure (the prompts live in the CLI, never here):
+ 1. flat hand -> the board's zero calibration (0x0020): every channel ~500;
+ 2. fist      -> fit each flexion joint's scale so the fist reads the nominal fist;
+ 3. spread    -> fit each split joint's scale so the spread reads the nominal spread.
+Joints that barely moved in their pose keep scale 1.  PIP is not sensed and
+is recomputed from the calibrated DIP by the coupling (eq. 2).  The file's
+`hash` is the SHA-256 of its canonical content; it travels in every
+`glove/{side}/joints` message and in the bridge's status.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from cdf_fabric.errors import ConfigError
+from cdf_fabric.joints import FINGERS, GLOVE_COUPLED_JOINTS, GLOVE_JOINT_INDEX, GLOVE_JOINTS
+
+from .kinematics import DEG, KinematicsConfig, pip_from_dip
+
+FORMAT = "cdf-glove-calibration"
+VERSION = 1
+MIN_MOTION = 3.0 * DEG           # a joint must move this much in its pose to fit a scale
+RANGE_MARGIN = 15.0 * DEG
+
+NOMINAL_FIST_DEG: dict[str, float] = {
+    **{f"{f}_mcp": 85.0 for f in FINGERS[1:]},
+    **{f"{f}_dip": 70.0 for f in FINGERS[1:]},
+    "thumb_tm_bend": 30.0, "thumb_mcp": 45.0, "thumb_ip": 50.0,
+}
+NOMINAL_SPREAD_DEG: dict[str, float] = {
+    "index_mcp_split": 12.0, "ring_mcp_split": -10.0, "pinky_mcp_split": -18.0, "thumb_tm_split": 35.0,
+}
+
+
+@dataclass
+class JointCalibration:
+    scale: float = 1.0
+    offset: float = 0.0      # rad, added after scaling
+    lo: float = -math.pi     # rad, calibrated range
+    hi: float = math.pi
+
+
+@dataclass
+class GloveCalibration:
+    """Calibration of one glove; `hash` identifies its content."""
+
+    side: str
+    joints: dict[str, JointCalibration] = field(default_factory=lambda: {n: JointCalibration() for n in GLOVE_JOINTS})
+    created: str = ""
+    notes: str = ""
+
+    def content(self) -> dict:
+        return {"format": FORMAT, "version": VERSION, "side": self.side,
+                "joints": {n: asdict(self.joints[n]) for n in GLOVE_JOINTS}}
+
+    @property
+    def hash(self) -> str:
+        blob = json.dumps(self.content(), sort_keys=True, separators=(",", ":")).encode()
+        return hashlib.sha256(blob).hexdigest()[:16]
+
+    def apply(self, raw_angles: np.ndarray, kin: KinematicsConfig) -> np.ndarray:
+        """Model angles -> calibrated angles (rad), clipped to each joint's range and to +-pi."""
+        out = np.empty_like(raw_angles)
+        for i, name in enumerate(GLOVE_JOINTS):
+            c = self.joints[name]
+            out[i] = min(c.hi, max(c.lo, c.scale * raw_angles[i] + c.offset))
+        for pip in GLOVE_COUPLED_JOINTS:
+            i = GLOVE_JOINT_INDEX[pip]
+            dip = out[GLOVE_JOINT_INDEX[pip.replace("_pip", "_dip")]]
+            c = self.joints[pip]
+            out[i] = min(c.hi, max(c.lo, pip_from_dip(dip, kin)))
+        return np.clip(out, -math.pi, math.pi)
+
+    def save(self, path: str | Path) -> str:
+        data = {**self.content(), "created": self.created or time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+                "notes": self.notes, "hash": self.hash}
+        Path(path).write_text(json.dumps(data, indent=2) + "\n")
+        return self.hash
+
+
+def load_calibration(path: str | Path) -> GloveCalibration:
+    """Read a calibration file; ConfigError if it is not one, of another version, or edited."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"cannot read glove calibration {path}: {exc}") from exc
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise ConfigError(f"{path} is not a glove calibration file (format != {FORMAT!r})")
+    if data.get("version") != VERSION:
+        raise ConfigError(f"{path}: calibration version {data.get('version')!r}, this build reads {VERSION}")
+    try:
+        joints = {n: JointCalibration(**{k: float(v) for k, v in data["joints"][n].items()}) for n in GLOVE_JOINTS}
+    except (KeyError, TypeError) as exc:
+        raise ConfigError(f"{path}: joint table incomplete or malformed ({exc})") from exc
+    for name, c in joints.items():
+        if not all(math.isfinite(x) for x in (c.scale, c.offset, c.lo, c.hi)) or c.lo >= c.hi:
+            raise ConfigError(f"{path}: joint {name} has invalid values {c}")
+    cal = GloveCalibration(side=str(data.get("side", "")), joints=joints, created=str(data.get("created", "")),
+                           notes=str(data.get("notes", "")))
+    if data.get("hash") != cal.hash:
+        raise ConfigError(f"{path}: content hash {data.get('hash')!r} does not match {cal.hash!r} "
+                          "(file edited by hand or corrupted); recalibrate")
+    return cal
+
+
+def fit_calibration(side: str, flat: np.ndarray, fist: np.ndarray, spread: np.ndarray) -> GloveCalibration:
+    """Fit per-joint scale, offset and range from mean model angles (rad) in the three poses.
+
+    Raises ConfigError when the fist did not move the fingers (wrong pose,
+    cable off its gear) so a bad calibration is never saved silently.
+    """
+    cal = GloveCalibration(side=side)
+    moved = 0
+    for name, targets in ((NOMINAL_FIST_DEG, fist), (NOMINAL_SPREAD_DEG, spread)):
+        for joint, nominal_deg in name.items():
+            i = GLOVE_JOINT_INDEX[joint]
+            delta = targets[i] - flat[i]
+            if abs(delta) < MIN_MOTION:
+                continue
+            scale = nominal_deg * DEG / delta
+            if not 0.25 <= scale <= 4.0:
+                raise ConfigError(f"{joint}: pose moved it {delta / DEG:.1f} deg where about {nominal_deg:.0f} "
+                                  "was expected; check the cable and the pose, then recalibrate")
+            cal.joints[joint].scale = scale
+            cal.joints[joint].offset = -scale * flat[i]
+            if name is NOMINAL_FIST_DEG:
+                moved += 1
+    if moved < len(NOMINAL_FIST_DEG) // 2:
+        raise ConfigError(f"only {moved} of {len(NOMINAL_FIST_DEG)} flexion joints moved between flat and fist: "
+                          "close the hand fully for the fist step")
+    for i, joint in enumerate(GLOVE_JOINTS):
+        c = cal.joints[joint]
+        seen = [c.scale * pose[i] + c.offset for pose in (flat, fist, spread)]
+        c.lo = max(-math.pi, min(seen) - RANGE_MARGIN)
+        c.hi = min(math.pi, max(seen) + RANGE_MARGIN)
+    return cal

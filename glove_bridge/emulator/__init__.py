@@ -1,0 +1,1 @@
+"""Firmware-faithful emulator of the CDF control board, served over a pseudo-terminal."""

@@ -1,0 +1,102 @@
+"""A scripted operator hand: joint angles over time, turned into potentiometer counts.
+
+Motions cycle open -> fist -> open -> pinch -> open -> grasp (or hold one
+static pose).  Each channel gets white noise and a slow drift, since the paper
+names encoder drift and zero-offset fluctuation as limitations.  Counts come
+from the inverse of the bridge's kinematic model, so a bridge with the same
+model recovers the scripted joints.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from cdf_fabric.joints import FINGERS, GLOVE_JOINT_INDEX, GLOVE_JOINTS
+
+from ..kinematics import DEG, KinematicsConfig, joints_to_counts, pip_from_dip
+
+
+def _pose(mcp: dict[str, float], dip: dict[str, float], split: dict[str, float], thumb: dict[str, float],
+          cfg: KinematicsConfig) -> np.ndarray:
+    """A 20-joint pose (rad) from degrees per finger; PIP from DIP by the coupling."""
+    out = np.zeros(len(GLOVE_JOINTS))
+    j = GLOVE_JOINT_INDEX
+    for f in FINGERS[1:]:
+        out[j[f"{f}_mcp"]] = mcp.get(f, 0.0) * DEG
+        out[j[f"{f}_dip"]] = dip.get(f, 0.0) * DEG
+        out[j[f"{f}_pip"]] = pip_from_dip(out[j[f"{f}_dip"]], cfg)
+        out[j[f"{f}_mcp_split"]] = split.get(f, 0.0) * DEG
+    for name, deg in thumb.items():
+        out[j[f"thumb_{name}"]] = deg * DEG
+    return out
+
+
+def named_poses(cfg: KinematicsConfig = KinematicsConfig()) -> dict[str, np.ndarray]:
+    """The scripted key poses (rad): flat, fist, pinch, grasp, spread."""
+    long = FINGERS[1:]
+    return {
+        "flat": _pose({}, {}, {}, {}, cfg),
+        "fist": _pose({f: 85.0 for f in long}, {f: 70.0 for f in long}, {}, {"tm_bend": 30.0, "mcp": 45.0, "ip": 50.0}, cfg),
+        "pinch": _pose({"index": 45.0, "middle": 10.0}, {"index": 40.0, "middle": 8.0}, {},
+                       {"tm_bend": 35.0, "tm_split": 25.0, "mcp": 25.0, "ip": 30.0}, cfg),
+        "grasp": _pose({f: 50.0 for f in long}, {f: 35.0 for f in long}, {"index": 3.0, "pinky": -3.0},
+                       {"tm_bend": 25.0, "tm_split": 30.0, "mcp": 20.0, "ip": 25.0}, cfg),
+        "spread": _pose({}, {}, {"index": 12.0, "middle": 0.0, "ring": -10.0, "pinky": -18.0},
+                        {"tm_split": 35.0}, cfg),
+    }
+
+
+MOTION_CYCLE = ("flat", "fist", "flat", "pinch", "flat", "grasp")
+
+
+@dataclass
+class OperatorHandConfig:
+    """Scripted motion: seconds per transition and hold, static pose, noise and drift."""
+
+    static_pose: str | None = None     # hold this pose instead of cycling
+    transition_s: float = 1.5
+    hold_s: float = 0.5
+    noise_counts: float = 0.6          # white noise per channel (std, counts)
+    drift_counts_per_min: float = 3.0  # slow drift amplitude per channel
+    seed: int = 1
+
+
+class OperatorHand:
+    """Joint angles of the scripted operator at any time, and the resulting counts."""
+
+    def __init__(self, cfg: OperatorHandConfig = OperatorHandConfig(), kin: KinematicsConfig = KinematicsConfig()):
+        self.cfg = cfg
+        self.kin = kin
+        self.poses = named_poses(kin)
+        if cfg.static_pose is not None and cfg.static_pose not in self.poses:
+            raise ValueError(f"unknown pose {cfg.static_pose!r}; known: {sorted(self.poses)}")
+        self._rng = np.random.default_rng(cfg.seed)
+        self._drift_phase = self._rng.uniform(0, 2 * math.pi, 21)
+        self.override: str | None = None  # set by the emulator's pose control
+
+    def joints(self, t: float) -> np.ndarray:
+        """Noise-free joint angles (rad) at time t (s since start)."""
+        pose = self.override or self.cfg.static_pose
+        if pose is not None:
+            return self.poses[pose].copy()
+        seg = self.cfg.transition_s + self.cfg.hold_s
+        k = int(t // seg)
+        a = self.poses[MOTION_CYCLE[k % len(MOTION_CYCLE)]]
+        b = self.poses[MOTION_CYCLE[(k + 1) % len(MOTION_CYCLE)]]
+        u = min(1.0, (t - k * seg) / self.cfg.transition_s)
+        s = 0.5 - 0.5 * math.cos(math.pi * u)   # smooth start and stop
+        return a + (b - a) * s
+
+    def counts(self, t: float, noisy: bool = True) -> dict[int, float]:
+        """Counts per potentiometer word (relative to the flat pose) at time t."""
+        counts = joints_to_counts(self.joints(t), self.kin)
+        if not noisy:
+            return counts
+        out = {}
+        for w, c in counts.items():
+            drift = self.cfg.drift_counts_per_min * math.sin(2 * math.pi * t / 60.0 + self._drift_phase[w])
+            out[w] = c + drift + self._rng.normal(0.0, self.cfg.noise_counts)
+        return out

@@ -1,0 +1,180 @@
+"""A serial device on a pseudo-terminal: frame cutting, line time, fault injection.
+
+Generic over the device: `respond(frame, now) -> reply | None` does the
+protocol, `frame_length(buffer) -> int | None` says when a request is
+complete (None: wait for the inter-frame gap).  The PTY's slave side is
+symlinked at the requested path, so a driver opens it like any serial port
+and cannot tell it from a USB-RS485 adapter.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import select
+import signal
+import threading
+import time
+import tty
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class LinkConfig:
+    """Where the PTY appears, how fast the modelled line is, and which faults to inject.
+
+    drop_pct: % of requests that get no reply; corrupt_pct: % of replies with one
+    bit flipped; delay_ms: extra delay before every reply; disconnect_after_s:
+    remove the port (as if unplugged) after this many seconds, and bring it
+    back after reconnect_after_s more (None: stay gone).
+    """
+
+    link: str
+    baud: int = 500_000
+    gap_s: float = 0.0015
+    processing_s: float = 0.00005
+    drop_pct: float = 0.0
+    corrupt_pct: float = 0.0
+    delay_ms: float = 0.0
+    disconnect_after_s: float | None = None
+    reconnect_after_s: float | None = None
+    seed: int = 3
+
+
+@dataclass
+class LinkCounters:
+    frames: int = 0
+    replies: int = 0
+    dropped: int = 0
+    corrupted: int = 0
+    disconnects: int = 0
+
+
+class PtyDevice:
+    """Serves one emulated device on a PTY until `stop` is set."""
+
+    def __init__(self, cfg: LinkConfig, respond: Callable[[bytes, float], bytes | None],
+                 frame_length: Callable[[bytes], int | None],
+                 corrupt: Callable[[bytes, np.random.Generator], bytes]):
+        self.cfg = cfg
+        self.respond = respond
+        self.frame_length = frame_length
+        self.corrupt = corrupt
+        self.stop = threading.Event()
+        self.counters = LinkCounters()
+        self._rng = np.random.default_rng(cfg.seed)
+        self._t0 = time.monotonic()
+        self._master: int | None = None
+        self._slave: int | None = None
+
+    def now(self) -> float:
+        return time.monotonic() - self._t0
+
+    # PTY lifecycle ---------------------------------------------------------
+    def open(self) -> str:
+        master, slave = os.openpty()
+        tty.setraw(slave)
+        self._master, self._slave = master, slave
+        link = Path(self.cfg.link)
+        if link.is_symlink() or link.exists():
+            link.unlink()
+        link.parent.mkdir(parents=True, exist_ok=True)
+        link.symlink_to(os.ttyname(slave))
+        return os.ttyname(slave)
+
+    def close(self) -> None:
+        link = Path(self.cfg.link)
+        if link.is_symlink():
+            link.unlink()
+        for fd in (self._master, self._slave):
+            if fd is not None:
+                os.close(fd)
+        self._master = self._slave = None
+
+    # serving ---------------------------------------------------------------
+    def serve(self) -> None:
+        """Answer requests until stopped, honouring the disconnect schedule."""
+        try:
+            while not self.stop.is_set():
+                until = self.cfg.disconnect_after_s
+                self._serve_until(None if until is None else self._t0 + until)
+                if self.stop.is_set():
+                    break
+                self.counters.disconnects += 1
+                log.warning("emulated unplug of %s", self.cfg.link)
+                self.close()
+                if self.cfg.reconnect_after_s is None or self.stop.wait(self.cfg.reconnect_after_s):
+                    break
+                self.open()
+                log.warning("emulated replug of %s", self.cfg.link)
+                self.cfg.disconnect_after_s = None   # one unplug per run
+        finally:
+            self.close()
+
+    def _serve_until(self, deadline: float | None) -> None:
+        buf = b""
+        last_rx = 0.0
+        while not self.stop.is_set():
+            if deadline is not None and time.monotonic() >= deadline:
+                return
+            timeout = self.cfg.gap_s if buf else 0.05
+            ready, _, _ = select.select([self._master], [], [], timeout)
+            if ready:
+                try:
+                    chunk = os.read(self._master, 4096)
+                except OSError:
+                    chunk = b""   # no slave open right now: nothing to read
+                    time.sleep(0.01)
+                if chunk:
+                    buf += chunk
+                    last_rx = time.monotonic()
+            # cut every complete frame; anything else waits for the inter-frame gap
+            while buf:
+                n = self.frame_length(buf)
+                if n is None or len(buf) < n:
+                    break
+                frame, buf = buf[:n], buf[n:]
+                self._answer(frame)
+            if buf and time.monotonic() - last_rx >= self.cfg.gap_s:
+                frame, buf = buf, b""
+                self._answer(frame)
+
+    def _answer(self, frame: bytes) -> None:
+        self.counters.frames += 1
+        wire = len(frame) * 10.0 / self.cfg.baud
+        reply = self.respond(frame, self.now())
+        if reply is None:
+            return
+        if self.cfg.drop_pct and self._rng.uniform(0, 100) < self.cfg.drop_pct:
+            self.counters.dropped += 1
+            return
+        if self.cfg.corrupt_pct and self._rng.uniform(0, 100) < self.cfg.corrupt_pct:
+            reply = self.corrupt(reply, self._rng)
+            self.counters.corrupted += 1
+        wait = wire + self.cfg.processing_s + len(reply) * 10.0 / self.cfg.baud + self.cfg.delay_ms / 1000.0
+        _sleep_precise(wait)
+        try:
+            os.write(self._master, reply)
+            self.counters.replies += 1
+        except OSError as exc:
+            log.debug("reply not written: %s", exc)
+
+
+def _sleep_precise(seconds: float) -> None:
+    """Sleep with sub-millisecond accuracy (coarse sleep, then a short spin)."""
+    end = time.perf_counter() + seconds
+    if seconds > 0.0004:
+        time.sleep(seconds - 0.0002)
+    while time.perf_counter() < end:
+        pass
+
+
+def install_stop_signals(stop: threading.Event) -> None:
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())

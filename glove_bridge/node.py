@@ -1,0 +1,249 @@
+"""`cdf glove`: the glove bridge node.
+
+Each cycle, at the board's pace: read the 21 position words, turn them into
+20 joint angles (kinematics + calibration), publish glove/{side}/raw and
+glove/{side}/joints, apply the newest haptics command (LRAs, servo follow /
+lock / off) and publish glove/{side}/servo.
+
+Safety: a haptics command older than `haptics_timeout_s` (200 ms), a
+command that says released, a board that failed `degraded_after`
+consecutive cycles, and shutdown all put the glove in the safe state: LRAs
+off, torque off (cables relaxed).  Without any haptics service the glove is
+a pure measuring device with its servos limp.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cdf_fabric.errors import ConfigError, DeviceError
+from cdf_fabric.messages import GloveJoints, GloveRaw, GloveServo, HapticsCommand
+from cdf_fabric.node import Node, NodeIdentity, config_hash
+from cdf_fabric.pubsub import Latest
+from cdf_fabric.session import ZenohConfig
+from cdf_fabric.streams import GLOVE_JOINTS, GLOVE_RAW, GLOVE_SERVO, HAPTICS_COMMAND
+
+from .board import BoardConfig, GloveBoard
+from .cable import CableConfig, CableFollower
+from .calibration import GloveCalibration, load_calibration
+from .kinematics import KinematicsConfig, counts_to_joints, words_to_counts
+from .registers import LRA_OFF, SERVO_TICKS_PER_TURN, SERVO_WORDS, WORD_OFFSET
+
+log = logging.getLogger(__name__)
+TICK_RAD = 2 * np.pi / SERVO_TICKS_PER_TURN
+FF_OFF, FF_FOLLOW, FF_LOCK = 0, 1, 2
+
+
+@dataclass
+class GloveBridgeConfig:
+    """Settings of one glove bridge.
+
+    rate_hz: cycle rate cap (the bus allows ~300-400 full cycles/s at 500 kbaud).
+    haptics_timeout_s: a haptics command older than this releases (safe state).
+    degraded_after: consecutive failed cycles before health = degraded.
+    torque_pwm: PWM torque limit written for servos that are driven.
+    tension_ticks_per_n: extra cable retraction per newton of requested tension in lock mode.
+    refresh_s: re-send LRA and torque words at least this often (a board reset loses them).
+    open_wait_s: how long to wait for the port at start-up.
+    """
+
+    side: str
+    board: BoardConfig
+    calibration_file: str | None = None
+    rate_hz: float = 250.0
+    haptics_timeout_s: float = 0.2
+    degraded_after: int = 5
+    torque_pwm: int = 600
+    tension_ticks_per_n: float = 40.0
+    refresh_s: float = 1.0
+    open_wait_s: float = 5.0
+    kinematics: KinematicsConfig = field(default_factory=KinematicsConfig)
+    cable: CableConfig = field(default_factory=CableConfig)
+
+
+@dataclass
+class Outputs:
+    """What the bridge last wrote to the board (so it writes only on change)."""
+
+    lra: list[int] | None = None
+    torque: list[int] | None = None
+    written_at: float = 0.0
+
+
+class GloveBridge:
+    """Board + models + fabric for one glove; `step()` is one cycle."""
+
+    def __init__(self, cfg: GloveBridgeConfig, node: Node, board: GloveBoard):
+        self.cfg = cfg
+        self.node = node
+        self.board = board
+        self.calibration = (load_calibration(cfg.calibration_file) if cfg.calibration_file
+                            else GloveCalibration(side=cfg.side))
+        if cfg.calibration_file and self.calibration.side not in ("", cfg.side):
+            raise ConfigError(f"{cfg.calibration_file} calibrates the {self.calibration.side} glove, "
+                              f"not the {cfg.side} one")
+        self.calib_hash = self.calibration.hash if cfg.calibration_file else ""
+        self.follower = CableFollower(cfg.cable)
+        self.haptics = Latest()
+        self.pub_raw = node.publisher(GLOVE_RAW)
+        self.pub_joints = node.publisher(GLOVE_JOINTS)
+        self.pub_servo = node.publisher(GLOVE_SERVO)
+        node.subscribe(HAPTICS_COMMAND.key(cfg.side), self.haptics, spec=HAPTICS_COMMAND)
+        self.servo_zero_raw: np.ndarray | None = None
+        self.lock_ticks = np.zeros(5)
+        self.modes = [FF_OFF] * 5
+        self.out = Outputs()
+        self.safe = True
+        self._sw_us: list[float] = []
+        node.extra_counters = lambda: {f"board_{k}": v for k, v in board.counters.items()}
+        node.extra_stats = self._stats
+
+    def _stats(self) -> dict[str, float]:
+        if not self._sw_us:
+            return {}
+        arr = np.asarray(self._sw_us[-2000:])
+        return {"software_p50_us": float(np.percentile(arr, 50)), "software_p99_us": float(np.percentile(arr, 99))}
+
+    # servo zero ------------------------------------------------------------
+    def learn_servo_zero(self) -> None:
+        """Servo targets are raw ticks but reads are relative: learn each servo's zero (0x0080 + 0x0001)."""
+        raw, _, _ = self.board.read_servo_raw()
+        words = self.board.read_positions()
+        rel = np.array([words[w] for w in SERVO_WORDS], dtype=np.int64) - WORD_OFFSET
+        self.servo_zero_raw = np.asarray(raw, dtype=np.int64) - rel
+
+    # one cycle -------------------------------------------------------------
+    def step(self) -> None:
+        try:
+            if self.servo_zero_raw is None:
+                self.learn_servo_zero()
+            words = self.board.read_positions()
+        except DeviceError as exc:
+            self._cycle_failed(exc)
+            return
+        t_ns = time.time_ns()
+        t0 = time.perf_counter()
+        counts = words_to_counts(words)
+        angles = self.calibration.apply(counts_to_joints(counts, self.cfg.kinematics), self.cfg.kinematics)
+        self.pub_raw.put(GloveRaw(words=list(words), src_ns=t_ns))
+        self.pub_joints.put(GloveJoints(angles=angles.tolist(), calib_hash=self.calib_hash, src_ns=t_ns))
+        follow_ticks = self.follower.servo_ticks(angles)
+        targets, torque, lra = self._outputs(follow_ticks, counts)
+        self._sw_us.append((time.perf_counter() - t0) * 1e6)
+        if len(self._sw_us) > 4000:
+            del self._sw_us[:2000]
+        try:
+            self._write(targets, torque, lra)
+        except DeviceError as exc:
+            self._cycle_failed(exc)
+            return
+        if self.node.health == "degraded":
+            log.warning("glove %s: board answering again", self.cfg.side)
+        self.node.set_health("ok")
+        measured = (counts[list(SERVO_WORDS)] * TICK_RAD).tolist()
+        target_rel = [(t - z) * TICK_RAD if t is not None else m
+                      for t, z, m in zip(targets, self.servo_zero_raw, measured, strict=True)]
+        self.pub_servo.put(GloveServo(position=measured, target=target_rel, mode=list(self.modes),
+                                      torque=list(torque), src_ns=t_ns))
+
+    def _cycle_failed(self, exc: DeviceError) -> None:
+        self.node.counters["cycle_failures"] += 1
+        if self.board.consecutive_failures >= self.cfg.degraded_after and self.node.health != "degraded":
+            log.error("glove %s degraded after %d failed cycles: %s", self.cfg.side,
+                      self.board.consecutive_failures, exc)
+            self.node.set_health("degraded")
+            self.node.publish_status()
+        if self.node.health == "degraded" and not self.safe:
+            self.safe = self.board.safe_state() or self.safe
+            self.modes = [FF_OFF] * 5
+            self.out = Outputs()
+
+    def _outputs(self, follow_ticks: np.ndarray, counts: np.ndarray):
+        """Servo targets (raw, None = not driven), torque words and LRA words for this cycle."""
+        stamped = self.haptics.get(self.cfg.haptics_timeout_s)
+        cmd: HapticsCommand | None = stamped.msg if stamped is not None else None  # type: ignore[assignment]
+        if cmd is None or cmd.released or self.node.health == "degraded":
+            if cmd is None and any(m != FF_OFF for m in self.modes):
+                self.node.counters["stale_command_releases"] += 1
+            self.modes = [FF_OFF] * 5
+            return [None] * 5, [0] * 5, [LRA_OFF] * 6
+        assert self.servo_zero_raw is not None
+        targets: list[int | None] = []
+        torque: list[int] = []
+        for i in range(5):
+            mode = cmd.ff_mode[i]
+            if mode == FF_LOCK and self.modes[i] != FF_LOCK:
+                self.lock_ticks[i] = follow_ticks[i]       # cable length at contact
+            self.modes[i] = mode
+            if mode == FF_OFF:
+                targets.append(None)
+                torque.append(0)
+                continue
+            rel = follow_ticks[i] if mode == FF_FOLLOW else \
+                self.lock_ticks[i] - self.cfg.tension_ticks_per_n * cmd.ff_tension[i]
+            targets.append(int(self.servo_zero_raw[i] + rel))
+            torque.append(self.cfg.torque_pwm)
+        lra = [((m & 0xFF) << 8) | (g & 0xFF) for m, g in zip(cmd.lra_mode, cmd.lra_gain, strict=True)]
+        return targets, torque, lra
+
+    def _write(self, targets: list[int | None], torque: list[int], lra: list[int]) -> None:
+        now = time.monotonic()
+        refresh = now - self.out.written_at > self.cfg.refresh_s
+        driven = [t is not None for t in targets]
+        if any(driven):
+            assert self.servo_zero_raw is not None
+            # 0x0002 turns every servo on: undriven ones get their zero and are switched off below.
+            self.board.write_servo_targets([t if t is not None else int(z)
+                                            for t, z in zip(targets, self.servo_zero_raw, strict=True)])
+        if refresh or torque != self.out.torque or (any(driven) and not all(driven)):
+            self.board.write_torque(torque)
+            self.out.torque = list(torque)
+        if refresh or lra != self.out.lra:
+            self.board.write_lra_words(lra)
+            self.out.lra = list(lra)
+        if refresh:
+            self.out.written_at = now
+        self.safe = not any(driven) and all(w == LRA_OFF for w in lra)
+
+    def shutdown(self) -> None:
+        """Leave the glove safe: LRAs off, torque off."""
+        if self.board.connected:
+            self.safe = self.board.safe_state()
+
+
+def open_board(cfg: BoardConfig, wait_s: float) -> GloveBoard:
+    """Open the board port, waiting up to wait_s for it to appear."""
+    board = GloveBoard(cfg)
+    deadline = time.monotonic() + wait_s
+    while True:
+        try:
+            board.open()
+            return board
+        except DeviceError:
+            if time.monotonic() >= deadline:
+                raise
+            time.sleep(0.1)
+
+
+def run_glove_bridge(cfg: GloveBridgeConfig, zenoh_cfg: ZenohConfig) -> int:
+    """Run the glove bridge until SIGINT/SIGTERM; the glove is left safe on exit."""
+    board = open_board(cfg.board, cfg.open_wait_s)
+    digest = config_hash({"side": cfg.side, "board": cfg.board.__dict__, "rate": cfg.rate_hz})
+    try:
+        with Node(NodeIdentity("glove", cfg.side), zenoh_cfg, config_digest=digest) as node:
+            bridge = GloveBridge(cfg, node, board)
+            if bridge.calib_hash:
+                node.config_digest = bridge.calib_hash
+            print(f"cdf glove {cfg.side}: running on {cfg.board.port} "
+                  f"(calibration {bridge.calib_hash or 'none'})", flush=True)
+            try:
+                node.run_loop(cfg.rate_hz, bridge.step)
+            finally:
+                bridge.shutdown()
+    finally:
+        board.close()
+    return 0
