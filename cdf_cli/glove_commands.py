@@ -21,6 +21,7 @@ def _emulate_glove(args: argparse.Namespace) -> int:
                                 drift_counts_per_min=args.drift),
         firmware=FirmwareConfig(zero_error_counts=args.zero_error, seed=args.seed),
         pose_sequence=tuple(p for p in (args.pose_sequence or "").split(",") if p),
+        trace_writes=args.trace_writes,
     )
     return run_glove_emulator(cfg)
 
@@ -44,6 +45,7 @@ def register_emulators(emulate_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--reconnect-after", type=float, default=None, metavar="S",
                    help="with --disconnect-after: plug back in S seconds later")
     p.add_argument("--seed", type=int, default=1, help="random seed of noise and faults")
+    p.add_argument("--trace-writes", action="store_true", help="print every write the board receives as JSON")
     p.set_defaults(func=_emulate_glove)
 
 
@@ -82,3 +84,55 @@ def register_nodes(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--open-wait", type=float, default=5.0, metavar="S", help="wait S seconds for the port at start")
     add_zenoh_args(p)
     p.set_defaults(func=_glove)
+
+
+CALIBRATION_STEPS = (
+    ("flat", "Lay the hand flat, fingers together and straight, thumb beside the index."),
+    ("fist", "Close the hand into a tight fist, thumb over the fingers."),
+    ("spread", "Open the hand flat and spread the fingers and thumb as wide as is comfortable."),
+)
+
+
+def _calibrate_glove(args: argparse.Namespace) -> int:
+    import sys
+    import time
+
+    from glove_bridge.calibrate_session import mean_pose, zero_board
+    from glove_bridge.calibration import fit_calibration
+    from glove_bridge.kinematics import KinematicsConfig
+    from glove_bridge.node import open_board
+
+    kin = KinematicsConfig()
+    board = open_board(_board_config(args), wait_s=2.0)
+    poses = {}
+    try:
+        for name, instruction in CALIBRATION_STEPS:
+            print(f"STEP {name}: {instruction}", flush=True)
+            if args.yes:
+                time.sleep(args.step_delay)
+            else:
+                print("Press Enter when the pose is held.", flush=True)
+                if sys.stdin.readline() == "":
+                    print("calibration aborted (no input)", file=sys.stderr)
+                    return 1
+            if name == "flat":
+                zero_board(board)
+            poses[name] = mean_pose(board, args.samples, kin)
+            print(f"  captured {name}", flush=True)
+    finally:
+        board.close()
+    cal = fit_calibration(args.side, poses["flat"], poses["fist"], poses["spread"])
+    out = args.out or f"glove-{args.side}.calib.json"
+    digest = cal.save(out)
+    print(f"calibration saved to {out} (hash {digest})", flush=True)
+    return 0
+
+
+def register_calibration(calibrate_sub: argparse._SubParsersAction) -> None:
+    p = calibrate_sub.add_parser("glove", help="guided glove calibration: flat (board zero), fist, spread")
+    _add_board_args(p)
+    p.add_argument("--out", default=None, metavar="FILE", help="output file (default glove-SIDE.calib.json)")
+    p.add_argument("--samples", type=int, default=50, help="position reads averaged per pose (default 50)")
+    p.add_argument("--yes", action="store_true", help="no prompts: wait --step-delay seconds per step")
+    p.add_argument("--step-delay", type=float, default=3.0, metavar="S", help="seconds per step with --yes")
+    p.set_defaults(func=_calibrate_glove)

@@ -22,6 +22,9 @@ def build_parser() -> argparse.ArgumentParser:
     for module in COMMAND_MODULES:
         module.register(sub)
     glove_commands.register_nodes(sub)
+    calibrate = sub.add_parser("calibrate", help="guided calibration of a device")
+    calibrate_sub = calibrate.add_subparsers(dest="device", metavar="DEVICE", required=True)
+    glove_commands.register_calibration(calibrate_sub)
     return parser
 
 

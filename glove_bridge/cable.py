@@ -15,12 +15,16 @@ sleeve).  With frames chained by eq. 7,
 and the servo angle eq. 4 is theta_s = L_a / r_s.  The bridge commands the
 servo by the change of L_a from the calibrated flat pose, so that a straight
 finger sits at exactly `sigma` of slack.  Guide points and r_s are not in the
-paper: they are configuration with the defaults below (guides 8 mm above the
-joint axes, 6 mm either side of each joint).
+paper: they are configuration with the defaults below (guides 10 mm above the
+joint axes, 5 mm either side of each joint).  With straight segments between
+guides, the length across a joint grows with flexion up to
+180 deg - atan(2 d h / (h^2 - d^2)), 127 deg for these defaults: past every
+finger joint's range.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -43,10 +47,12 @@ class CableGeometry:
     l1: float = 44.33
     l2: float = 24.21
     l3: float = 23.51
-    height: float = 8.0          # guide height above the joint axes (back of the finger)
-    margin: float = 6.0          # distance of the guides either side of each joint
+    height: float = 10.0         # guide height above the joint axes (back of the finger)
+    margin: float = 5.0          # distance of the guides either side of each joint
 
+    @functools.cached_property
     def guides(self) -> dict[str, tuple[float, float]]:
+        """Guide points (x, y) in their own frames, derived from the lengths."""
         h, d = self.height, self.margin
         return {
             "O1": (-(self.l0 - d), h),
@@ -79,7 +85,7 @@ def transform(theta: float, length: float) -> np.ndarray:
 
 def path_points(theta: tuple[float, float, float], geom: CableGeometry) -> list[np.ndarray]:
     """O1, A1', A2', B1', B2', C1', C2' in the base frame (eq. 6)."""
-    g = geom.guides()
+    g = geom.guides
     t01 = transform(theta[0], geom.l0)
     t02 = t01 @ transform(theta[1], geom.l1)
     t03 = t02 @ transform(theta[2], geom.l2)
@@ -91,10 +97,36 @@ def path_points(theta: tuple[float, float, float], geom: CableGeometry) -> list[
     return [p("O1", None), p("A1", t01), p("A2", t01), p("B1", t02), p("B2", t02), p("C1", t03), p("C2", t03)]
 
 
-def cable_length(theta: tuple[float, float, float], geom: CableGeometry, sigma: float) -> float:
-    """Eq. 5: the cable path length (mm) for joint angles (MCP, PIP, DIP), plus slack sigma."""
+def cable_length_matrix(theta: tuple[float, float, float], geom: CableGeometry, sigma: float) -> float:
+    """Eq. 5 evaluated literally with the eq. 7 matrices (reference for `cable_length`)."""
     pts = path_points(theta, geom)
     return float(sum(np.linalg.norm(b - a) for a, b in zip(pts, pts[1:], strict=False))) + sigma
+
+
+def cable_length(theta: tuple[float, float, float], geom: CableGeometry, sigma: float) -> float:
+    """Eq. 5: the cable path length (mm) for joint angles (MCP, PIP, DIP), plus slack sigma.
+
+    The same chain as eq. 6-7, unrolled into planar rotations (about 20x
+    faster than the matrix products, which matters at 250 cycles/s).
+    """
+    g = geom.guides
+    phi1 = theta[0]
+    phi2 = phi1 + theta[1]
+    phi3 = phi2 + theta[2]
+    c1, s1 = math.cos(phi1), math.sin(phi1)
+    c2, s2 = math.cos(phi2), math.sin(phi2)
+    c3, s3 = math.cos(phi3), math.sin(phi3)
+    # frame origins: o1 = (-l0, 0); o_{k+1} = o_k + R(phi_k) (-l_k, 0)
+    o1x, o1y = -geom.l0, 0.0
+    o2x, o2y = o1x - c1 * geom.l1, o1y - s1 * geom.l1
+    o3x, o3y = o2x - c2 * geom.l2, o2y - s2 * geom.l2
+    pts = [g["O1"]]
+    for names, (ox, oy, c, s) in ((("A1", "A2"), (o1x, o1y, c1, s1)), (("B1", "B2"), (o2x, o2y, c2, s2)),
+                                  (("C1", "C2"), (o3x, o3y, c3, s3))):
+        for name in names:
+            x, y = g[name]
+            pts.append((ox + c * x - s * y, oy + s * x + c * y))
+    return sum(math.dist(a, b) for a, b in zip(pts, pts[1:], strict=False)) + sigma
 
 
 def finger_chain(joints: np.ndarray, finger: str) -> tuple[float, float, float]:

@@ -96,8 +96,8 @@ class FirmwareCounters:
 class BoardFirmware:
     """State of one CDF board and its answer to each request frame."""
 
-    def __init__(self, hand: OperatorHand, cfg: FirmwareConfig = FirmwareConfig()):
-        self.cfg = cfg
+    def __init__(self, hand: OperatorHand, cfg: FirmwareConfig | None = None):
+        self.cfg = cfg = cfg or FirmwareConfig()
         self.hand = hand
         self.counters = FirmwareCounters()
         self._rng = np.random.default_rng(cfg.seed)
@@ -113,7 +113,7 @@ class BoardFirmware:
         self.zeros = np.zeros(21)
         for w, _, _ in POT_WORDS:
             self.zeros[w] = self._base(w) + err[w]
-        for i, w in enumerate(SERVO_WORDS):
+        for w in SERVO_WORDS:
             self.zeros[w] = cfg.servo_home + err[w]
         self._servo_snapshot = [s.position for s in self.servos]
         self._last_poll = -1.0

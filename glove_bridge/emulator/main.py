@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import json
 import logging
 import signal
 import sys
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 from ..rtu import request_length
 from .firmware import BoardFirmware, FirmwareConfig, corrupt
@@ -23,13 +24,23 @@ class GloveEmulatorConfig:
     hand: OperatorHandConfig = field(default_factory=OperatorHandConfig)
     firmware: FirmwareConfig = field(default_factory=FirmwareConfig)
     pose_sequence: tuple[str, ...] = ()   # SIGUSR1 steps through these poses (held static)
+    trace_writes: bool = False            # print every FC 0x10 write as a JSON line on stdout
 
 
 def run_glove_emulator(cfg: GloveEmulatorConfig) -> int:
     """Serve the emulated board until SIGINT/SIGTERM; returns the exit code."""
     hand = OperatorHand(cfg.hand)
     firmware = BoardFirmware(hand, cfg.firmware)
-    device = PtyDevice(cfg.link, firmware.handle, request_length, corrupt)
+    respond = firmware.handle
+    if cfg.trace_writes:
+        def respond(frame: bytes, now: float) -> bytes | None:
+            before = len(firmware.write_log)
+            reply = firmware.handle(frame, now)
+            if reply is not None and len(firmware.write_log) != before:
+                t, address, values = firmware.write_log[-1]
+                print(json.dumps({"t": round(t, 4), "write": address, "values": values}), flush=True)
+            return reply
+    device = PtyDevice(cfg.link, respond, request_length, corrupt)
     install_stop_signals(device.stop)
     sequence = list(cfg.pose_sequence)
     if sequence:
@@ -44,7 +55,7 @@ def run_glove_emulator(cfg: GloveEmulatorConfig) -> int:
     tty_name = device.open()
     print(f"cdf emulate glove: ready {cfg.link.link} -> {tty_name} at {cfg.link.baud} baud", flush=True)
     device.serve()
-    c = device.counters
-    print(f"cdf emulate glove: stopped; frames {c.frames}, replies {c.replies}, dropped {c.dropped}, "
-          f"corrupted {c.corrupted}, silent {firmware.counters.silent}", file=sys.stderr, flush=True)
+    summary = {**asdict(device.counters), "silent": firmware.counters.silent,
+               "zero_calibrations": firmware.zero_calibrations}
+    print(f"cdf emulate glove: stopped {json.dumps(summary)}", file=sys.stderr, flush=True)
     return 0

@@ -34,7 +34,8 @@ def _pose(mcp: dict[str, float], dip: dict[str, float], split: dict[str, float],
     return out
 
 
-def named_poses(cfg: KinematicsConfig = KinematicsConfig()) -> dict[str, np.ndarray]:
+def named_poses(cfg: KinematicsConfig | None = None) -> dict[str, np.ndarray]:
+    cfg = cfg or KinematicsConfig()
     """The scripted key poses (rad): flat, fist, pinch, grasp, spread."""
     long = FINGERS[1:]
     return {
@@ -67,9 +68,9 @@ class OperatorHandConfig:
 class OperatorHand:
     """Joint angles of the scripted operator at any time, and the resulting counts."""
 
-    def __init__(self, cfg: OperatorHandConfig = OperatorHandConfig(), kin: KinematicsConfig = KinematicsConfig()):
-        self.cfg = cfg
-        self.kin = kin
+    def __init__(self, cfg: OperatorHandConfig | None = None, kin: KinematicsConfig | None = None):
+        self.cfg = cfg = cfg or OperatorHandConfig()
+        self.kin = kin = kin or KinematicsConfig()
         self.poses = named_poses(kin)
         if cfg.static_pose is not None and cfg.static_pose not in self.poses:
             raise ValueError(f"unknown pose {cfg.static_pose!r}; known: {sorted(self.poses)}")
