@@ -138,3 +138,6 @@ def zsession():
     yield make
     for s in sessions:
         s.close()
+
+
+from .glove_fixtures import flat_board  # noqa: E402,F401  (fixture shared by the glove tests)
