@@ -55,17 +55,17 @@ class FieldSpec:
     choices: tuple[str, ...] | None = None
     doc: str = ""
 
+    is_array: bool = field(init=False, repr=False, compare=False)
+    is_map: bool = field(init=False, repr=False, compare=False)
+    scalar_kind: str = field(init=False, repr=False, compare=False)
+
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise ValueError(f"unknown field kind {self.kind!r}")
-
-    @property
-    def is_array(self) -> bool:
-        return self.kind.endswith("[]")
-
-    @property
-    def scalar_kind(self) -> str:
-        return self.kind[:-2] if self.is_array else self.kind
+        # derived once: these are read for every field of every message
+        object.__setattr__(self, "is_array", self.kind.endswith("[]"))
+        object.__setattr__(self, "is_map", self.kind.startswith("map"))
+        object.__setattr__(self, "scalar_kind", self.kind[:-2] if self.is_array else self.kind)
 
     def range_text(self) -> str:
         """Human-readable range, as written in keyexprs.md."""
@@ -131,8 +131,10 @@ class Message:
         for spec in self.FIELDS:
             value = getattr(self, spec.name)
             if spec.is_array:
-                value = [_plain(x) for x in value]
-            elif spec.kind.startswith("map"):
+                value = value.tolist() if hasattr(value, "tolist") else list(value)
+                if not {type(x) for x in value} <= _PLAIN_TYPES:
+                    value = [_plain(x) for x in value]
+            elif spec.is_map:
                 value = {str(k): _plain(v) for k, v in value.items()}
             else:
                 value = _plain(value)
@@ -165,6 +167,9 @@ def message(schema: str, version: int):
         return cls
 
     return wrap
+
+
+_PLAIN_TYPES = frozenset((int, float, str, bool))
 
 
 def _plain(x: Any) -> Any:
@@ -201,6 +206,23 @@ def _check_scalar(spec: FieldSpec, kind: str, value: Any, where: str) -> None:
         raise MessageError("range", f"{where}={value} is above {spec.hi}")
 
 
+_FLOAT_TYPES = frozenset((float, int))
+_INT_TYPES = frozenset((int,))
+
+
+def _fast_numeric_ok(spec: FieldSpec, kind: str, value: list | tuple) -> bool:
+    """Whole-array check of a numeric array; False means "check item by item" (to name the culprit)."""
+    if kind == "float":
+        if not {type(x) for x in value} <= _FLOAT_TYPES or not math.isfinite(sum(value)):
+            return False
+    elif kind == "int":
+        if not {type(x) for x in value} <= _INT_TYPES:
+            return False
+    else:
+        return False
+    return (spec.lo is None or min(value) >= spec.lo) and (spec.hi is None or max(value) <= spec.hi)
+
+
 def _check_field(spec: FieldSpec, value: Any, data: dict[str, Any]) -> None:
     if spec.is_array:
         if not isinstance(value, (list, tuple)):
@@ -217,9 +239,11 @@ def _check_field(spec: FieldSpec, value: Any, data: dict[str, Any]) -> None:
         if n > MAX_ARRAY:
             raise MessageError("length", f"{spec.name} has {n} items, more than {MAX_ARRAY}")
         kind = spec.scalar_kind
+        if n and _fast_numeric_ok(spec, kind, value):
+            return
         for i, item in enumerate(value):
             _check_scalar(spec, kind, item, f"{spec.name}[{i}]")
-    elif spec.kind.startswith("map"):
+    elif spec.is_map:
         if not isinstance(value, dict):
             raise MessageError("type", f"{spec.name} must be a map, got {type(value).__name__}")
         if len(value) > MAX_MAP:

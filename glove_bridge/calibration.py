@@ -31,6 +31,8 @@ VERSION = 1
 MIN_MOTION = 3.0 * DEG           # a joint must move this much in its pose to fit a scale
 RANGE_MARGIN = 15.0 * DEG
 
+_PIP_DIP = tuple((GLOVE_JOINT_INDEX[p], GLOVE_JOINT_INDEX[p.replace("_pip", "_dip")]) for p in GLOVE_COUPLED_JOINTS)
+
 NOMINAL_FIST_DEG: dict[str, float] = {
     **{f"{f}_mcp": 85.0 for f in FINGERS[1:]},
     **{f"{f}_dip": 70.0 for f in FINGERS[1:]},
@@ -67,17 +69,26 @@ class GloveCalibration:
         blob = json.dumps(self.content(), sort_keys=True, separators=(",", ":")).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """scale, offset, lo, hi as arrays in GLOVE_JOINTS order.
+
+        Built on first use and kept (apply runs every cycle); call
+        `invalidate()` after editing `joints` in place.
+        """
+        if getattr(self, "_arrays", None) is None:
+            table = np.array([(c.scale, c.offset, c.lo, c.hi) for c in (self.joints[n] for n in GLOVE_JOINTS)])
+            self._arrays = (table[:, 0], table[:, 1], table[:, 2], table[:, 3])
+        return self._arrays
+
+    def invalidate(self) -> None:
+        self._arrays = None
+
     def apply(self, raw_angles: np.ndarray, kin: KinematicsConfig) -> np.ndarray:
         """Model angles -> calibrated angles (rad), clipped to each joint's range and to +-pi."""
-        out = np.empty_like(raw_angles)
-        for i, name in enumerate(GLOVE_JOINTS):
-            c = self.joints[name]
-            out[i] = min(c.hi, max(c.lo, c.scale * raw_angles[i] + c.offset))
-        for pip in GLOVE_COUPLED_JOINTS:
-            i = GLOVE_JOINT_INDEX[pip]
-            dip = out[GLOVE_JOINT_INDEX[pip.replace("_pip", "_dip")]]
-            c = self.joints[pip]
-            out[i] = min(c.hi, max(c.lo, pip_from_dip(dip, kin)))
+        scale, offset, lo, hi = self.arrays()
+        out = np.clip(scale * raw_angles + offset, lo, hi)
+        for pip, dip in _PIP_DIP:
+            out[pip] = min(hi[pip], max(lo[pip], pip_from_dip(out[dip], kin)))
         return np.clip(out, -math.pi, math.pi)
 
     def save(self, path: str | Path) -> str:

@@ -99,14 +99,17 @@ class GloveBridge:
         self.out = Outputs()
         self.safe = True
         self._sw_us: list[float] = []
+        self._sw_cpu_us: list[float] = []
         node.extra_counters = lambda: {f"board_{k}": v for k, v in board.counters.items()}
         node.extra_stats = self._stats
 
     def _stats(self) -> dict[str, float]:
         if not self._sw_us:
             return {}
-        arr = np.asarray(self._sw_us[-2000:])
-        return {"software_p50_us": float(np.percentile(arr, 50)), "software_p99_us": float(np.percentile(arr, 99))}
+        wall, cpu = np.asarray(self._sw_us[-2000:]), np.asarray(self._sw_cpu_us[-2000:])
+        return {"software_p50_us": float(np.percentile(wall, 50)), "software_p99_us": float(np.percentile(wall, 99)),
+                "software_cpu_p50_us": float(np.percentile(cpu, 50)),
+                "software_cpu_p99_us": float(np.percentile(cpu, 99))}
 
     # servo zero ------------------------------------------------------------
     def learn_servo_zero(self) -> None:
@@ -126,21 +129,20 @@ class GloveBridge:
             self._cycle_failed(exc)
             return
         t_ns = time.time_ns()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         counts = words_to_counts(words)
         angles = self.calibration.apply(counts_to_joints(counts, self.cfg.kinematics), self.cfg.kinematics)
         self.pub_raw.put(GloveRaw(words=list(words), src_ns=t_ns))
         self.pub_joints.put(GloveJoints(angles=angles.tolist(), calib_hash=self.calib_hash, src_ns=t_ns))
         follow_ticks = self.follower.servo_ticks(angles)
         targets, torque, lra = self._outputs(follow_ticks, counts)
-        self._sw_us.append((time.perf_counter() - t0) * 1e6)
-        if len(self._sw_us) > 4000:
-            del self._sw_us[:2000]
+        software_s, software_cpu_s = time.perf_counter() - t0, time.thread_time() - c0
         try:
             self._write(targets, torque, lra)
         except DeviceError as exc:
             self._cycle_failed(exc)
             return
+        t1, c1 = time.perf_counter(), time.thread_time()
         if self.node.health == "degraded":
             log.warning("glove %s: board answering again", self.cfg.side)
         self.node.set_health("ok")
@@ -149,6 +151,12 @@ class GloveBridge:
                       for t, z, m in zip(targets, self.servo_zero_raw, measured, strict=True)]
         self.pub_servo.put(GloveServo(position=measured, target=target_rel, mode=list(self.modes),
                                       torque=list(torque), src_ns=t_ns))
+        # software time of the cycle, wall and CPU: everything but the bus transactions
+        self._sw_us.append((software_s + time.perf_counter() - t1) * 1e6)
+        self._sw_cpu_us.append((software_cpu_s + time.thread_time() - c1) * 1e6)
+        if len(self._sw_us) > 4000:
+            del self._sw_us[:2000]
+            del self._sw_cpu_us[:2000]
 
     def _cycle_failed(self, exc: DeviceError) -> None:
         self.node.counters["cycle_failures"] += 1

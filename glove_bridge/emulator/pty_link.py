@@ -167,12 +167,14 @@ class PtyDevice:
 
 
 def _sleep_precise(seconds: float) -> None:
-    """Sleep with sub-millisecond accuracy (coarse sleep, then a short spin)."""
-    end = time.perf_counter() + seconds
-    if seconds > 0.0004:
-        time.sleep(seconds - 0.0002)
-    while time.perf_counter() < end:
-        pass
+    """Sleep for the modelled line time.
+
+    A plain sleep overshoots by ~50-100 us here, which errs on the slow side
+    of the real line; spinning for precision would steal a core from the
+    bridge on a 2-core machine and distort its timing far more.
+    """
+    if seconds > 0:
+        time.sleep(seconds)
 
 
 def install_stop_signals(stop: threading.Event) -> None:
