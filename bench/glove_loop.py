@@ -115,7 +115,7 @@ def main() -> int:
     print(f"emulated board at 500000 baud, {args.seconds:.0f} s per approach, unthrottled")
     print(f"bridge cycle (read + models + 3 publishes + servo write): {ours['rate_hz']:.0f} Hz, "
           f"failed transactions {ours['failures']}")
-    print(f"  software share per cycle (decode + kinematics + calibration + cable following + 3 publishes):")
+    print("  software share per cycle (decode + kinematics + calibration + cable following + 3 publishes):")
     print(f"    CPU time  median {ours['cpu_p50_us']:.0f} us, p99 {ours['cpu_p99_us']:.0f} us")
     print(f"    wall time median {ours['sw_p50_us']:.0f} us, p99 {ours['sw_p99_us']:.0f} us "
           f"(includes preemption by the emulator and Zenoh threads on this 2-core machine)")

@@ -8,10 +8,10 @@ from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
 
 
 def _emulate_glove(args: argparse.Namespace) -> int:
+    from cdf_fabric.emulation.pty import LinkConfig
     from glove_bridge.emulator.firmware import FirmwareConfig
     from glove_bridge.emulator.main import GloveEmulatorConfig, run_glove_emulator
     from glove_bridge.emulator.operator_hand import OperatorHandConfig
-    from glove_bridge.emulator.pty_link import LinkConfig
 
     cfg = GloveEmulatorConfig(
         link=LinkConfig(link=args.link, baud=args.baud, drop_pct=args.drop_pct, corrupt_pct=args.corrupt_pct,

@@ -237,16 +237,3 @@ class BoardFirmware:
         if len(self.write_log) > 1000:
             del self.write_log[:500]
         return write_multiple_reply(address, len(values), self.cfg.slave)
-
-
-def corrupt(frame: bytes, rng: np.random.Generator) -> bytes:
-    """Flip one random bit of a frame (fault injection)."""
-    if not frame:
-        return frame
-    data = bytearray(frame)
-    i = int(rng.integers(len(data)))
-    data[i] ^= 1 << int(rng.integers(8))
-    return bytes(data)
-
-
-

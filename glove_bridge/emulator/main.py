@@ -8,10 +8,11 @@ import signal
 import sys
 from dataclasses import asdict, dataclass, field
 
+from cdf_fabric.emulation.pty import LinkConfig, PtyDevice, install_stop_signals
+
 from ..rtu import request_length
-from .firmware import BoardFirmware, FirmwareConfig, corrupt
+from .firmware import BoardFirmware, FirmwareConfig
 from .operator_hand import OperatorHand, OperatorHandConfig
-from .pty_link import LinkConfig, PtyDevice, install_stop_signals
 
 log = logging.getLogger(__name__)
 
@@ -40,7 +41,7 @@ def run_glove_emulator(cfg: GloveEmulatorConfig) -> int:
                 t, address, values = firmware.write_log[-1]
                 print(json.dumps({"t": round(t, 4), "write": address, "values": values}), flush=True)
             return reply
-    device = PtyDevice(cfg.link, respond, request_length, corrupt)
+    device = PtyDevice(cfg.link, respond, request_length)
     install_stop_signals(device.stop)
     sequence = list(cfg.pose_sequence)
     if sequence:

@@ -61,11 +61,11 @@ class PtyDevice:
 
     def __init__(self, cfg: LinkConfig, respond: Callable[[bytes, float], bytes | None],
                  frame_length: Callable[[bytes], int | None],
-                 corrupt: Callable[[bytes, np.random.Generator], bytes]):
+                 corrupt: Callable[[bytes, np.random.Generator], bytes] | None = None):
         self.cfg = cfg
         self.respond = respond
         self.frame_length = frame_length
-        self.corrupt = corrupt
+        self.corrupt = corrupt or flip_one_bit
         self.stop = threading.Event()
         self.counters = LinkCounters()
         self._rng = np.random.default_rng(cfg.seed)
@@ -180,3 +180,13 @@ def _sleep_precise(seconds: float) -> None:
 def install_stop_signals(stop: threading.Event) -> None:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
+
+
+def flip_one_bit(frame: bytes, rng: np.random.Generator) -> bytes:
+    """Flip one random bit of a frame (the corruption fault)."""
+    if not frame:
+        return frame
+    data = bytearray(frame)
+    i = int(rng.integers(len(data)))
+    data[i] ^= 1 << int(rng.integers(8))
+    return bytes(data)

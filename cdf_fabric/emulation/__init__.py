@@ -1,0 +1,1 @@
+"""Shared machinery of the device emulators (pseudo-terminal serving, fault injection)."""
