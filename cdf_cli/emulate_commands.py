@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import argparse
 
-from . import glove_commands
+from . import glove_commands, hand_commands
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("emulate", help="run an emulated device on a pseudo-terminal")
     emulate_sub = p.add_subparsers(dest="device", metavar="DEVICE", required=True)
     glove_commands.register_emulators(emulate_sub)
+    hand_commands.register_emulators(emulate_sub)

@@ -1,0 +1,49 @@
+"""`cdf emulate hand ry-h2|ry-h1 --link PATH`: the hand emulator process."""
+
+from __future__ import annotations
+
+import json
+import sys
+import threading
+import time
+from dataclasses import asdict, dataclass
+
+from cdf_fabric.emulation.pty import LinkConfig, PtyDevice, install_stop_signals
+
+from .hand import EmulatedHand, HandEmulatorConfig, frame_length
+
+
+@dataclass
+class HandEmulatorProcessConfig:
+    link: LinkConfig
+    hand: HandEmulatorConfig
+    report_s: float = 0.0     # print motor positions / currents as JSON every report_s (0 = never)
+
+
+def run_hand_emulator(cfg: HandEmulatorProcessConfig) -> int:
+    hand = EmulatedHand(cfg.hand)
+    lock = threading.Lock()
+
+    def respond(frame: bytes, now: float) -> bytes | None:
+        with lock:
+            return hand.handle(frame, now)
+
+    device = PtyDevice(cfg.link, respond, frame_length)
+    install_stop_signals(device.stop)
+    tty = device.open()
+    print(f"cdf emulate hand {cfg.hand.hand}: ready {cfg.link.link} -> {tty} at {cfg.link.baud} baud "
+          f"({cfg.hand.motors} motors, objects {cfg.hand.objects or 'none'})", flush=True)
+    reporter = None
+    if cfg.report_s > 0:
+        def report() -> None:
+            while not device.stop.wait(cfg.report_s):
+                with lock:
+                    hand.advance(device.now())
+                    snap = {m: [round(p, 1), round(c, 1), st] for m, (p, c, st) in hand.snapshot().items()}
+                print(json.dumps({"t": round(time.monotonic(), 3), "motors": snap}), flush=True)
+        reporter = threading.Thread(target=report, daemon=True)
+        reporter.start()
+    device.serve()
+    summary = {**asdict(device.counters), "requests": hand.requests, "ignored": hand.ignored}
+    print(f"cdf emulate hand: stopped {json.dumps(summary)}", file=sys.stderr, flush=True)
+    return 0

@@ -1,0 +1,129 @@
+"""Hand models: joint names and ranges, and the joint <-> motor-word maps.
+
+RY-H2 (6 motors, IDs 1..6): each joint is one motor, 0..4095 over its stroke.
+RY-H1 (15 motors, IDs 1..15, optional 16th): per finger swing, proximal,
+distal; swing and proximal form a differential pair
+    m1 = K (swing / 2 + prox),  m2 = K (-swing / 2 + prox),  K = 4095 / 90 per deg,
+distal = 4095 / 75 per deg; left hands swap m1 and m2; the 16th motor drives
+the thumb's second joint (0..110 deg, 4095 / 110).
+Shadow (simulation, 24 joints): no motors, joint targets only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from cdf_fabric.joints import FINGERS, RY_H1_JOINTS, RY_H1_JOINTS_16, RY_H2_JOINTS, SHADOW_JOINTS
+
+DEG = math.pi / 180.0
+COUNTS = 4095.0
+
+
+@dataclass(frozen=True)
+class HandModel:
+    """Joint names, joint ranges (rad) and motor IDs of one hand type."""
+
+    name: str
+    joints: tuple[str, ...]
+    lo: tuple[float, ...]
+    hi: tuple[float, ...]
+    motor_ids: tuple[int, ...]          # empty for simulation targets
+
+    @property
+    def has_motors(self) -> bool:
+        return bool(self.motor_ids)
+
+    def joints_to_motors(self, q: np.ndarray, side: str) -> np.ndarray:
+        raise NotImplementedError
+
+    def motors_to_joints(self, m: np.ndarray, side: str) -> np.ndarray:
+        raise NotImplementedError
+
+
+RY_H2_STROKE_DEG = (110.0, 30.0, 84.0, 90.0, 90.0, 88.0)
+
+
+class RyH2(HandModel):
+    def joints_to_motors(self, q: np.ndarray, side: str) -> np.ndarray:
+        stroke = np.asarray(self.hi)
+        return np.clip(np.rint(q / stroke * COUNTS), 0, COUNTS).astype(np.int64)
+
+    def motors_to_joints(self, m: np.ndarray, side: str) -> np.ndarray:
+        return np.asarray(m, dtype=float) / COUNTS * np.asarray(self.hi)
+
+
+K_PAIR = COUNTS / 90.0      # counts per degree, differential pair
+K_DISTAL = COUNTS / 75.0
+K_THUMB2 = COUNTS / 110.0
+
+
+class RyH1(HandModel):
+    def joints_to_motors(self, q: np.ndarray, side: str) -> np.ndarray:
+        deg = np.asarray(q, dtype=float) / DEG
+        out = np.zeros(len(self.joints))
+        for f in range(len(FINGERS)):
+            swing, prox, distal = deg[3 * f:3 * f + 3]
+            m1, m2 = K_PAIR * (swing / 2 + prox), K_PAIR * (-swing / 2 + prox)
+            if side == "left":
+                m1, m2 = m2, m1
+            out[3 * f:3 * f + 3] = (m1, m2, K_DISTAL * distal)
+        if len(self.joints) == 16:
+            out[15] = K_THUMB2 * deg[15]
+        return np.clip(np.rint(out), 0, COUNTS).astype(np.int64)
+
+    def motors_to_joints(self, m: np.ndarray, side: str) -> np.ndarray:
+        m = np.asarray(m, dtype=float)
+        out = np.zeros(len(self.joints))
+        for f in range(len(FINGERS)):
+            m1, m2, md = m[3 * f:3 * f + 3]
+            if side == "left":
+                m1, m2 = m2, m1
+            out[3 * f:3 * f + 3] = ((m1 - m2) / K_PAIR, (m1 + m2) / (2 * K_PAIR), md / K_DISTAL)
+        if len(self.joints) == 16:
+            out[15] = m[15] / K_THUMB2
+        return out * DEG
+
+
+class Shadow(HandModel):
+    pass
+
+
+def _rng(pairs) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    return tuple(a * DEG for a, _ in pairs), tuple(b * DEG for _, b in pairs)
+
+
+RY_H2 = RyH2("ry-h2", RY_H2_JOINTS, *_rng([(0.0, s) for s in RY_H2_STROKE_DEG]), tuple(range(1, 7)))
+_H1_RANGES = [(-20.0, 20.0), (0.0, 90.0), (0.0, 75.0)] * 5
+RY_H1 = RyH1("ry-h1", RY_H1_JOINTS, *_rng(_H1_RANGES), tuple(range(1, 16)))
+RY_H1_16 = RyH1("ry-h1", RY_H1_JOINTS_16, *_rng([*_H1_RANGES, (0.0, 110.0)]), tuple(range(1, 17)))
+
+_SHADOW_LIMITS_RAD = {
+    "WRJ2": (-0.524, 0.175), "WRJ1": (-0.698, 0.489),
+    "J4": (-0.349, 0.349), "J3": (-0.262, 1.571), "J2": (0.0, 1.571), "J1": (0.0, 1.571),
+    "LFJ5": (0.0, 0.785), "THJ5": (-1.047, 1.047), "THJ4": (0.0, 1.222), "THJ3": (-0.209, 0.209),
+    "THJ2": (-0.698, 0.698), "THJ1": (-0.262, 1.571),
+}
+
+
+def _shadow_limit(name: str) -> tuple[float, float]:
+    if name in _SHADOW_LIMITS_RAD:
+        return _SHADOW_LIMITS_RAD[name]
+    return _SHADOW_LIMITS_RAD[name[-2:]]
+
+
+SHADOW = Shadow("shadow-sim", SHADOW_JOINTS, tuple(_shadow_limit(n)[0] for n in SHADOW_JOINTS),
+                tuple(_shadow_limit(n)[1] for n in SHADOW_JOINTS), ())
+
+
+def hand_model(name: str, sixteen: bool = False) -> HandModel:
+    """The model of a hand type ("ry-h2", "ry-h1", "shadow-sim")."""
+    if name == "ry-h2":
+        return RY_H2
+    if name == "ry-h1":
+        return RY_H1_16 if sixteen else RY_H1
+    if name == "shadow-sim":
+        return SHADOW
+    raise ValueError(f"unknown hand type {name!r}; use ry-h2, ry-h1 or shadow-sim")

@@ -1,0 +1,243 @@
+"""`cdf hand ry-h2|ry-h1|shadow-sim --side left|right [--port PATH]`: the hand bridge node.
+
+Each cycle: take the newest glove/{side}/joints (if fresh), retarget, smooth
+(bounded velocity and acceleration, which also bounds the step per cycle),
+clamp to joint limits, command every motor, read every reply, publish
+hand/{side}/command, hand/{side}/state and hand/{side}/current.
+
+Safety: glove data older than `stale_s` (200 ms) -> hold the current
+position with `hold_current_limit`; invalid input never reaches here (the
+subscription drops it); a motor reporting a fault stops being driven (it is
+only read) and the fault is logged and counted until cleared.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cdf_fabric.errors import DeviceError
+from cdf_fabric.messages import GloveJoints, HandCommand, HandCurrent, HandState
+from cdf_fabric.node import Node, NodeIdentity, config_hash
+from cdf_fabric.pubsub import Latest
+from cdf_fabric.session import ZenohConfig
+from cdf_fabric.streams import GLOVE_JOINTS, HAND_COMMAND, HAND_CURRENT, HAND_STATE
+
+from .driver import DriverConfig, HandDriver, status_codes
+from .models import HandModel, hand_model
+from .retarget import load_retargeter
+from .ruiyan import FAULT_STATUSES, STATUS_TEXT, Status
+from .smoothing import SmoothingConfig, TargetSmoother
+from .transport import HandTransport, SerialConfig, SerialTransport
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class HandBridgeConfig:
+    """Settings of one hand bridge.
+
+    velocity: the 0xAA velocity word (0.001 stroke/s; the lab uses 3000).
+    current_limit / hold_current_limit: current limit words while following / holding.
+    current_unit_a: amperes per reply current count (sources say 0.001 or 0.01).
+    newton_per_amp: force estimate; default 1 N = 65 mA (paper); per motor override in force_scale.
+    velocity_unit: position counts/s per reply velocity count.
+    """
+
+    hand: str
+    side: str
+    port: str | None = None
+    baud: int = 460_800
+    rate_hz: float = 200.0
+    stale_s: float = 0.2
+    velocity: int = 3000
+    current_limit: int = 1000
+    hold_current_limit: int = 300
+    current_unit_a: float = 0.001
+    newton_per_amp: float = 1.0 / 0.065
+    velocity_unit: float = 10.0
+    sixteen_motors: bool = False
+    retarget_file: str | None = None
+    smoothing: SmoothingConfig = field(default_factory=SmoothingConfig)
+    force_scale: dict[int, float] = field(default_factory=dict)
+    clear_faults_on_start: bool = True
+
+
+class HandBridge:
+    """Glove joints in, hand commands out, hand state published; `step()` is one cycle."""
+
+    def __init__(self, cfg: HandBridgeConfig, node: Node, driver: HandDriver | None):
+        self.cfg = cfg
+        self.node = node
+        self.driver = driver
+        self.model: HandModel = hand_model(cfg.hand, cfg.sixteen_motors)
+        self.retarget = load_retargeter(self.model, cfg.side, cfg.retarget_file)
+        self.smoother = TargetSmoother(len(self.model.joints), cfg.smoothing)
+        self.glove = Latest()
+        node.subscribe(GLOVE_JOINTS.key(cfg.side), self.glove, spec=GLOVE_JOINTS)
+        self.pub_command = node.publisher(HAND_COMMAND)
+        self.pub_state = node.publisher(HAND_STATE)
+        self.pub_current = node.publisher(HAND_CURRENT)
+        n = len(self.model.joints)
+        self.measured = np.zeros(n)          # joint space (rad)
+        self.motor_position = np.zeros(n)
+        self.faulted: set[int] = set()
+        self.holding = True
+        self._last = time.perf_counter()
+        self._src_ns = 0
+        self.latency_us: list[float] = []
+        if driver is not None:
+            driver_counters = driver.counters
+            node.extra_counters = lambda: {**{f"bus_{k}": v for k, v in driver_counters.items()},
+                                           **{f"bus_{k}": v for k, v in driver.transport.counters().items()}}
+
+    def start(self) -> None:
+        """Read every motor once (and clear latched faults) so holding starts where the hand is."""
+        if self.driver is None:
+            return
+        if self.cfg.clear_faults_on_start:
+            self.driver.clear_fault(list(self.model.motor_ids))
+        n = len(self.model.joints)
+        replies = self.driver.cycle(np.zeros(n), self.cfg.velocity, np.zeros(n), np.zeros(n, dtype=bool))
+        self._absorb(replies)
+        self.smoother.reset(self.measured)
+
+    def _absorb(self, replies) -> list[int]:
+        for i, r in enumerate(replies):
+            if r is not None:
+                self.motor_position[i] = r.position
+        self.measured = self.model.motors_to_joints(self.motor_position, self.cfg.side)
+        return status_codes(replies)
+
+    def step(self) -> None:
+        now = time.perf_counter()
+        dt, self._last = now - self._last, now
+        stamped = self.glove.get(self.cfg.stale_s)
+        if stamped is None:
+            if not self.holding:
+                log.warning("%s %s: glove data stale (> %.0f ms): holding", self.cfg.hand, self.cfg.side,
+                            self.cfg.stale_s * 1000)
+                self.node.counters["stale_holds"] += 1
+            self.holding = True
+            target = self.smoother.position if self.smoother.position is not None else self.measured
+            self.smoother.reset(target)
+        else:
+            msg: GloveJoints = stamped.msg  # type: ignore[assignment]
+            self.holding = False
+            self._src_ns = msg.src_ns
+            raw_target = self.retarget(np.asarray(msg.angles))
+            target = self.smoother.step(raw_target, dt)
+        target = np.clip(target, self.model.lo, self.model.hi)
+        motors: list[int] = []
+        statuses = [0] * len(target)
+        currents = np.zeros(len(target))
+        if self.driver is not None:
+            words = self.model.joints_to_motors(target, self.cfg.side)
+            drive = np.array([m not in self.faulted for m in self.model.motor_ids])
+            limit = np.full(len(words), self.cfg.hold_current_limit if self.holding else self.cfg.current_limit)
+            t_send = time.time_ns()
+            try:
+                replies = self.driver.cycle(words, self.cfg.velocity, limit, drive)
+            except DeviceError as exc:
+                self.node.counters["bus_errors"] += 1
+                self.node.set_health("degraded")
+                log.warning("%s %s: %s", self.cfg.hand, self.cfg.side, exc)
+                return
+            if self._src_ns and not self.holding:
+                self.latency_us.append((t_send - self._src_ns) / 1000.0)
+                if len(self.latency_us) > 4000:
+                    del self.latency_us[:2000]
+            statuses = self._absorb(replies)
+            self._track_faults(statuses)
+            currents = np.array([r.current * self.cfg.current_unit_a if r is not None else 0.0 for r in replies])
+            pressure = [r.pressure if r is not None else 0 for r in replies]
+            velocity = np.array([r.velocity * self.cfg.velocity_unit if r is not None else 0.0 for r in replies])
+            motors = [int(w) for w in words]
+            joint_velocity = self.model.motors_to_joints(velocity, self.cfg.side)   # the maps are linear
+            self.node.set_health("degraded" if self.faulted or Status.NO_REPLY in statuses else "ok")
+        else:
+            self.measured = target
+            pressure = [0] * len(target)
+            joint_velocity = np.zeros(len(target))
+            self.node.set_health("ok")
+        src = self._src_ns or time.time_ns()
+        hand = self.cfg.hand
+        self.pub_command.put(HandCommand(hand=hand, target=target.tolist(), motor=motors, src_ns=src))
+        self.pub_state.put(HandState(hand=hand, position=np.clip(self.measured, -np.pi, np.pi).tolist(),
+                                     velocity=np.clip(joint_velocity, -100, 100).tolist(), status=statuses,
+                                     pressure=pressure, src_ns=src))
+        force = [c * self.cfg.newton_per_amp * self.cfg.force_scale.get(m, 1.0)
+                 for c, m in zip(currents, self.model.motor_ids or range(len(currents)), strict=False)]
+        self.pub_current.put(HandCurrent(hand=hand, current=np.clip(currents, -20, 20).tolist(),
+                                         force=np.clip(force, -500, 500).tolist(), src_ns=time.time_ns()))
+
+    def _track_faults(self, statuses: list[int]) -> None:
+        for motor, code in zip(self.model.motor_ids, statuses, strict=True):
+            if code in FAULT_STATUSES and motor not in self.faulted:
+                self.faulted.add(motor)
+                self.node.counters[f"fault_{STATUS_TEXT[code].replace(' ', '_').replace('-', '_')}"] += 1
+                log.error("%s %s motor %d: %s; no longer driven", self.cfg.hand, self.cfg.side, motor,
+                          STATUS_TEXT[code])
+            elif code == Status.OK and motor in self.faulted:
+                self.faulted.discard(motor)
+                log.warning("%s %s motor %d: fault cleared", self.cfg.hand, self.cfg.side, motor)
+
+    def stats(self) -> dict[str, float]:
+        if not self.latency_us:
+            return {}
+        arr = np.asarray(self.latency_us[-2000:])
+        return {"glove_to_command_p50_us": float(np.percentile(arr, 50)),
+                "glove_to_command_p99_us": float(np.percentile(arr, 99))}
+
+    def shutdown(self) -> None:
+        """Hold where the hand is with a low current limit (no motion on exit)."""
+        if self.driver is None:
+            return
+        n = len(self.model.joints)
+        try:
+            self.driver.cycle(self.motor_position, self.cfg.velocity, np.full(n, self.cfg.hold_current_limit),
+                              np.array([m not in self.faulted for m in self.model.motor_ids]))
+        except DeviceError as exc:
+            log.warning("final hold not sent: %s", exc)
+
+
+def make_transport(cfg: HandBridgeConfig) -> HandTransport | None:
+    if cfg.hand == "shadow-sim":
+        return None
+    if not cfg.port:
+        raise DeviceError(f"--port is required for {cfg.hand}")
+    if cfg.port.startswith("can:"):
+        from .transport import CanTransport
+
+        _, interface, channel = cfg.port.split(":", 2)
+        return CanTransport(interface, channel)
+    return SerialTransport(SerialConfig(cfg.port, cfg.baud))
+
+
+def run_hand_bridge(cfg: HandBridgeConfig, zenoh_cfg: ZenohConfig) -> int:
+    """Run the hand bridge until SIGINT/SIGTERM."""
+    transport = make_transport(cfg)
+    if transport is not None:
+        transport.open()
+    model = hand_model(cfg.hand, cfg.sixteen_motors)
+    driver = HandDriver(model.motor_ids, transport, DriverConfig(baud=cfg.baud)) if transport else None
+    digest = config_hash({k: v for k, v in cfg.__dict__.items() if k != "smoothing"})
+    try:
+        with Node(NodeIdentity("hand", cfg.side), zenoh_cfg, config_digest=digest) as node:
+            bridge = HandBridge(cfg, node, driver)
+            node.extra_stats = bridge.stats
+            bridge.start()
+            print(f"cdf hand {cfg.hand} {cfg.side}: running on {cfg.port or 'simulation'} "
+                  f"({len(model.joints)} joints)", flush=True)
+            try:
+                node.run_loop(cfg.rate_hz, bridge.step)
+            finally:
+                bridge.shutdown()
+    finally:
+        if transport is not None:
+            transport.close()
+    return 0
+

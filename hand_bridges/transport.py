@@ -1,0 +1,166 @@
+"""Transports of the Ruiyan protocol: RS485 over pyserial, CAN over python-can.
+
+Both move (can_id, 8 data bytes) pairs.  RS485 wraps them in 13-byte frames
+and resynchronises on the byte stream; CAN carries them natively (optional
+extra `can`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import serial
+
+from cdf_fabric.errors import DeviceError
+
+from .ruiyan import FrameScanner, frame
+
+DEFAULT_BAUD = 460_800
+
+
+class HandTransport:
+    """Sends and receives Ruiyan (can_id, data) pairs."""
+
+    name = "transport"
+
+    def open(self) -> None: ...
+
+    def close(self) -> None: ...
+
+    def send(self, frames: list[tuple[int, bytes]]) -> None:
+        raise NotImplementedError
+
+    def receive(self, timeout_s: float) -> list[tuple[int, bytes]]:
+        """Whatever complete frames arrive within timeout_s (may be empty)."""
+        raise NotImplementedError
+
+    def counters(self) -> dict[str, int]:
+        return {}
+
+
+@dataclass
+class SerialConfig:
+    port: str
+    baud: int = DEFAULT_BAUD
+
+
+class SerialTransport(HandTransport):
+    """RS485 through a USB adapter (or a pseudo-terminal)."""
+
+    name = "rs485"
+
+    def __init__(self, cfg: SerialConfig):
+        self.cfg = cfg
+        self.scanner = FrameScanner()
+        self._port: serial.SerialBase | None = None
+        self.port_errors = 0
+
+    def open(self) -> None:
+        try:
+            self._port = serial.serial_for_url(self.cfg.port, baudrate=self.cfg.baud, timeout=0, write_timeout=0.1,
+                                               exclusive=True)
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise DeviceError(f"cannot open hand port {self.cfg.port}: {exc}. Is the RS485 adapter plugged in, "
+                              "the path right, and the port readable by this user (dialout group)?") from exc
+        self.scanner = FrameScanner()
+
+    def close(self) -> None:
+        if self._port is not None:
+            try:
+                self._port.close()
+            except (serial.SerialException, OSError):
+                pass
+            self._port = None
+
+    def _require(self) -> serial.SerialBase:
+        if self._port is None:
+            self.open()
+        assert self._port is not None
+        return self._port
+
+    def send(self, frames: list[tuple[int, bytes]]) -> None:
+        port = self._require()
+        try:
+            if port.in_waiting:
+                self.scanner.feed(port.read(port.in_waiting))   # late replies from the last cycle: dropped
+                self.scanner.buffer.clear()
+            port.write(b"".join(frame(cid, data) for cid, data in frames))
+        except (serial.SerialException, OSError) as exc:
+            self.port_errors += 1
+            self.close()
+            raise DeviceError(f"hand port {self.cfg.port} failed: {exc}") from exc
+
+    def receive(self, timeout_s: float) -> list[tuple[int, bytes]]:
+        port = self._require()
+        deadline = time.perf_counter() + timeout_s
+        out: list[tuple[int, bytes]] = []
+        try:
+            while True:
+                waiting = port.in_waiting
+                if waiting:
+                    out += self.scanner.feed(port.read(waiting))
+                    return out
+                remaining = deadline - time.perf_counter()
+                if remaining <= 0:
+                    return out
+                port.timeout = min(remaining, 0.002)
+                first = port.read(1)
+                port.timeout = 0
+                if first:
+                    out += self.scanner.feed(first)
+                    return out
+        except (serial.SerialException, OSError) as exc:
+            self.port_errors += 1
+            self.close()
+            raise DeviceError(f"hand port {self.cfg.port} failed: {exc}") from exc
+
+    def counters(self) -> dict[str, int]:
+        return {"skipped_bytes": self.scanner.skipped, "bad_checksums": self.scanner.bad_checksums,
+                "port_errors": self.port_errors}
+
+
+class CanTransport(HandTransport):
+    """CAN (1 Mbit/s, 11-bit IDs) through python-can; `channel` like "can0" or a virtual channel."""
+
+    name = "can"
+
+    def __init__(self, interface: str, channel: str, bitrate: int = 1_000_000):
+        try:
+            import can  # noqa: F401
+        except ImportError as exc:
+            raise DeviceError("CAN transport needs python-can: pip install 'cdf-teleop[can]'") from exc
+        self.interface, self.channel, self.bitrate = interface, channel, bitrate
+        self._bus = None
+
+    def open(self) -> None:
+        import can
+
+        try:
+            self._bus = can.Bus(interface=self.interface, channel=self.channel, bitrate=self.bitrate)
+        except (can.CanError, OSError, ValueError) as exc:
+            raise DeviceError(f"cannot open CAN {self.interface}:{self.channel}: {exc}") from exc
+
+    def close(self) -> None:
+        if self._bus is not None:
+            self._bus.shutdown()
+            self._bus = None
+
+    def send(self, frames: list[tuple[int, bytes]]) -> None:
+        import can
+
+        if self._bus is None:
+            self.open()
+        for cid, data in frames:
+            self._bus.send(can.Message(arbitration_id=cid, data=data, is_extended_id=False))
+
+    def receive(self, timeout_s: float) -> list[tuple[int, bytes]]:
+        if self._bus is None:
+            self.open()
+        msg = self._bus.recv(timeout=timeout_s)
+        out = []
+        while msg is not None:
+            if len(msg.data) == 8 and not msg.is_extended_id:
+                out.append((msg.arbitration_id, bytes(msg.data)))
+            msg = self._bus.recv(timeout=0)
+        return out
