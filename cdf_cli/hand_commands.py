@@ -19,6 +19,11 @@ def _pairs(items: list[str], what: str, cast) -> dict:
     return out
 
 
+def _fault(value: str) -> tuple[int, float]:
+    code, _, after = value.partition("@")
+    return int(code), float(after or 0.0)
+
+
 def _emulate_hand(args: argparse.Namespace) -> int:
     from cdf_fabric.emulation.pty import LinkConfig
     from hand_bridges.emulator.hand import HandEmulatorConfig
@@ -29,7 +34,7 @@ def _emulate_hand(args: argparse.Namespace) -> int:
         link=LinkConfig(link=args.link, baud=args.baud, drop_pct=args.drop_pct, corrupt_pct=args.corrupt_pct,
                         delay_ms=args.delay_ms, seed=args.seed, gap_s=0.0005),
         hand=HandEmulatorConfig(hand=args.hand, motors=motors, objects=_pairs(args.object, "--object", float),
-                                faults=_pairs(args.fault, "--fault", int), silent_motors=tuple(args.silent_motor)),
+                                faults=_pairs(args.fault, "--fault", _fault), silent_motors=tuple(args.silent_motor)),
         report_s=args.report_s)
     return run_hand_emulator(cfg)
 
@@ -42,8 +47,9 @@ def register_emulators(emulate_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sixteen", action="store_true", help="RY-H1 with the optional 16th motor")
     p.add_argument("--object", action="append", default=[], metavar="FINGER:CLOSURE",
                    help="virtual object reached at CLOSURE (0..1 of the stroke), e.g. index:0.5 (repeatable)")
-    p.add_argument("--fault", action="append", default=[], metavar="MOTOR:STATUS",
-                   help="motor reports STATUS (e.g. 5 over-current, 8 stall) until cleared (repeatable)")
+    p.add_argument("--fault", action="append", default=[], metavar="MOTOR:STATUS[@S]",
+                   help="motor reports STATUS (e.g. 5 over-current, 8 stall) from S seconds on, until cleared "
+                        "(repeatable)")
     p.add_argument("--silent-motor", action="append", type=int, default=[], metavar="MOTOR",
                    help="motor that never replies (repeatable)")
     p.add_argument("--drop-pct", type=float, default=0.0, help="%% of frames left unanswered")

@@ -12,7 +12,7 @@ from .ruiyan import REPLY_ID_OFFSET, Instr, Reply, Status, control_payload, deco
 from .transport import HandTransport
 
 
-@dataclass
+@dataclass(frozen=True)
 class DriverConfig:
     """reply_timeout_s: wait for the last reply of a cycle beyond its line time."""
 

@@ -51,6 +51,7 @@ class MotorState:
     status: int = 0
     silent: bool = False
     block: float | None = None          # object contact position (counts)
+    controls: int = 0                   # 0xAA commands received
 
 
 @dataclass
@@ -64,7 +65,7 @@ class HandEmulatorConfig:
     free_current_ma: float = 5.0
     current_unit_a: float = 0.001
     newton_per_amp: float = 1.0 / 0.065
-    faults: dict[int, int] = field(default_factory=dict)      # motor -> status code, from start
+    faults: dict[int, tuple[int, float]] = field(default_factory=dict)  # motor -> (status code, after s)
     silent_motors: tuple[int, ...] = ()
 
 
@@ -83,8 +84,7 @@ class EmulatedHand:
             for m in FINGER_MOTORS[cfg.hand][finger]:
                 if m in self.motors:
                     self.motors[m].block = closure * POSITION_MAX
-        for m, code in cfg.faults.items():
-            self.motors[m].status = code
+        self._pending_faults = dict(cfg.faults)
         for m in cfg.silent_motors:
             self.motors[m].silent = True
         self._now = 0.0
@@ -92,6 +92,10 @@ class EmulatedHand:
         self.ignored = 0
 
     def advance(self, now: float) -> None:
+        for m, (code, after) in list(self._pending_faults.items()):
+            if now >= after:
+                self.motors[m].status = code
+                del self._pending_faults[m]
         dt = max(0.0, now - self._now)
         self._now = now
         if dt == 0:
@@ -140,6 +144,7 @@ class EmulatedHand:
         self.advance(now)
         instr = data[0]
         if instr == Instr.CONTROL:
+            s.controls += 1
             _, position, velocity, current_limit, _ = struct.unpack("<BHHHB", data)
             if s.status == Status.OK or s.status == Status.OVER_TEMPERATURE_WARNING:
                 s.target = float(min(POSITION_MAX, position))
@@ -150,9 +155,9 @@ class EmulatedHand:
             s.target = s.position
         return self.reply(motor, instr)
 
-    def snapshot(self) -> dict[int, tuple[float, float, int]]:
-        """(position, current counts, status) per motor, for tests and logs."""
-        return {m: (s.position, s.current, s.status) for m, s in self.motors.items()}
+    def snapshot(self) -> dict[int, tuple[float, float, int, int]]:
+        """(position, current counts, status, control commands received) per motor."""
+        return {m: (s.position, s.current, s.status, s.controls) for m, s in self.motors.items()}
 
 
 def positions(hand: EmulatedHand) -> np.ndarray:

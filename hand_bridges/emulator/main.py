@@ -39,7 +39,7 @@ def run_hand_emulator(cfg: HandEmulatorProcessConfig) -> int:
             while not device.stop.wait(cfg.report_s):
                 with lock:
                     hand.advance(device.now())
-                    snap = {m: [round(p, 1), round(c, 1), st] for m, (p, c, st) in hand.snapshot().items()}
+                    snap = {m: [round(p, 1), round(c, 1), st, n] for m, (p, c, st, n) in hand.snapshot().items()}
                 print(json.dumps({"t": round(time.monotonic(), 3), "motors": snap}), flush=True)
         reporter = threading.Thread(target=report, daemon=True)
         reporter.start()
