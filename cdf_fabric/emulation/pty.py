@@ -135,33 +135,48 @@ class PtyDevice:
                     buf += chunk
                     last_rx = time.monotonic()
             # cut every complete frame; anything else waits for the inter-frame gap
+            frames = []
             while buf:
                 n = self.frame_length(buf)
                 if n is None or len(buf) < n:
                     break
-                frame, buf = buf[:n], buf[n:]
-                self._answer(frame)
+                frames.append(buf[:n])
+                buf = buf[n:]
             if buf and time.monotonic() - last_rx >= self.cfg.gap_s:
-                frame, buf = buf, b""
-                self._answer(frame)
+                frames.append(buf)
+                buf = b""
+            if frames:
+                self._answer(frames)
 
-    def _answer(self, frame: bytes) -> None:
-        self.counters.frames += 1
-        wire = len(frame) * 10.0 / self.cfg.baud
-        reply = self.respond(frame, self.now())
-        if reply is None:
+    def _answer(self, frames: list[bytes]) -> None:
+        """Reply to requests that arrived together, after the line time of all of them and their replies.
+
+        One sleep for the whole batch: per-frame sleeps would add the OS's
+        sleep overshoot once per frame, which the real line does not have.
+        """
+        wire_bytes = 0
+        out = b""
+        for frame in frames:
+            self.counters.frames += 1
+            wire_bytes += len(frame)
+            reply = self.respond(frame, self.now())
+            if reply is None:
+                continue
+            if self.cfg.drop_pct and self._rng.uniform(0, 100) < self.cfg.drop_pct:
+                self.counters.dropped += 1
+                continue
+            if self.cfg.corrupt_pct and self._rng.uniform(0, 100) < self.cfg.corrupt_pct:
+                reply = self.corrupt(reply, self._rng)
+                self.counters.corrupted += 1
+            wire_bytes += len(reply)
+            out += reply
+            self.counters.replies += 1
+        if not out:
             return
-        if self.cfg.drop_pct and self._rng.uniform(0, 100) < self.cfg.drop_pct:
-            self.counters.dropped += 1
-            return
-        if self.cfg.corrupt_pct and self._rng.uniform(0, 100) < self.cfg.corrupt_pct:
-            reply = self.corrupt(reply, self._rng)
-            self.counters.corrupted += 1
-        wait = wire + self.cfg.processing_s + len(reply) * 10.0 / self.cfg.baud + self.cfg.delay_ms / 1000.0
+        wait = wire_bytes * 10.0 / self.cfg.baud + self.cfg.processing_s * len(frames) + self.cfg.delay_ms / 1000.0
         _sleep_precise(wait)
         try:
-            os.write(self._master, reply)
-            self.counters.replies += 1
+            os.write(self._master, out)
         except OSError as exc:
             log.debug("reply not written: %s", exc)
 
