@@ -8,7 +8,7 @@ import sys
 
 from cdf_fabric.errors import FabricError
 
-from . import emulate_commands, fabric_commands, glove_commands, hand_commands
+from . import emulate_commands, fabric_commands, glove_commands, hand_commands, haptics_commands
 
 # Each module exposes register(subparsers); its parsers set `func(args) -> int`.
 COMMAND_MODULES = [fabric_commands, emulate_commands]
@@ -23,6 +23,7 @@ def build_parser() -> argparse.ArgumentParser:
         module.register(sub)
     glove_commands.register_nodes(sub)
     hand_commands.register_nodes(sub)
+    haptics_commands.register(sub)
     calibrate = sub.add_parser("calibrate", help="guided calibration of a device")
     calibrate_sub = calibrate.add_subparsers(dest="device", metavar="DEVICE", required=True)
     glove_commands.register_calibration(calibrate_sub)

@@ -141,6 +141,7 @@ class HandBridge:
             t_send = time.time_ns()
             try:
                 replies = self.driver.cycle(words, self.cfg.velocity, limit, drive)
+                t_reply = time.time_ns()
             except DeviceError as exc:
                 self.node.counters["bus_errors"] += 1
                 self.node.set_health("degraded")
@@ -160,6 +161,7 @@ class HandBridge:
             self.node.set_health("degraded" if self.faulted or Status.NO_REPLY in statuses else "ok")
         else:
             self.measured = target
+            t_reply = time.time_ns()
             pressure = [0] * len(target)
             joint_velocity = np.zeros(len(target))
             self.node.set_health("ok")
@@ -172,7 +174,7 @@ class HandBridge:
         force = [c * self.cfg.newton_per_amp * self.cfg.force_scale.get(m, 1.0)
                  for c, m in zip(currents, self.model.motor_ids or range(len(currents)), strict=False)]
         self.pub_current.put(HandCurrent(hand=hand, current=np.clip(currents, -20, 20).tolist(),
-                                         force=np.clip(force, -500, 500).tolist(), src_ns=time.time_ns()))
+                                         force=np.clip(force, -500, 500).tolist(), src_ns=t_reply))
 
     def _track_faults(self, statuses: list[int]) -> None:
         for motor, code in zip(self.model.motor_ids, statuses, strict=True):

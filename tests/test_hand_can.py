@@ -48,7 +48,7 @@ def test_driver_over_virtual_can():
             time.sleep(0.01)
         assert all(r is not None for r in replies)
         assert replies[2].position == round(0.5 * 4095)         # blocked by the object
-        assert replies[2].current > 500 and replies[3].current < 10
+        assert replies[2].current > 150 and replies[3].current < 10
         assert abs(replies[3].position - 2000) <= 1
     finally:
         stop.set()

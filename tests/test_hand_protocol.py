@@ -156,14 +156,14 @@ def test_object_blocks_finger_and_current_rises_with_push():
     _control(hand, 3, 4095, 0.0)
     r = _control(hand, 3, 4095, 2.0)
     assert r.position == round(0.5 * 4095)
-    assert r.current > 600            # 2047 counts of push x 0.5 mA -> limited at 1000 counts
+    assert 190 < r.current < 220      # 2047 counts of push x 0.1 mA + 5 mA free current
     _control(hand, 3, round(0.5 * 4095) + 100, 2.1)     # a reply reports the state before its command
     small = _control(hand, 3, round(0.5 * 4095) + 100, 2.11)
-    assert small.current == pytest.approx(5 + 0.5 * 100, abs=1)    # 55 mA: below 1 N
+    assert small.current == pytest.approx(5 + 0.1 * 100, abs=1)    # 15 mA: below 1 N
     free = _control(hand, 4, 4095, 2.2)
     assert free.current <= 5
-    _control(hand, 3, 2400, 2.3, limit=200)
-    assert _control(hand, 3, 2400, 2.31, limit=200).current <= 200     # current limit respected
+    _control(hand, 3, 4095, 2.3, limit=100)
+    assert _control(hand, 3, 4095, 2.31, limit=100).current <= 100     # current limit respected
 
 
 def test_faults_and_clear():

@@ -61,7 +61,7 @@ class HandEmulatorConfig:
     hand: str = "ry-h2"
     motors: int = 6
     objects: dict[str, float] = field(default_factory=dict)
-    push_ma_per_count: float = 0.5      # contact current per count of commanded push
+    push_ma_per_count: float = 0.1      # contact current per count of commanded push (1 N = 650 counts)
     free_current_ma: float = 5.0
     current_unit_a: float = 0.001
     newton_per_amp: float = 1.0 / 0.065

@@ -1,0 +1,82 @@
+"""Table I of the paper as a policy with hysteresis.
+
+  force < 0.1 N          nothing
+  0.1 N <= force < 0.5   LRA waveform 1
+  0.5 N <= force < 1.0   LRA waveform 2
+  force >= 1.0 N         cable force feedback (servo locks the cable at its
+                         length at contact and adds tension, capped)
+A level is entered at its threshold and left only below
+threshold x (1 - hysteresis), so a force hovering at a threshold does not
+chatter.  Thresholds, waveforms (mode, gain) and tension are per rig /
+operator configuration.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cdf_fabric.messages import HapticsCommand
+
+LRA_OFF = (0xFF, 0xFF)
+FF_OFF, FF_FOLLOW, FF_LOCK = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    thresholds_n: tuple[float, float, float] = (0.1, 0.5, 1.0)
+    hysteresis: float = 0.15
+    waveform1: tuple[int, int] = (0x01, 0x36)    # (mode, gain): the lab's "vibrate"
+    waveform2: tuple[int, int] = (0x01, 0x7F)
+    force_lra: tuple[int, int] = LRA_OFF         # LRA during cable force feedback (Table I: none)
+    tension_gain: float = 1.0                    # N of cable tension per N above the force threshold
+    tension_cap_n: float = 3.0
+
+    def __post_init__(self) -> None:
+        t = self.thresholds_n
+        if not (0 < t[0] < t[1] < t[2]) or not 0 <= self.hysteresis < 1:
+            raise ValueError(f"thresholds must increase and hysteresis be in [0, 1): {t}, {self.hysteresis}")
+
+
+class LevelTracker:
+    """Table I level per finger, with hysteresis."""
+
+    def __init__(self, cfg: PolicyConfig = PolicyConfig()):
+        self.cfg = cfg
+        self.level = np.zeros(5, dtype=int)
+        self._up = np.asarray(cfg.thresholds_n)
+        self._down = self._up * (1.0 - cfg.hysteresis)
+
+    def update(self, force: np.ndarray) -> np.ndarray:
+        up = (force[:, None] >= self._up[None, :]).sum(axis=1)
+        down = (force[:, None] >= self._down[None, :]).sum(axis=1)
+        self.level = np.where(up > self.level, up, np.where(down < self.level, down, self.level))
+        return self.level.copy()
+
+    def reset(self) -> None:
+        self.level[:] = 0
+
+
+def command_for(levels: np.ndarray, force: np.ndarray, cfg: PolicyConfig) -> HapticsCommand:
+    """The haptics command for per-finger levels (not released)."""
+    lra = [LRA_OFF] * 6
+    ff_mode, tension = [], []
+    for i, level in enumerate(levels):
+        lra[i] = {0: LRA_OFF, 1: cfg.waveform1, 2: cfg.waveform2, 3: cfg.force_lra}[int(level)]
+        if level == 3:
+            ff_mode.append(FF_LOCK)
+            tension.append(float(min(cfg.tension_cap_n, max(0.0, cfg.tension_gain * (force[i] - cfg.thresholds_n[2])))))
+        else:
+            ff_mode.append(FF_FOLLOW)
+            tension.append(0.0)
+    return HapticsCommand(level=[int(x) for x in levels], lra_mode=[m for m, _ in lra], lra_gain=[g for _, g in lra],
+                          ff_mode=ff_mode, ff_tension=tension, force=[float(min(100.0, f)) for f in force],
+                          released=False, reason="")
+
+
+def released_command(reason: str, force: np.ndarray) -> HapticsCommand:
+    """Safe state: every LRA off, every servo off (torque off, cables relaxed)."""
+    return HapticsCommand(level=[0] * 5, lra_mode=[0xFF] * 6, lra_gain=[0xFF] * 6, ff_mode=[FF_OFF] * 5,
+                          ff_tension=[0.0] * 5, force=[float(min(100.0, max(0.0, f))) for f in force],
+                          released=True, reason=reason)

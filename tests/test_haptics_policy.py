@@ -1,0 +1,105 @@
+"""Force estimation, Table I policy with hysteresis, and every safety release rule (pure logic)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from haptics.force import ForceConfig, ForceEstimator
+from haptics.policy import FF_FOLLOW, FF_LOCK, LevelTracker, PolicyConfig, command_for, released_command
+from haptics.safety import SafetyConfig, SafetyMonitor
+
+
+def test_65_ma_is_one_newton_on_the_distal_motor():
+    est = ForceEstimator(ForceConfig(tau_s=0.0))
+    current = [0.0] * 15
+    current[5] = 0.065                      # RY-H1 index distal motor
+    assert est.update("ry-h1", current, 0.0)[1] == pytest.approx(1.0)
+    h2 = [0.0, 0.0, 0.0, 0.13, 0.0, 0.0]   # RY-H2 middle motor
+    assert ForceEstimator(ForceConfig(tau_s=0.0)).update("ry-h2", h2, 0.0)[2] == pytest.approx(2.0)
+    assert est.update("shadow-sim", [0.0] * 24, 0.0) is None
+
+
+def test_per_motor_calibration_override_and_filter():
+    cfg = ForceConfig(per_motor_amps_per_newton={"ry-h2": {2: 0.130}}, tau_s=0.008)
+    est = ForceEstimator(cfg)
+    est.update("ry-h2", [0.0] * 6, 0.0)
+    f = est.update("ry-h2", [0, 0, 0.13, 0, 0, 0], 0.008)   # one time constant later: 63 %
+    assert f[1] == pytest.approx(0.632, abs=0.01)
+
+
+@pytest.mark.parametrize("force, level", [(0.0, 0), (0.099, 0), (0.1, 1), (0.3, 1), (0.499, 1), (0.5, 2),
+                                          (0.99, 2), (1.0, 3), (5.0, 3)])
+def test_table_one_levels(force, level):
+    tracker = LevelTracker()
+    assert tracker.update(np.full(5, force))[0] == level
+
+
+def test_hysteresis_at_every_threshold():
+    for threshold, level in ((0.1, 1), (0.5, 2), (1.0, 3)):
+        tracker = LevelTracker(PolicyConfig(hysteresis=0.15))
+        tracker.update(np.full(5, threshold))
+        assert tracker.level[0] == level
+        for f in (threshold * 0.99, threshold * 0.9, threshold * 0.86):   # hovering just below: stays
+            assert tracker.update(np.full(5, f))[0] == level
+        assert tracker.update(np.full(5, threshold * 0.84))[0] == level - 1   # clearly below: leaves
+        assert tracker.update(np.full(5, threshold * 0.95))[0] == level - 1   # below threshold: not re-entered
+        assert tracker.update(np.full(5, threshold))[0] == level
+
+
+def test_commands_per_level():
+    cfg = PolicyConfig()
+    cmd = command_for(np.array([0, 1, 2, 3, 0]), np.array([0.0, 0.2, 0.7, 1.8, 0.0]), cfg)
+    assert (cmd.lra_mode[1], cmd.lra_gain[1]) == cfg.waveform1
+    assert (cmd.lra_mode[2], cmd.lra_gain[2]) == cfg.waveform2
+    assert cmd.lra_mode[0] == 0xFF and cmd.lra_mode[3] == 0xFF and cmd.lra_mode[5] == 0xFF   # none / force / palm
+    assert cmd.ff_mode == [FF_FOLLOW, FF_FOLLOW, FF_FOLLOW, FF_LOCK, FF_FOLLOW]
+    assert cmd.ff_tension[3] == pytest.approx(0.8)
+    capped = command_for(np.array([3] * 5), np.full(5, 9.0), cfg)
+    assert capped.ff_tension == [cfg.tension_cap_n] * 5
+    cmd.encode()   # valid on the wire
+    rel = released_command("manual", np.zeros(5))
+    assert rel.released and rel.ff_mode == [0] * 5 and rel.lra_mode == [0xFF] * 6
+    rel.encode()
+
+
+def test_release_force_cap_latches_until_quiet():
+    s = SafetyMonitor(SafetyConfig(force_cap_n=5.0, rearm_s=0.5))
+    s.on_force(np.zeros(5), 0.0)
+    assert s.on_force(np.array([0, 4.9, 0, 0, 0]), 1.0) is False and not s.released
+    assert s.on_force(np.array([0, 5.1, 0, 0, 0]), 1.1) is True and s.reason == "force_cap"
+    s.on_force(np.zeros(5), 1.2)
+    assert s.released, "still latched"
+    s.on_force(np.zeros(5), 1.8)
+    assert not s.released, "re-armed after 0.5 s quiet"
+
+
+def test_release_force_rate():
+    s = SafetyMonitor(SafetyConfig(max_rate_n_per_s=200.0))
+    s.on_force(np.zeros(5), 0.0)
+    assert not s.on_force(np.array([0, 1.0, 0, 0, 0]), 0.01)            # 100 N/s: plausible
+    assert s.on_force(np.array([0, 4.0, 0, 0, 0]), 0.02) and s.reason == "force_rate"   # 300 N/s
+
+
+def test_release_stale_hand_clears_with_fresh_data():
+    s = SafetyMonitor(SafetyConfig(stale_s=0.1))
+    assert s.on_stale(None) and s.reason == "stale_hand"
+    assert not s.on_stale(0.5)                   # already released: no second event
+    s.on_force(np.zeros(5), 1.0)
+    assert not s.released
+    assert not s.on_stale(0.05)
+    assert s.on_stale(0.15)
+
+
+def test_release_glove_degraded_and_manual():
+    s = SafetyMonitor()
+    assert s.on_glove_health("degraded") and s.reason == "glove_degraded"
+    s.on_glove_health("ok")
+    assert not s.released
+    assert s.manual()
+    s.on_glove_health("ok")
+    s.on_force(np.zeros(5), 10.0)
+    assert s.reason == "manual", "manual release holds until resume"
+    assert not s.on_stale(None), "other causes do not override manual"
+    s.resume()
+    assert not s.released
