@@ -27,7 +27,8 @@ class Rig:
         self.procs: list[subprocess.Popen] = []
         self.endpoint = f"tcp/127.0.0.1:{free_port()}"
 
-    def start(self, *args: str, ready: str = "", quiet: bool = True) -> subprocess.Popen:
+    def start(self, *args: str, ready: str = "", quiet: bool = True, drain: bool = True) -> subprocess.Popen:
+        """Start `cdf ARGS`; wait for `ready` on stdout; drain stdout unless the caller reads it."""
         proc = subprocess.Popen([sys.executable, "-m", "cdf_cli", *args], stdout=subprocess.PIPE,
                                 stderr=subprocess.DEVNULL if quiet else None, text=True, cwd=REPO)
         self.procs.append(proc)
@@ -39,7 +40,8 @@ class Rig:
                     break
                 if not line and proc.poll() is not None:
                     raise RuntimeError(f"{args} exited {proc.returncode}")
-        threading.Thread(target=lambda: [None for _ in proc.stdout], daemon=True).start()  # drain
+        if drain:
+            threading.Thread(target=lambda: [None for _ in proc.stdout], daemon=True).start()
         return proc
 
     def router(self) -> None:

@@ -35,7 +35,7 @@ def _emulate_hand(args: argparse.Namespace) -> int:
                         delay_ms=args.delay_ms, seed=args.seed, gap_s=0.0005),
         hand=HandEmulatorConfig(hand=args.hand, motors=motors, objects=_pairs(args.object, "--object", float),
                                 faults=_pairs(args.fault, "--fault", _fault), silent_motors=tuple(args.silent_motor)),
-        report_s=args.report_s)
+        report_s=args.report_s, trace_contact=args.trace_contact)
     return run_hand_emulator(cfg)
 
 
@@ -56,6 +56,8 @@ def register_emulators(emulate_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--corrupt-pct", type=float, default=0.0, help="%% of replies with one bit flipped")
     p.add_argument("--delay-ms", type=float, default=0.0, help="extra delay before every reply")
     p.add_argument("--report-s", type=float, default=0.0, help="print motor state as JSON every S seconds")
+    p.add_argument("--trace-contact", action="store_true",
+                   help="print a JSON line with the wall time at every contact onset and end")
     p.add_argument("--seed", type=int, default=1)
     p.set_defaults(func=_emulate_hand)
 

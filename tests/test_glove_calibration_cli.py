@@ -38,7 +38,6 @@ def test_guided_calibration_then_bridge_reports_hash(procs, router, tmp_path, zs
     assert calibration.joints["thumb_tm_split"].scale == pytest.approx(1.0, abs=0.05)
     assert json.loads(out.read_text())["side"] == "left"
 
-    emu.send_signal(signal.SIGUSR1)     # stays in spread (last pose); bridge now uses the file
     bridge = procs.cdf("glove", "--side", "left", "--port", link, "--connect", router, "--calibration", str(out))
     wait_for_line(bridge, "running")
     session = zsession(router)

@@ -6,6 +6,7 @@ import json
 import logging
 import signal
 import sys
+import time
 from dataclasses import asdict, dataclass, field
 
 from cdf_fabric.emulation.pty import LinkConfig, PtyDevice, install_stop_signals
@@ -24,7 +25,7 @@ class GloveEmulatorConfig:
     link: LinkConfig
     hand: OperatorHandConfig = field(default_factory=OperatorHandConfig)
     firmware: FirmwareConfig = field(default_factory=FirmwareConfig)
-    pose_sequence: tuple[str, ...] = ()   # SIGUSR1 steps through these poses (held static)
+    pose_sequence: tuple[str, ...] = ()   # SIGUSR1 steps through these poses (held static), wrapping
     trace_writes: bool = False            # print every FC 0x10 write as a JSON line on stdout
 
 
@@ -39,7 +40,8 @@ def run_glove_emulator(cfg: GloveEmulatorConfig) -> int:
             reply = firmware.handle(frame, now)
             if reply is not None and len(firmware.write_log) != before:
                 t, address, values = firmware.write_log[-1]
-                print(json.dumps({"t": round(t, 4), "write": address, "values": values}), flush=True)
+                print(json.dumps({"t": round(t, 4), "t_ns": time.time_ns(), "write": address, "values": values}),
+                      flush=True)
             return reply
     device = PtyDevice(cfg.link, respond, request_length)
     install_stop_signals(device.stop)
@@ -49,7 +51,7 @@ def run_glove_emulator(cfg: GloveEmulatorConfig) -> int:
 
         def next_pose(*_: object) -> None:
             current = sequence.index(hand.override) if hand.override in sequence else -1
-            hand.override = sequence[min(current + 1, len(sequence) - 1)]
+            hand.override = sequence[(current + 1) % len(sequence)]   # wraps: flat,fist repeats
             print(f"pose {hand.override}", flush=True)
 
         signal.signal(signal.SIGUSR1, next_pose)

@@ -15,6 +15,7 @@ counts are current_unit_a amperes (default 1 mA); reply velocity counts are
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -52,6 +53,7 @@ class MotorState:
     silent: bool = False
     block: float | None = None          # object contact position (counts)
     controls: int = 0                   # 0xAA commands received
+    touching: bool = False
 
 
 @dataclass
@@ -66,6 +68,7 @@ class HandEmulatorConfig:
     current_unit_a: float = 0.001
     newton_per_amp: float = 1.0 / 0.065
     faults: dict[int, tuple[int, float]] = field(default_factory=dict)  # motor -> (status code, after s)
+    on_contact: Callable[[int, bool], None] | None = None    # called at contact onset / end (motor, touching)
     silent_motors: tuple[int, ...] = ()
 
 
@@ -115,8 +118,16 @@ class EmulatedHand:
             if s.block is not None and s.position >= s.block - 0.5 and s.target > s.block:
                 push = s.target - s.block
             s.velocity = (s.position - before) / dt
+            touching = push > 0
+            if touching != s.touching:
+                s.touching = touching
+                if self.cfg.on_contact is not None:
+                    self.cfg.on_contact(self._motor_of(s), touching)
             current_ma = self.cfg.free_current_ma + self.cfg.push_ma_per_count * push
             s.current = min(s.current_limit, current_ma / unit_ma)
+
+    def _motor_of(self, state: MotorState) -> int:
+        return next(m for m, s in self.motors.items() if s is state)
 
     def force_n(self, motor: int) -> float:
         s = self.motors[motor]

@@ -18,9 +18,13 @@ class HandEmulatorProcessConfig:
     link: LinkConfig
     hand: HandEmulatorConfig
     report_s: float = 0.0     # print motor positions / currents as JSON every report_s (0 = never)
+    trace_contact: bool = False   # print {"contact": motor, "touching": bool, "t_ns": wall} at onset / end
 
 
 def run_hand_emulator(cfg: HandEmulatorProcessConfig) -> int:
+    if cfg.trace_contact:
+        cfg.hand.on_contact = lambda motor, touching: print(
+            json.dumps({"contact": motor, "touching": touching, "t_ns": time.time_ns()}), flush=True)
     hand = EmulatedHand(cfg.hand)
     lock = threading.Lock()
 
