@@ -8,7 +8,14 @@ import sys
 
 from cdf_fabric.errors import FabricError
 
-from . import emulate_commands, fabric_commands, glove_commands, hand_commands, haptics_commands
+from . import (
+    emulate_commands,
+    fabric_commands,
+    glove_commands,
+    hand_commands,
+    haptics_commands,
+    tracker_commands,
+)
 
 # Each module exposes register(subparsers); its parsers set `func(args) -> int`.
 COMMAND_MODULES = [fabric_commands, emulate_commands]
@@ -24,9 +31,11 @@ def build_parser() -> argparse.ArgumentParser:
     glove_commands.register_nodes(sub)
     hand_commands.register_nodes(sub)
     haptics_commands.register(sub)
+    tracker_commands.register_nodes(sub)
     calibrate = sub.add_parser("calibrate", help="guided calibration of a device")
     calibrate_sub = calibrate.add_subparsers(dest="device", metavar="DEVICE", required=True)
     glove_commands.register_calibration(calibrate_sub)
+    tracker_commands.register_calibration(calibrate_sub)
     return parser
 
 

@@ -1,0 +1,71 @@
+"""`cdf tracker` and `cdf calibrate tracker`."""
+
+from __future__ import annotations
+
+import argparse
+
+from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
+
+
+def _tracker(args: argparse.Namespace) -> int:
+    from arm_tracker.node import TrackerConfig, run_tracker
+    from arm_tracker.sources.emulated import DEFAULT_SERIALS
+
+    serials = {"left": args.left_serial or (DEFAULT_SERIALS[0] if args.source == "emulated" else ""),
+               "right": args.right_serial or (DEFAULT_SERIALS[1] if args.source == "emulated" else "")}
+    serials = {side: s for side, s in serials.items() if s}
+    if not serials:
+        raise SystemExit("cdf tracker: give --left-serial and/or --right-serial (the serial numbers of the trackers)")
+    calibration = {side: path for side, path in (("left", args.left_calibration), ("right", args.right_calibration))
+                   if path}
+    options = {"replay": args.replay, "dropout_every_s": args.dropout_every, "invalid_pct": args.invalid_pct}
+    cfg = TrackerConfig(source=args.source, rate_hz=args.rate, serials=serials, calibration_files=calibration,
+                        source_options=options)
+    return run_tracker(cfg, zenoh_config_from_args(args))
+
+
+def register_nodes(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("tracker", help="VIVE wrist trackers -> tracker/{side}/pose")
+    p.add_argument("--source", choices=("openvr", "survive", "emulated"), default="emulated")
+    p.add_argument("--left-serial", default=None, help="serial (OpenVR) or name (libsurvive) of the left tracker")
+    p.add_argument("--right-serial", default=None, help="serial or name of the right tracker")
+    p.add_argument("--left-calibration", default=None, metavar="FILE", help="from `cdf calibrate tracker`")
+    p.add_argument("--right-calibration", default=None, metavar="FILE")
+    p.add_argument("--rate", type=float, default=100.0, help="publish rate in Hz (default 100, >= 90)")
+    p.add_argument("--replay", default=None, metavar="FILE.jsonl", help="emulated: replay a recording")
+    p.add_argument("--dropout-every", type=float, default=0.0, metavar="S", help="emulated: lose tracking every S s")
+    p.add_argument("--invalid-pct", type=float, default=0.0, help="emulated: %% of garbage samples (NaN, zero quat)")
+    add_zenoh_args(p)
+    p.set_defaults(func=_tracker)
+
+
+def _calibrate_tracker(args: argparse.Namespace) -> int:
+    import json
+
+    import numpy as np
+
+    from arm_tracker.calibration import TrackerCalibration, residuals, solve_ax_yb
+    from arm_tracker.transforms import pose_matrix
+
+    pairs = json.loads(open(args.pairs).read())
+    base_wrist = [pose_matrix(p["robot"]["position"], p["robot"]["quat"]) for p in pairs]
+    world_tracker = [pose_matrix(p["tracker"]["position"], p["tracker"]["quat"]) for p in pairs]
+    x, y = solve_ax_yb(base_wrist, world_tracker)
+    rot, trans = residuals(x, y, base_wrist, world_tracker)
+    cal = TrackerCalibration(side=args.side, base_from_world=x, tracker_to_wrist=y, frame=args.frame)
+    out = args.out or f"tracker-{args.side}.calib.json"
+    digest = cal.save(out)
+    print(f"{len(pairs)} pairs; worst residual {rot:.3f} deg, {trans * 1000:.2f} mm")
+    print(f"calibration saved to {out} (hash {digest})")
+    np.set_printoptions(precision=4, suppress=True)
+    return 0
+
+
+def register_calibration(calibrate_sub: argparse._SubParsersAction) -> None:
+    p = calibrate_sub.add_parser("tracker", help="solve tracker world -> robot base and tracker -> wrist")
+    p.add_argument("--side", required=True, choices=("left", "right"))
+    p.add_argument("--pairs", required=True, metavar="FILE.json",
+                   help='list of {"tracker": {"position", "quat"}, "robot": {"position", "quat"}} (m, x y z w)')
+    p.add_argument("--frame", default="robot_base", help="name of the output frame (default robot_base)")
+    p.add_argument("--out", default=None, metavar="FILE")
+    p.set_defaults(func=_calibrate_tracker)
