@@ -109,6 +109,16 @@ class Recorder:
             for name, chunks in parts.items():
                 self.frames[name].append(np.concatenate(chunks))
 
+    def wait_for_streams(self, stop: threading.Event, timeout_s: float = 5.0, settle_s: float = 0.5) -> None:
+        """Before a scripted episode: wait for the first stream, then let the others arrive."""
+        deadline = time.monotonic() + timeout_s
+        while not stop.is_set() and time.monotonic() < deadline:
+            if any(cell.get() is not None for cell in self.latest.values()):
+                stop.wait(settle_s)
+                return
+            stop.wait(0.05)
+        print("cdf record: no stream seen yet; recording anyway", flush=True)
+
     def on_query(self, query: zenoh.Query) -> None:
         params = dict(p.partition("=")[::2] for p in str(query.parameters).replace("&", ";").split(";") if p)
         action = params.get("action", "status")
@@ -132,6 +142,7 @@ def run_recorder(cfg: RecorderConfig, zenoh_cfg: ZenohConfig) -> int:
             threading.Thread(target=_terminal, args=(rec, node), daemon=True).start()
             print("Enter: start / stop an episode; q + Enter: quit", flush=True)
         if cfg.duration_s is not None:
+            rec.wait_for_streams(node.stop)
             rec.start()
         loop = RateLoop(cfg.fps, node.stop)
         node.loop = loop
