@@ -14,6 +14,7 @@ from . import (
     glove_commands,
     hand_commands,
     haptics_commands,
+    monitor_commands,
     record_commands,
     tracker_commands,
 )
@@ -34,6 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     haptics_commands.register(sub)
     tracker_commands.register_nodes(sub)
     record_commands.register(sub)
+    monitor_commands.register(sub)
     calibrate = sub.add_parser("calibrate", help="guided calibration of a device")
     calibrate_sub = calibrate.add_subparsers(dest="device", metavar="DEVICE", required=True)
     glove_commands.register_calibration(calibrate_sub)

@@ -1,0 +1,30 @@
+"""`cdf monitor`."""
+
+from __future__ import annotations
+
+import argparse
+
+from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
+
+
+def _monitor(args: argparse.Namespace) -> int:
+    from rig_monitor.node import MonitorConfig, run_monitor
+
+    mode = "spawn" if args.spawn else "web" if args.web else "save"
+    cfg = MonitorConfig(mode=mode, save_path=args.save or "rig.rrd", web_port=args.port, grpc_port=args.grpc_port,
+                        duration_s=args.duration, max_hz=args.max_hz)
+    return run_monitor(cfg, zenoh_config_from_args(args))
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("monitor", help="live rerun view of every stream (viewer, web viewer or .rrd file)")
+    out = p.add_mutually_exclusive_group()
+    out.add_argument("--spawn", action="store_true", help="start a local rerun viewer (needs a display)")
+    out.add_argument("--web", action="store_true", help="serve a web viewer other machines can open")
+    out.add_argument("--save", default=None, metavar="FILE.rrd", help="write to an .rrd file (default rig.rrd)")
+    p.add_argument("--port", type=int, default=9090, help="web viewer port with --web (default 9090)")
+    p.add_argument("--grpc-port", type=int, default=9876, help="rerun data port with --web (default 9876)")
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds")
+    p.add_argument("--max-hz", type=float, default=60.0, help="log each stream at most this often (default 60)")
+    add_zenoh_args(p)
+    p.set_defaults(func=_monitor)

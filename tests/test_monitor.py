@@ -1,0 +1,45 @@
+"""`cdf monitor --save`: the .rrd read back with rerun.chunk.RrdReader."""
+
+from __future__ import annotations
+
+from collections import Counter
+
+from rerun.chunk import RrdReader
+
+from .conftest import wait_for_line
+from .glove_fixtures import start_glove_emulator
+from .test_hand_bridge_e2e import start_hand_emulator
+
+
+def test_monitor_rrd_has_every_stream_at_consistent_rates(procs, router, tmp_path):
+    _, glove_link = start_glove_emulator(procs, tmp_path)
+    _, hand_link = start_hand_emulator(procs, tmp_path, "ry-h2", "--object", "index:0.4")
+    nodes = [procs.cdf("glove", "--side", "left", "--port", glove_link, "--connect", router),
+             procs.cdf("hand", "ry-h2", "--side", "left", "--port", hand_link, "--connect", router),
+             procs.cdf("haptics", "--side", "left", "--connect", router),
+             procs.cdf("tracker", "--connect", router)]
+    for node in nodes:
+        wait_for_line(node, "running")
+    rrd = tmp_path / "rig.rrd"
+    monitor = procs.cdf("monitor", "--save", str(rrd), "--duration", "4", "--max-hz", "50", "--connect", router)
+    out, err = monitor.communicate(timeout=40)
+    assert monitor.returncode == 0, err
+    rows: Counter[str] = Counter()
+    static: set[str] = set()
+    for chunk in RrdReader(rrd).stream().collect().stream():
+        if chunk.is_static:
+            static.add(chunk.entity_path)
+        else:
+            rows[chunk.entity_path] += chunk.num_rows
+    expected = ["/left/glove/joints", "/left/hand/command", "/left/hand/state", "/left/hand/current",
+                "/left/hand/force", "/left/haptics/level", "/left/haptics/ff_mode", "/world/left/operator/index",
+                "/world/left/operator/thumb", "/world/left/wrist", "/world/right/wrist", "/log/status",
+                "/stats/rate/glove/left/joints", "/stats/latency_ms/hand/left/current"]
+    missing = [e for e in expected if rows[e] == 0]
+    assert not missing, f"missing entities: {missing}; have {sorted(rows)}"
+    assert "/left/glove/joints" in static, "series names are logged once, statically"
+    # 4 s at <= 50 Hz per stream (the glove publishes 250 Hz, the monitor decimates)
+    for entity in ("/left/glove/joints", "/left/hand/command", "/world/left/wrist"):
+        assert 120 <= rows[entity] <= 215, f"{entity}: {rows[entity]} rows"
+    assert 3 <= rows["/stats/rate/glove/left/joints"] <= 5
+    assert "dropped by the monitor 0" in out
