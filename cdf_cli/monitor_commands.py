@@ -12,7 +12,7 @@ def _monitor(args: argparse.Namespace) -> int:
 
     mode = "spawn" if args.spawn else "web" if args.web else "save"
     cfg = MonitorConfig(mode=mode, save_path=args.save or "rig.rrd", web_port=args.port, grpc_port=args.grpc_port,
-                        duration_s=args.duration, max_hz=args.max_hz)
+                        duration_s=args.duration, max_hz=args.max_hz, nice=args.nice)
     return run_monitor(cfg, zenoh_config_from_args(args))
 
 
@@ -25,6 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--port", type=int, default=9090, help="web viewer port with --web (default 9090)")
     p.add_argument("--grpc-port", type=int, default=9876, help="rerun data port with --web (default 9876)")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds")
-    p.add_argument("--max-hz", type=float, default=60.0, help="log each stream at most this often (default 60)")
+    p.add_argument("--max-hz", type=float, default=30.0, help="log each stream at most this often (default 30)")
+    p.add_argument("--nice", type=int, default=10, help="CPU niceness added to the monitor (default 10)")
     add_zenoh_args(p)
     p.set_defaults(func=_monitor)

@@ -9,6 +9,7 @@ status and logged as stats/monitor_dropped); nothing upstream waits.
 from __future__ import annotations
 
 import logging
+import os
 import threading
 import time
 from collections import deque
@@ -32,7 +33,8 @@ class MonitorConfig:
     grpc_port: int = 9876
     duration_s: float | None = None
     queue_size: int = 5000
-    max_hz: float = 60.0
+    max_hz: float = 30.0
+    nice: int = 10                  # lower the monitor's CPU priority so it yields to the rig
 
 
 class BoundedQueue:
@@ -74,6 +76,8 @@ def _open_sink(cfg: MonitorConfig) -> str:
 
 
 def run_monitor(cfg: MonitorConfig, zenoh_cfg: ZenohConfig) -> int:
+    if cfg.nice:
+        os.nice(cfg.nice)   # the rig's processes win every contended CPU slice; the monitor drops instead
     where = _open_sink(cfg)
     queue = BoundedQueue(cfg.queue_size)
     rig_logger = RigLogger(cfg.max_hz)
