@@ -9,6 +9,7 @@ import sys
 from cdf_fabric.errors import FabricError
 
 from . import (
+    demo_commands,
     emulate_commands,
     fabric_commands,
     glove_commands,
@@ -36,6 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     tracker_commands.register_nodes(sub)
     record_commands.register(sub)
     monitor_commands.register(sub)
+    demo_commands.register(sub)
     calibrate = sub.add_parser("calibrate", help="guided calibration of a device")
     calibrate_sub = calibrate.add_subparsers(dest="device", metavar="DEVICE", required=True)
     glove_commands.register_calibration(calibrate_sub)

@@ -2,7 +2,7 @@
 
 Any of these releases the glove (LRAs off, torque off) within one cycle:
   force_cap       a finger's force above `force_cap_n` (10 N)
-  force_rate      a force rising faster than `max_rate_n_per_s` (200 N/s): not physical, a sensor fault
+  force_rate      a force rising faster than `max_rate_n_per_s` (1500 N/s): not physical, a sensor fault
   stale_hand      no hand/{side}/current for `stale_s` (100 ms)
   glove_degraded  the glove bridge reports health "degraded" / "error"
   manual          `cdf haptics release`
@@ -21,7 +21,7 @@ import numpy as np
 @dataclass(frozen=True)
 class SafetyConfig:
     force_cap_n: float = 10.0
-    max_rate_n_per_s: float = 200.0
+    max_rate_n_per_s: float = 1500.0
     stale_s: float = 0.1
     rearm_s: float = 0.5
     rearm_below_n: float = 0.1

@@ -1,0 +1,30 @@
+"""`cdf demo`."""
+
+from __future__ import annotations
+
+import argparse
+
+from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from .launch.demo import DemoConfig, run_demo
+
+    zcfg = zenoh_config_from_args(args)
+    cfg = DemoConfig(duration_s=args.duration, hands=args.hands, web=args.web, web_port=args.port, save=args.save,
+                     record=args.record, summary_path=args.summary, zenoh=zcfg)
+    return run_demo(cfg)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("demo", help="the whole bimanual rig on emulated devices, in one command")
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds (default: Ctrl-C)")
+    p.add_argument("--hands", choices=("ry-h2", "ry-h1"), default="ry-h2")
+    out = p.add_mutually_exclusive_group()
+    out.add_argument("--web", action="store_true", help="serve the rerun web viewer (see --port)")
+    out.add_argument("--save", default=None, metavar="FILE.rrd", help="rerun recording (default: a temp file)")
+    p.add_argument("--port", type=int, default=9090, help="web viewer port with --web (default 9090)")
+    p.add_argument("--record", default=None, metavar="DIR", help="also record a LeRobot v3.0 episode to DIR")
+    p.add_argument("--summary", default=None, metavar="FILE.json", help="write the end summary as JSON")
+    add_zenoh_args(p, default_mode="router")
+    p.set_defaults(func=_demo)

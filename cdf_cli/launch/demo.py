@@ -1,0 +1,224 @@
+"""`cdf demo`: the whole bimanual rig on one machine, on emulated devices, in one command.
+
+Separate processes: a router, two glove emulators and bridges, two hand
+emulators (with virtual objects under the index and middle fingers) and
+bridges, the tracker on its emulated source, haptics for both sides, the
+monitor (.rrd file or web viewer) and optionally the recorder.  The scripted
+operators open, make a fist, pinch and grasp, so contact, both LRA waveforms
+and cable force feedback happen on both hands.  A live view prints rates,
+latencies, per-finger haptic state and drops; at the end a summary.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+import threading
+import time
+from collections import Counter, defaultdict
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cdf_fabric.pubsub import Subscription
+from cdf_fabric.session import ZenohConfig, open_session
+from cdf_fabric.streams import SIDES
+
+from .supervisor import ChildSpec, Supervisor, cdf_argv
+
+LEVEL_CHARS = ".12F"     # none, waveform 1, waveform 2, force feedback
+
+
+@dataclass
+class DemoConfig:
+    duration_s: float | None = None
+    hands: str = "ry-h2"
+    web: bool = False
+    web_port: int = 9090
+    save: str | None = None
+    record: str | None = None
+    summary_path: str | None = None
+    zenoh: ZenohConfig = field(default_factory=lambda: ZenohConfig(mode="router"))
+    live_period_s: float = 2.0
+
+
+def _client_endpoint(listen: str) -> str:
+    proto, _, rest = listen.partition("/")
+    host, _, port = rest.rpartition(":")
+    if host in ("0.0.0.0", "[::]", ""):
+        host = "127.0.0.1"
+    return f"{proto}/{host}:{port}"
+
+
+class Watcher:
+    """The demo's own view of the fabric: message counts, haptic levels, latencies, releases."""
+
+    def __init__(self, endpoint: str, namespace: str):
+        self.session = open_session(ZenohConfig(connect=[endpoint], namespace=namespace))
+        self.counts: Counter[str] = Counter()
+        self.window: Counter[str] = Counter()
+        self.levels: dict[str, list[int]] = {s: [0] * 5 for s in SIDES}
+        self.max_level: dict[str, list[int]] = {s: [0] * 5 for s in SIDES}
+        self.level_seen: dict[str, set[int]] = {s: set() for s in SIDES}
+        self.status: dict[str, object] = {}
+        self.releases: list[str] = []
+        self.latency_ms: dict[str, list[float]] = defaultdict(list)
+        self.lock = threading.Lock()
+        self.started = time.monotonic()
+        self.sub = Subscription(self.session, "**", self._on)
+
+    def _on(self, msg, key: str, recv_ns: int) -> None:
+        with self.lock:
+            self.counts[key] += 1
+            self.window[key] += 1
+            schema = msg.SCHEMA
+            side = key.split("/")[1]
+            if schema == "haptics.command" and side in self.levels:
+                self.levels[side] = list(msg.level)
+                self.max_level[side] = [max(a, b) for a, b in zip(self.max_level[side], msg.level, strict=True)]
+                self.level_seen[side].update(msg.level)
+            elif schema == "node.status":
+                self.status[msg.node] = msg
+            elif schema == "haptics.release":
+                self.releases.append(f"{side}: {msg.reason} ({msg.detail})")
+            elif schema == "hand.command":
+                self.latency_ms[f"glove->hand {side}"].append((recv_ns - msg.src_ns) / 1e6)
+            elif schema == "haptics.command":
+                self.latency_ms[f"hand->haptics {side}"].append((recv_ns - msg.src_ns) / 1e6)
+
+    def live(self, period_s: float, out) -> None:
+        with self.lock:
+            rates = {k: v / period_s for k, v in self.window.items()}
+            self.window.clear()
+            levels = {s: "".join(LEVEL_CHARS[v] for v in self.levels[s]) for s in SIDES}
+            drops = sum(getattr(st, "counters", {}).get("drops", 0) for st in self.status.values())
+        def r(key: str) -> str:
+            return f"{rates.get(key, 0.0):5.0f}"
+        out.write(f"rates Hz  glove L/R {r('glove/left/joints')}/{r('glove/right/joints')}  "
+                  f"hand L/R {r('hand/left/command')}/{r('hand/right/command')}  "
+                  f"tracker L/R {r('tracker/left/pose')}/{r('tracker/right/pose')}  "
+                  f"haptics L/R {r('haptics/left/command')}/{r('haptics/right/command')}\n")
+        lat = {k: (np.median(v[-200:]) if v else float("nan")) for k, v in self.latency_ms.items()}
+        lat_text = "  ".join(f"{k} {v:.1f} ms" for k, v in sorted(lat.items()))
+        out.write(f"haptics (thumb..pinky: . none, 1/2 waveform, F force)  left [{levels['left']}]  "
+                  f"right [{levels['right']}]  releases {len(self.releases)}  drops {drops}\n")
+        out.write(f"latency median  {lat_text}\n\n")
+        out.flush()
+
+    def close(self) -> None:
+        self.sub.close()
+        self.session.close()
+
+
+def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, rrd: str | None) -> list[ChildSpec]:
+    ns = ["--namespace", cfg.zenoh.namespace] if cfg.zenoh.namespace else []
+    zc = ["--connect", connect, *ns]
+    specs = [ChildSpec("router", cdf_argv("router", *[a for ep in listen for a in ("--listen", ep)], *ns),
+                       ready="listening")]
+    objects = ["--object", "index:0.4", "--object", "middle:0.45"]
+    for side in SIDES:
+        glove_link, hand_link = os.path.join(tmp, f"glove-{side}"), os.path.join(tmp, f"hand-{side}")
+        specs.append(ChildSpec(f"glove-emu-{side}", cdf_argv("emulate", "glove", "--link", glove_link,
+                                                             "--seed", "1" if side == "left" else "2"), ready="ready"))
+        specs.append(ChildSpec(f"hand-emu-{side}", cdf_argv("emulate", "hand", cfg.hands, "--link", hand_link,
+                                                            *objects), ready="ready"))
+        specs.append(ChildSpec(f"glove-{side}", cdf_argv("glove", "--side", side, "--port", glove_link, *zc),
+                               ready="running"))
+        specs.append(ChildSpec(f"hand-{side}", cdf_argv("hand", cfg.hands, "--side", side, "--port", hand_link, *zc),
+                               ready="running"))
+    specs.append(ChildSpec("tracker", cdf_argv("tracker", "--source", "emulated", *zc), ready="running"))
+    specs.append(ChildSpec("haptics", cdf_argv("haptics", "--side", "both", *zc), ready="running"))
+    if cfg.web:
+        specs.append(ChildSpec("monitor", cdf_argv("monitor", "--web", "--port", str(cfg.web_port), *zc),
+                               ready="cdf monitor"))
+    elif rrd:
+        specs.append(ChildSpec("monitor", cdf_argv("monitor", "--save", rrd, *zc), ready="cdf monitor"))
+    if cfg.record:
+        specs.append(ChildSpec("recorder", cdf_argv("record", "--out", cfg.record, "--hands", cfg.hands,
+                                                    "--task", "demo: reach, grasp, release", *zc), ready="ready"))
+    return specs
+
+
+def run_demo(cfg: DemoConfig, out=sys.stdout) -> int:
+    listen = cfg.zenoh.listen or ["tcp/127.0.0.1:7447"]
+    connect = _client_endpoint(listen[0])
+    rrd = None if cfg.web else (cfg.save or os.path.join(tempfile.gettempdir(), "cdf-demo.rrd"))
+    supervisor = Supervisor(out=out, quiet=True)
+    watcher: Watcher | None = None
+    started = time.monotonic()
+    interrupted = False
+    with tempfile.TemporaryDirectory(prefix="cdf-demo-") as tmp:
+        try:
+            for spec in build_children(cfg, tmp, listen, connect, rrd):
+                supervisor.start(spec)
+            out.write(f"cdf demo: {len(supervisor.children)} processes up; fabric at {connect}"
+                      f"{' namespace ' + cfg.zenoh.namespace if cfg.zenoh.namespace else ''}. "
+                      "Join with `cdf echo '**' --connect " + connect + "`. Ctrl-C stops.\n\n")
+            out.flush()
+            watcher = Watcher(connect, cfg.zenoh.namespace)
+            recording = False
+            if cfg.record:
+                recording = _recorder(connect, cfg.zenoh.namespace, "start")
+            end = None if cfg.duration_s is None else time.monotonic() + cfg.duration_s
+            while end is None or time.monotonic() < end:
+                time.sleep(min(cfg.live_period_s, max(0.05, (end or 1e18) - time.monotonic())))
+                watcher.live(cfg.live_period_s, out)
+            if recording:
+                _recorder(connect, cfg.zenoh.namespace, "stop")
+        except KeyboardInterrupt:
+            interrupted = True
+            out.write("\ncdf demo: Ctrl-C, stopping every process\n")
+        finally:
+            if watcher is not None:
+                watcher.close()
+            codes = supervisor.stop()
+    ran = time.monotonic() - started
+    return _summary(cfg, supervisor, watcher, codes, ran, rrd, interrupted, out)
+
+
+def _recorder(connect: str, namespace: str, action: str) -> bool:
+    session = open_session(ZenohConfig(connect=[connect], namespace=namespace))
+    try:
+        replies = list(session.get(f"recorder/control?action={action}", timeout=10))
+        return any(r.ok is not None for r in replies)
+    finally:
+        session.close()
+
+
+def _summary(cfg, supervisor, watcher, codes, ran, rrd, interrupted, out) -> int:
+    restarts = {c.spec.name: c.restarts for c in supervisor.children if c.restarts}
+    failed = {name: code for name, code in codes.items() if code not in (0, None)}
+    out.write(f"\n=== cdf demo summary ({ran:.0f} s, {cfg.hands}) ===\n")
+    out.write(f"processes: {len(codes)}; exit codes {'all 0' if not failed else failed}; "
+              f"restarts {restarts or 'none'}\n")
+    summary: dict = {"duration_s": ran, "hands": cfg.hands, "exit_codes": codes, "restarts": restarts,
+                     "rrd": rrd, "dataset": cfg.record}
+    if watcher is not None:
+        secs = max(time.monotonic() - watcher.started, 1e-3)
+        rates = {k: round(v / secs, 1) for k, v in sorted(watcher.counts.items()) if not k.endswith("/status")}
+        for key, rate in rates.items():
+            out.write(f"  {key:<26} {rate:8.1f} Hz\n")
+        for name, values in sorted(watcher.latency_ms.items()):
+            arr = np.asarray(values)
+            out.write(f"  latency {name:<20} median {np.median(arr):6.2f} ms  p99 {np.percentile(arr, 99):6.2f} ms\n")
+        for side in SIDES:
+            out.write(f"  haptics {side}: levels reached {sorted(watcher.level_seen[side])} "
+                      f"(max per finger {watcher.max_level[side]})\n")
+        out.write(f"  release events: {watcher.releases or 'none'}\n")
+        summary.update(rates=rates, levels_seen={s: sorted(v) for s, v in watcher.level_seen.items()},
+                       releases=watcher.releases,
+                       latency_ms={k: [float(np.median(v)), float(np.percentile(v, 99))]
+                                   for k, v in watcher.latency_ms.items()})
+    if rrd:
+        out.write(f"rerun recording: {rrd} (open with `rerun {rrd}`)\n")
+    if cfg.record:
+        out.write(f"dataset: {cfg.record} (LeRobot v3.0)\n")
+    if cfg.summary_path:
+        with open(cfg.summary_path, "w") as f:
+            json.dump(summary, f, indent=1, default=str)
+    out.flush()
+    if interrupted:
+        return 0 if not failed else 1
+    return 1 if failed else 0

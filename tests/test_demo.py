@@ -1,0 +1,41 @@
+"""`cdf demo --duration 10` headless: every stream flows, haptics fire on both sides, all processes exit 0."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from collections import Counter
+
+from rerun.chunk import RrdReader
+
+from .conftest import endpoint, free_port
+
+
+def test_demo_runs_the_whole_rig(tmp_path):
+    rrd, summary_file, dataset = tmp_path / "demo.rrd", tmp_path / "summary.json", tmp_path / "ds"
+    ep = endpoint(free_port())
+    run = subprocess.run([sys.executable, "-m", "cdf_cli", "demo", "--duration", "10", "--listen", ep,
+                          "--save", str(rrd), "--summary", str(summary_file), "--record", str(dataset)],
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    summary = json.loads(summary_file.read_text())
+    assert all(code == 0 for code in summary["exit_codes"].values()), summary["exit_codes"]
+    assert len(summary["exit_codes"]) == 13 and not summary["restarts"]   # 12 rig processes + recorder
+    rates = summary["rates"]
+    for side in ("left", "right"):
+        assert rates[f"glove/{side}/joints"] > 100
+        assert rates[f"hand/{side}/command"] > 80
+        assert rates[f"tracker/{side}/pose"] > 60
+        assert rates[f"haptics/{side}/command"] >= 45
+        assert {1, 2, 3} <= set(summary["levels_seen"][side]), f"{side} haptics: {summary['levels_seen'][side]}"
+    rows: Counter[str] = Counter()
+    for chunk in RrdReader(rrd).stream().collect().stream():
+        if not chunk.is_static:
+            rows[chunk.entity_path] += chunk.num_rows
+    for entity in ("/left/glove/joints", "/right/glove/joints", "/left/hand/force", "/right/hand/force",
+                   "/left/haptics/level", "/right/haptics/level", "/world/left/wrist", "/world/right/wrist"):
+        assert rows[entity] > 50, f"{entity}: {rows[entity]}"
+    info = json.loads((dataset / "meta" / "info.json").read_text())
+    assert info["total_episodes"] == 1 and info["total_frames"] > 150
+    assert "summary" in run.stdout and "haptics left: levels reached" in run.stdout
