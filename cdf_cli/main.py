@@ -15,6 +15,7 @@ from . import (
     glove_commands,
     hand_commands,
     haptics_commands,
+    launch_commands,
     monitor_commands,
     record_commands,
     tracker_commands,
@@ -38,6 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
     record_commands.register(sub)
     monitor_commands.register(sub)
     demo_commands.register(sub)
+    launch_commands.register(sub)
     calibrate = sub.add_parser("calibrate", help="guided calibration of a device")
     calibrate_sub = calibrate.add_subparsers(dest="device", metavar="DEVICE", required=True)
     glove_commands.register_calibration(calibrate_sub)

@@ -103,7 +103,8 @@ def wait_for_line(proc: subprocess.Popen, needle: str, timeout: float = 10.0) ->
         if needle in line:
             return line
     if proc.poll() is not None:
-        raise AssertionError(f"process exited {proc.returncode} before '{needle}': {proc.stderr.read()}")
+        err = proc.stderr.read() if proc.stderr else "".join(lines)
+        raise AssertionError(f"process exited {proc.returncode} before {needle!r}: {err}")
     raise AssertionError(f"no '{needle}' within {timeout} s; got {lines!r}")
 
 

@@ -1,0 +1,127 @@
+"""`cdf launch` rig files, and the docker compose rig run without Docker (same commands)."""
+
+from __future__ import annotations
+
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+import yaml
+
+from cdf_cli.launch.rig import host_children, load_rig
+from cdf_cli.main import build_parser
+
+from .conftest import endpoint, free_port, wait_for_line
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def doctor(ep: str, expect: list[str], duration: float = 2.0) -> subprocess.CompletedProcess:
+    args = [sys.executable, "-m", "cdf_cli", "doctor", "--connect", ep, "--duration", str(duration)]
+    for name in expect:
+        args += ["--expect", name]
+    return subprocess.run(args, capture_output=True, text=True, timeout=60)
+
+
+def wait_doctor(ep: str, expect: list[str], timeout: float = 25.0) -> subprocess.CompletedProcess:
+    deadline = time.monotonic() + timeout
+    while True:
+        result = doctor(ep, expect)
+        if result.returncode == 0 or time.monotonic() > deadline:
+            return result
+
+
+def test_example_rigs_parse_and_map_to_valid_commands():
+    parser = build_parser()
+    for rig_file, hosts in (("bimanual-ry-h2.toml", ("robot", "laptop")), ("emulated.toml", ("local",)),
+                            ("compose.toml", ("router", "glove-left", "hand-right", "monitor", "recorder"))):
+        rig = load_rig(REPO / "rigs" / rig_file)
+        for host in hosts:
+            for spec in host_children(rig, host):
+                parser.parse_args(spec.argv[3:])       # argv = python -m cdf_cli ...: must be a valid command
+
+
+def test_launch_supervises_restarts_and_stops_cleanly(tmp_path):
+    rig = (REPO / "rigs" / "emulated.toml").read_text().replace("/tmp/cdf-", str(tmp_path) + "/cdf-")
+    rig = rig.replace("/tmp/cdf-emulated.rrd", str(tmp_path / "m.rrd"))
+    rig_file = tmp_path / "rig.toml"
+    rig_file.write_text(rig)
+    ep = endpoint(free_port())
+    launch = subprocess.Popen([sys.executable, "-m", "cdf_cli", "launch", str(rig_file), "--host", "local",
+                               "--listen", ep, "--connect", ep], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                              text=True, cwd=REPO)
+    try:
+        wait_for_line(launch, "nodes running", timeout=60)
+        expect = ["router/both", "glove/left", "glove/right", "hand/left", "hand/right", "tracker/both",
+                  "haptics/both", "monitor/both"]
+        ok = wait_doctor(ep, expect)
+        assert ok.returncode == 0, ok.stdout
+        children = psutil.Process(launch.pid).children(recursive=True)
+        victim = next(p for p in children if "hand" in p.cmdline() and "left" in p.cmdline()
+                      and "emulate" not in p.cmdline())
+        victim.kill()                                      # a bridge crashes
+        wait_for_line(launch, "restarting", timeout=10)
+        again = wait_doctor(ep, ["hand/left"], timeout=20)
+        assert again.returncode == 0, "hand/left did not come back after its restart"
+        children = psutil.Process(launch.pid).children(recursive=True)
+        launch.send_signal(signal.SIGINT)
+        assert launch.wait(30) == 0
+        time.sleep(0.5)
+        assert not [p for p in children if p.is_running() and p.status() != psutil.STATUS_ZOMBIE], "orphans left"
+    finally:
+        if launch.poll() is None:
+            launch.kill()
+
+
+COMPOSE = REPO / "docker" / "compose.yaml"
+
+
+def test_compose_file_validates_with_docker_compose():
+    tool = shutil.which("docker-compose")
+    if tool is None:
+        pytest.skip("docker-compose not installed (Debian package docker-compose); CI installs it")
+    result = subprocess.run([tool, "-f", str(COMPOSE), "config", "-q"], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+
+
+def test_compose_services_run_the_same_commands_without_docker(tmp_path):
+    compose = yaml.safe_load(COMPOSE.read_text())
+    parser = build_parser()
+    ep = endpoint(free_port())
+    procs = []
+    expected = []
+    try:
+        order = sorted(compose["services"], key=lambda s: s != "router")
+        for name in order:
+            service = compose["services"][name]
+            command = list(service["command"])
+            parser.parse_args(command)                         # the CLI accepts the compose command as written
+            health = service["healthcheck"]["test"][2:]        # ["CMD", "cdf", ...]
+            parser.parse_args(health)
+            expected.append(health[health.index("--expect") + 1])
+            override = ["--listen", ep] if name == "router" else ["--connect", ep]
+            # the image copies the repository to /app; the recorder service works in its /data volume
+            command = [c.replace("/app/", str(REPO) + "/") for c in command]
+            cwd = tmp_path if service.get("working_dir") == "/data" else REPO
+            proc = subprocess.Popen([sys.executable, "-m", "cdf_cli", *command, *override], cwd=cwd,
+                                    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            procs.append(proc)
+            wait_for_line(proc, "nodes running", timeout=60)
+        # the compose health checks, pointed at the test's router
+        result = wait_doctor(ep, expected)
+        assert result.returncode == 0, result.stdout
+    finally:
+        for proc in reversed(procs):
+            proc.send_signal(signal.SIGINT)
+        for proc in procs:
+            try:
+                code = proc.wait(30)
+                assert code == 0, f"{proc.args[3:7]} exited {code}: {proc.stdout.read()[-2000:]}"
+            finally:
+                if proc.poll() is None:
+                    proc.kill()
