@@ -1,0 +1,126 @@
+"""Two hosts in network namespaces joined by a veth pair: laptop (glove side) and robot PC (router, hand).
+
+The addresses (10.231.0.0/24) exist only inside the two namespaces this test creates and deletes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import threading
+import time
+import uuid
+
+import pytest
+
+LAPTOP_IP, ROBOT_IP = "10.231.0.1", "10.231.0.2"
+
+
+def _ip(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(["ip", *args], capture_output=True, text=True, timeout=20)
+
+
+@pytest.fixture
+def two_hosts():
+    if os.geteuid() != 0 or shutil.which("ip") is None:
+        pytest.skip("needs root and iproute2 to create network namespaces")
+    tag = uuid.uuid4().hex[:6]
+    a, b = f"cdf-laptop-{tag}", f"cdf-robot-{tag}"
+    va, vb = f"cdfa{tag}", f"cdfb{tag}"
+    setup = [("netns", "add", a), ("netns", "add", b), ("link", "add", va, "type", "veth", "peer", "name", vb),
+             ("link", "set", va, "netns", a), ("link", "set", vb, "netns", b),
+             ("-n", a, "addr", "add", f"{LAPTOP_IP}/24", "dev", va), ("-n", b, "addr", "add", f"{ROBOT_IP}/24", "dev", vb),
+             ("-n", a, "link", "set", va, "up"), ("-n", b, "link", "set", vb, "up"),
+             ("-n", a, "link", "set", "lo", "up"), ("-n", b, "link", "set", "lo", "up")]
+    try:
+        for cmd in setup:
+            result = _ip(*cmd)
+            if result.returncode != 0:
+                pytest.skip(f"cannot create network namespaces here: ip {' '.join(cmd)}: {result.stderr.strip()}")
+        yield a, b, va
+    finally:
+        _ip("netns", "del", a)
+        _ip("netns", "del", b)
+
+
+class Lines:
+    def __init__(self, proc):
+        self.items: list[tuple[float, str]] = []
+        threading.Thread(target=self._read, args=(proc,), daemon=True).start()
+
+    def _read(self, proc):
+        for line in proc.stdout:
+            self.items.append((time.monotonic(), line))
+
+    def wait(self, needle: str, timeout: float = 20.0) -> None:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if any(needle in line for _, line in self.items):
+                return
+            time.sleep(0.05)
+        raise AssertionError(f"no {needle!r}: {[line for _, line in self.items[-5:]]}")
+
+
+def test_streams_cross_hosts_survive_a_link_cut_and_resume(two_hosts, tmp_path):
+    laptop, robot, laptop_dev = two_hosts
+    router_ep = f"tcp/{ROBOT_IP}:7447"
+    procs = []
+
+    def run(ns: str, *args: str) -> tuple[subprocess.Popen, Lines]:
+        proc = subprocess.Popen(["ip", "netns", "exec", ns, sys.executable, "-m", "cdf_cli", *args],
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        procs.append(proc)
+        return proc, Lines(proc)
+
+    try:
+        _, router = run(robot, "router", "--listen", router_ep)
+        router.wait("listening")
+        _, hand_emu = run(robot, "emulate", "hand", "ry-h2", "--link", str(tmp_path / "hand"))
+        _, glove_emu = run(laptop, "emulate", "glove", "--link", str(tmp_path / "glove"), "--pose", "fist",
+                           "--trace-writes")
+        hand_emu.wait("ready")
+        glove_emu.wait("ready")
+        _, hand = run(robot, "hand", "ry-h2", "--side", "left", "--port", str(tmp_path / "hand"), "--connect", router_ep)
+        _, glove = run(laptop, "glove", "--side", "left", "--port", str(tmp_path / "glove"), "--connect", router_ep)
+        _, haptics = run(laptop, "haptics", "--side", "left", "--connect", router_ep)
+        for lines in (hand, glove, haptics):
+            lines.wait("running")
+        _, echo = run(robot, "echo", "glove/left/joints", "--connect", router_ep)
+        _, status = run(robot, "echo", "hand/left/status", "--connect", router_ep)
+        time.sleep(3.0)
+        crossed = [t for t, line in echo.items if '"glove.joints"' in line]
+        assert len(crossed) > 300, "glove joints from the laptop must reach the robot PC"
+
+        t_down = time.monotonic()
+        assert _ip("-n", laptop, "link", "set", laptop_dev, "down").returncode == 0
+        time.sleep(2.0)
+        t_up = time.monotonic()
+        assert _ip("-n", laptop, "link", "set", laptop_dev, "up").returncode == 0
+        time.sleep(6.0)
+
+        assert all(p.poll() is None for p in procs), "a process died during the link cut"
+        after = [t for t, line in echo.items if t > t_up and '"glove.joints"' in line]
+        assert after and after[0] - t_up < 3.0, "streams must resume within 3 s, no restart"
+        during = [t for t, line in echo.items if t_down + 0.5 < t < t_up - 0.1 and '"glove.joints"' in line]
+        assert not during, "nothing can cross while the link is down"
+        holds = [json.loads(line)["msg"]["counters"].get("stale_holds", 0) for t, line in status.items
+                 if line.startswith("{")]
+        assert holds and holds[-1] >= 1, "the hand bridge must have held on stale glove data"
+        writes = [(t, json.loads(line)) for t, line in glove_emu.items if line.startswith('{"t"')]
+        torque_off = [t for t, d in writes if d["write"] == 0x0045 and d["values"][0::2] == [0] * 5 and
+                      t_down < t < t_up + 0.5]
+        lra_off = [t for t, d in writes if d["write"] == 0x00B0 and d["values"] == [0xFFFF] * 6 and
+                   t_down < t < t_up + 0.5]
+        assert torque_off and lra_off, "the glove must be made safe while haptics cannot reach it"
+        assert min(torque_off) - t_down < 1.0
+    finally:
+        for proc in reversed(procs):
+            proc.terminate()
+        for proc in procs:
+            try:
+                proc.wait(10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
