@@ -26,6 +26,7 @@ def _doctor(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    register_certs(sub)
     p = sub.add_parser("router", help="run a Zenoh router (Python session in router mode)")
     add_zenoh_args(p, default_mode="router")
     p.add_argument("--duration", type=float, default=None, help="exit after S seconds (default: run until Ctrl-C)")
@@ -44,3 +45,35 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="node that must be live, e.g. glove/left (repeatable); exit 1 if missing")
     add_zenoh_args(p)
     p.set_defaults(func=_doctor)
+
+
+def _certs(args: argparse.Namespace) -> int:
+    from cdf_fabric.security import ROLES, NodeCert, build_lab
+
+    nodes = []
+    for spec in args.node:
+        parts = spec.split(":")
+        if len(parts) < 2 or parts[1] not in ROLES:
+            raise SystemExit(f"cdf certs: --node {spec!r}: use NAME:ROLE[:DNS,..][:IP,..], ROLE one of {ROLES}")
+        dns = tuple(d for d in (parts[2].split(",") if len(parts) > 2 else ["localhost"]) if d)
+        ips = tuple(i for i in (parts[3].split(",") if len(parts) > 3 else ["127.0.0.1"]) if i)
+        nodes.append(NodeCert(parts[0], parts[1], dns, ips))
+    files = build_lab(args.out, nodes, args.listen or ["tls/0.0.0.0:7447"], args.connect or ["tls/localhost:7447"],
+                      args.namespace)
+    for name, path in files.items():
+        print(f"{name}: --config {path}")
+    print(f"CA: {args.out}/ca.pem (keep {args.out}/ca.key offline)")
+    return 0
+
+
+def register_certs(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("certs", help="make a lab CA, per-node certificates and TLS + access-control Zenoh configs")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--node", action="append", required=True, metavar="NAME:ROLE[:DNS,..][:IP,..]",
+                   help="a node and its role (router, glove, hand, observer); repeatable")
+    p.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
+                   help="router TLS endpoints (default tls/0.0.0.0:7447)")
+    p.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
+                   help="where clients reach the router, e.g. tls/robot-pc.lab:7447 (default tls/localhost:7447)")
+    p.add_argument("--namespace", default="", help="rig namespace the access rules apply under")
+    p.set_defaults(func=_certs)

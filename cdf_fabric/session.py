@@ -75,7 +75,9 @@ class ZenohConfig:
         try:
             conf.insert_json5("mode", json.dumps(self.mode))
             conf.insert_json5("scouting/multicast/enabled", json.dumps(self.multicast_scouting))
-            connect, listen = self.effective_connect(), self.effective_listen()
+            # with a config file its endpoints stand unless given explicitly; otherwise the defaults apply
+            connect = self.connect if self.config_file else self.effective_connect()
+            listen = self.listen if self.config_file else self.effective_listen()
             if connect or not self.config_file:
                 conf.insert_json5("connect/endpoints", json.dumps(connect))
             if listen or not self.config_file:
@@ -88,6 +90,8 @@ class ZenohConfig:
 
     def describe(self) -> str:
         parts = [f"mode={self.mode}"]
+        if self.config_file:
+            parts.append(f"config={self.config_file}")
         if self.effective_connect():
             parts.append("connect=" + ",".join(self.effective_connect()))
         if self.effective_listen():
