@@ -159,3 +159,29 @@ def test_replay_reproduces_recorded_commands(procs, router, tmp_path, zsession):
     dist = [np.min(np.max(np.abs(replayed - r), axis=1)) for r in recorded[10:]]
     assert np.degrees(np.median(dist)) < 2.0 and np.degrees(np.percentile(dist, 95)) < 6.0
 
+
+
+def test_lerobot_own_loader_reads_our_dataset(tmp_path):
+    """Runs LeRobot's LeRobotDataset on a dataset with the rig layout, when CDF_LEROBOT_PYTHON names a
+    Python that has it (scripts/check_lerobot.sh sets one up: ~6 GB, too heavy for every CI run)."""
+    import os
+
+    python = os.environ.get("CDF_LEROBOT_PYTHON")
+    if not python:
+        pytest.skip("set CDF_LEROBOT_PYTHON to a Python with lerobot-dataset (scripts/check_lerobot.sh)")
+    from episode_recorder.layout import features_of, layout
+
+    feats = features_of(layout("ry-h2", 6))
+    w = LeRobotWriter(tmp_path, 30, feats, robot_type="cdf-glove+ry-h2")
+    rng = np.random.default_rng(1)
+    for n, task in ((40, "stack cups"), (25, "transfer film roll")):
+        w.add_episode({f.name: rng.random((n, len(f.names))) for f in feats}, task)
+    code = ("from ledataset.datasets.lerobot_dataset import LeRobotDataset as D\n"
+            f"d = D('local/cdf', root={str(tmp_path)!r})\n"
+            "x = d[50]\n"
+            "print(len(d), d.meta.total_episodes, int(x['episode_index']), x['task'], tuple(x['action'].shape))\n")
+    run = subprocess.run([python, "-c", code], capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "HF_HUB_OFFLINE": "1"})
+    assert run.returncode == 0, run.stderr[-2000:]
+    # 65 frames, 2 episodes; frame 50 belongs to episode 1 with its task; action = 2 x 6 hand + 2 x 7 wrist
+    assert "65 2 1 transfer film roll (26,)" in run.stdout, run.stdout
