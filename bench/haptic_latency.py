@@ -59,7 +59,10 @@ def read_lines(proc, on_line) -> None:
     def run() -> None:
         for line in proc.stdout:
             if line.startswith("{"):
-                on_line(json.loads(line))
+                try:
+                    on_line(json.loads(line))
+                except json.JSONDecodeError:   # a line interleaved with another print: skip it
+                    continue
     threading.Thread(target=run, daemon=True).start()
 
 

@@ -84,8 +84,7 @@ class SideChannel:
             if self.safety.on_stale(age):
                 self._announce()
                 self._evaluate(self.estimator.force)
-            if self.current is None:
-                self._evaluate(self.estimator.force)
+            self._evaluate(self.estimator.force)     # also ends waveforms held past their minimum
             self._publish(self.current)
 
     def manual(self, release: bool, detail: str) -> str:
@@ -113,7 +112,8 @@ class SideChannel:
             self.levels.reset()
             cmd = released_command(self.safety.reason, force)
         else:
-            cmd = command_for(self.levels.update(force), force, self.cfg.policy)
+            levels = self.levels.update(force)
+            cmd = command_for(levels, force, self.cfg.policy, self.levels.lra_levels(time.monotonic()))
         if self.current is None or _content(cmd) != _content(self.current):
             self.current = cmd
             self._publish(cmd)

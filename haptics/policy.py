@@ -32,6 +32,7 @@ class PolicyConfig:
     force_lra: tuple[int, int] = LRA_OFF         # LRA during cable force feedback (Table I: none)
     tension_gain: float = 1.0                    # N of cable tension per N above the force threshold
     tension_cap_n: float = 3.0
+    min_waveform_s: float = 0.06                 # a waveform, once started, plays at least this long
 
     def __post_init__(self) -> None:
         t = self.thresholds_n
@@ -40,13 +41,35 @@ class PolicyConfig:
 
 
 class LevelTracker:
-    """Table I level per finger, with hysteresis."""
+    """Table I level per finger, with hysteresis.
+
+    A fast press crosses 0.1-1 N in a few milliseconds; so that the operator
+    still feels the contact (and a glove polled at its own pace still sees
+    it), a waveform that started keeps playing for `min_waveform_s` even when
+    the level has already moved on to cable force feedback.
+    """
 
     def __init__(self, cfg: PolicyConfig = PolicyConfig()):
         self.cfg = cfg
         self.level = np.zeros(5, dtype=int)
         self._up = np.asarray(cfg.thresholds_n)
         self._down = self._up * (1.0 - cfg.hysteresis)
+        self.held_wave = np.zeros(5, dtype=int)       # 1 or 2 while a waveform is being held
+        self.hold_until = np.zeros(5)
+
+    def lra_levels(self, now: float) -> np.ndarray:
+        """The waveform to play per finger (0 none, 1, 2), holding started waveforms for min_waveform_s."""
+        out = np.where((self.level == 1) | (self.level == 2), self.level, 0)
+        for i in range(5):
+            if out[i]:
+                if self.held_wave[i] != out[i]:
+                    self.held_wave[i] = out[i]
+                    self.hold_until[i] = now + self.cfg.min_waveform_s
+            elif self.held_wave[i] and now < self.hold_until[i] and self.level[i] == 3:
+                out[i] = self.held_wave[i]
+            else:
+                self.held_wave[i] = 0
+        return out
 
     def update(self, force: np.ndarray) -> np.ndarray:
         up = (force[:, None] >= self._up[None, :]).sum(axis=1)
@@ -56,14 +79,18 @@ class LevelTracker:
 
     def reset(self) -> None:
         self.level[:] = 0
+        self.held_wave[:] = 0
 
 
-def command_for(levels: np.ndarray, force: np.ndarray, cfg: PolicyConfig) -> HapticsCommand:
-    """The haptics command for per-finger levels (not released)."""
+def command_for(levels: np.ndarray, force: np.ndarray, cfg: PolicyConfig,
+                waves: np.ndarray | None = None) -> HapticsCommand:
+    """The haptics command for per-finger levels (not released); `waves` overrides the LRA per finger."""
     lra = [LRA_OFF] * 6
     ff_mode, tension = [], []
     for i, level in enumerate(levels):
         lra[i] = {0: LRA_OFF, 1: cfg.waveform1, 2: cfg.waveform2, 3: cfg.force_lra}[int(level)]
+        if waves is not None and waves[i]:
+            lra[i] = cfg.waveform1 if waves[i] == 1 else cfg.waveform2
         if level == 3:
             ff_mode.append(FF_LOCK)
             tension.append(float(min(cfg.tension_cap_n, max(0.0, cfg.tension_gain * (force[i] - cfg.thresholds_n[2])))))

@@ -103,3 +103,16 @@ def test_release_glove_degraded_and_manual():
     assert not s.on_stale(None), "other causes do not override manual"
     s.resume()
     assert not s.released
+
+
+def test_fast_press_still_plays_a_waveform_for_its_minimum_time():
+    cfg = PolicyConfig(min_waveform_s=0.06)
+    tracker = LevelTracker(cfg)
+    tracker.update(np.array([0, 0.3, 0, 0, 0]))
+    assert tracker.lra_levels(10.0)[1] == 1
+    tracker.update(np.array([0, 2.0, 0, 0, 0]))              # 5 ms later: already past 1 N
+    waves = tracker.lra_levels(10.005)
+    assert waves[1] == 1, "waveform held through the jump to force feedback"
+    cmd = command_for(tracker.level, np.array([0, 2.0, 0, 0, 0]), cfg, waves)
+    assert cmd.ff_mode[1] == FF_LOCK and (cmd.lra_mode[1], cmd.lra_gain[1]) == cfg.waveform1
+    assert tracker.lra_levels(10.07)[1] == 0, "then Table I: no vibration during cable force feedback"
