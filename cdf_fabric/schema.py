@@ -257,6 +257,16 @@ def _check_field(spec: FieldSpec, value: Any, data: dict[str, Any]) -> None:
         _check_scalar(spec, spec.kind, value, spec.name)
 
 
+_EXPECTED_KEYS: dict[type, frozenset[str]] = {}
+
+
+def _expected_keys(cls: type[Message]) -> frozenset[str]:
+    keys = _EXPECTED_KEYS.get(cls)
+    if keys is None:
+        keys = _EXPECTED_KEYS[cls] = frozenset(HEADER_NAMES) | {f.name for f in cls.FIELDS}
+    return keys
+
+
 def validate_dict(cls: type[Message], data: Any) -> None:
     """Validate a decoded payload dict against `cls`; raise MessageError."""
     if not isinstance(data, dict):
@@ -264,15 +274,17 @@ def validate_dict(cls: type[Message], data: Any) -> None:
     version = data.get("v")
     if version != cls.VERSION or isinstance(version, bool):
         raise MessageError("version", f"{cls.SCHEMA} version {version!r}, this build speaks {cls.VERSION}")
-    expected = set(HEADER_NAMES) | {f.name for f in cls.FIELDS}
-    missing = expected - data.keys()
-    if missing:
-        raise MessageError("missing_field", f"{cls.SCHEMA} lacks {sorted(missing)}")
-    unknown = data.keys() - expected
-    if unknown:
+    expected = _expected_keys(cls)
+    if data.keys() != expected:
+        missing = expected - data.keys()
+        if missing:
+            raise MessageError("missing_field", f"{cls.SCHEMA} lacks {sorted(missing)}")
+        unknown = data.keys() - expected
         raise MessageError("unknown_field", f"{cls.SCHEMA} has unexpected {sorted(map(str, unknown))}")
     for spec in HEADER_FIELDS[1:]:
-        _check_field(spec, data[spec.name], data)
+        value = data[spec.name]
+        if type(value) is not int or not 0 <= value <= spec.hi:   # fast path; the checker names the problem
+            _check_field(spec, value, data)
     for spec in cls.FIELDS:
         _check_field(spec, data[spec.name], data)
 
