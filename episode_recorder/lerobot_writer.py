@@ -1,10 +1,14 @@
 """LeRobot v3.0 dataset writer (layout of shared/reference/lerobot-v3.md).
 
-All episodes live in data/chunk-000/file-000.parquet and
-meta/episodes/chunk-000/file-000.parquet.  Each finished episode rewrites
-those files to a temporary name and renames it into place, and the JSON
-metadata is written the same way, so a crash at any moment leaves the
-previous, complete dataset on disk: earlier episodes are never lost.
+Frames go to data/chunk-000/file-NNN.parquet; a new file starts when the
+current one would pass `data_files_size_in_mb` (100 MB, as LeRobot's writer
+does), so appending an episode rewrites at most one data file.  Episode
+metadata lives in meta/episodes/chunk-000/file-000.parquet.  Each finished
+episode writes files to a temporary name and renames them into place, and the
+JSON metadata the same way, so a crash at any moment leaves the previous,
+complete dataset on disk: earlier episodes are never lost.  Dataset-wide
+stats are aggregated from the per-episode stats (count-weighted means and
+quantiles, pooled variance), so nothing is re-read.
 Episodes that ended early (Ctrl-C, a vanished stream) are kept and listed
 as partial in meta/cdf_episodes.json, a sidecar the LeRobot loader ignores.
 """
@@ -24,7 +28,11 @@ from cdf_fabric.errors import ConfigError
 
 CODEBASE_VERSION = "v3.0"
 BOOKKEEPING = ("timestamp", "frame_index", "episode_index", "index", "task_index")
-DATA_FILE = "data/chunk-000/file-000.parquet"
+DATA_FILE = "data/chunk-000/file-000.parquet"     # the first data file
+
+
+def data_file(index: int) -> str:
+    return f"data/chunk-000/file-{index:03d}.parquet"
 EPISODES_FILE = "meta/episodes/chunk-000/file-000.parquet"
 QUANTILES = (("q01", 0.01), ("q10", 0.10), ("q50", 0.50), ("q90", 0.90), ("q99", 0.99))
 
@@ -68,18 +76,37 @@ def _stats(values: np.ndarray) -> dict[str, list]:
     return out
 
 
+def aggregate(per_episode: list[dict[str, list]]) -> dict[str, list]:
+    """Dataset stats from per-episode stats: count-weighted means and quantiles, pooled variance."""
+    counts = np.array([e["count"][0] for e in per_episode], dtype=np.float64)
+    total = counts.sum()
+    w = counts[:, None] / total
+    means = np.array([e["mean"] for e in per_episode], dtype=np.float64)
+    mean = (w * means).sum(axis=0)
+    var = (w * (np.array([e["std"] for e in per_episode], dtype=np.float64) ** 2 + (means - mean) ** 2)).sum(axis=0)
+    out = {"min": np.min([e["min"] for e in per_episode], axis=0).tolist(),
+           "max": np.max([e["max"] for e in per_episode], axis=0).tolist(),
+           "mean": mean.tolist(), "std": np.sqrt(var).tolist(), "count": [int(total)]}
+    for name, _ in QUANTILES:
+        out[name] = (w * np.array([e[name] for e in per_episode], dtype=np.float64)).sum(axis=0).tolist()
+    return out
+
+
 class LeRobotWriter:
     """Appends episodes to a LeRobot v3.0 dataset directory (created or resumed)."""
 
-    def __init__(self, root: str | Path, fps: int, features: list[Feature], robot_type: str | None = None):
+    def __init__(self, root: str | Path, fps: int, features: list[Feature], robot_type: str | None = None,
+                 data_files_size_in_mb: float = 100.0):
         self.root = Path(root)
         self.fps = fps
         self.features = features
         self.robot_type = robot_type
+        self.file_limit_bytes = data_files_size_in_mb * 1024 * 1024
         self.episodes: list[dict] = []
         self.tasks: list[str] = []
         self.sidecar: list[dict] = []
-        self.data: pa.Table | None = None
+        self.data: pa.Table | None = None     # the current (last) data file
+        self.file_index = 0
         if (self.root / "meta" / "info.json").exists():
             self._resume()
 
@@ -110,8 +137,9 @@ class LeRobotWriter:
         if info.get("features") != self.info_features():
             raise ConfigError(f"{self.root} holds a dataset with other features (another rig / hand type); "
                               "use a new --out")
-        self.data = pq.read_table(self.root / DATA_FILE)
         self.episodes = pq.read_table(self.root / EPISODES_FILE).to_pylist()
+        self.file_index = max((e["data/file_index"] for e in self.episodes), default=0)
+        self.data = pq.read_table(self.root / data_file(self.file_index))
         tasks = pq.read_table(self.root / "meta" / "tasks.parquet").to_pylist()
         self.tasks = [row["__index_level_0__"] for row in sorted(tasks, key=lambda r: r["task_index"])]
         sidecar = self.root / "meta" / "cdf_episodes.json"
@@ -119,7 +147,7 @@ class LeRobotWriter:
 
     @property
     def total_frames(self) -> int:
-        return 0 if self.data is None else self.data.num_rows
+        return self.episodes[-1]["dataset_to_index"] if self.episodes else 0
 
     # writing -----------------------------------------------------------------
     def add_episode(self, columns: dict[str, np.ndarray], task: str, partial: bool = False,
@@ -145,8 +173,12 @@ class LeRobotWriter:
         arrays.append(pa.array(book["timestamp"], pa.float32()))
         arrays += [pa.array(book[name].astype(np.int64), pa.int64()) for name in BOOKKEEPING[1:]]
         table = pa.Table.from_arrays(arrays, schema=self.arrow_schema())
-        data = table if self.data is None else pa.concat_tables([self.data, table])
-        row = {"episode_index": episode, "tasks": [task], "length": n, "data/chunk_index": 0, "data/file_index": 0,
+        file_index, current = self.file_index, self.data
+        if current is not None and current.nbytes + table.nbytes > self.file_limit_bytes:
+            file_index, current = file_index + 1, None            # roll over to a new data file
+        data = table if current is None else pa.concat_tables([current, table])
+        row = {"episode_index": episode, "tasks": [task], "length": n, "data/chunk_index": 0,
+               "data/file_index": file_index,
                "dataset_from_index": start, "dataset_to_index": start + n}
         for f in self.features:
             for k, v in _stats(columns[f.name]).items():
@@ -160,10 +192,10 @@ class LeRobotWriter:
         episodes = [*self.episodes, row]
         sidecar = [*self.sidecar, {"episode_index": episode, "partial": partial, **(extra or {})}]
         # data first, then the files that point into it: a crash in between leaves extra rows, never missing ones
-        _atomic_write_table(self.root / DATA_FILE, data)
+        _atomic_write_table(self.root / data_file(file_index), data)
         _atomic_write_table(self.root / EPISODES_FILE, pa.Table.from_pylist(episodes))
         self._write_tasks()
-        self.data, self.episodes, self.sidecar = data, episodes, sidecar
+        self.data, self.file_index, self.episodes, self.sidecar = data, file_index, episodes, sidecar
         self._write_stats()
         self._write_info()
         _atomic_write_bytes(self.root / "meta" / "cdf_episodes.json", json.dumps(sidecar, indent=1).encode())
@@ -185,22 +217,20 @@ class LeRobotWriter:
         _atomic_write_table(self.root / "meta" / "tasks.parquet", table)
 
     def _write_stats(self) -> None:
-        assert self.data is not None
         stats = {}
-        for f in self.features:
-            stats[f.name] = _stats(np.asarray(self.data.column(f.name).to_pylist(), dtype=np.float64))
-        for name in BOOKKEEPING:
-            s = _stats(np.asarray(self.data.column(name).to_pylist(), dtype=np.float64).reshape(-1, 1))
-            if name != "timestamp":
+        for name in [f.name for f in self.features] + list(BOOKKEEPING):
+            stats[name] = aggregate([{k.rsplit("/", 1)[1]: v for k, v in e.items()
+                                      if k.startswith(f"stats/{name}/")} for e in self.episodes])
+            if name in BOOKKEEPING[1:]:
                 for k in ("min", "max"):
-                    s[k] = [int(x) for x in s[k]]
-            stats[name] = s
+                    stats[name][k] = [int(x) for x in stats[name][k]]
         _atomic_write_bytes(self.root / "meta" / "stats.json", json.dumps(stats, indent=4).encode())
 
     def _write_info(self) -> None:
         info = {"codebase_version": CODEBASE_VERSION, "robot_type": self.robot_type,
                 "total_episodes": len(self.episodes), "total_frames": self.total_frames,
-                "total_tasks": len(self.tasks), "chunks_size": 1000, "data_files_size_in_mb": 100,
+                "total_tasks": len(self.tasks), "chunks_size": 1000,
+                "data_files_size_in_mb": int(round(self.file_limit_bytes / (1024 * 1024))) or 1,
                 "video_files_size_in_mb": 200, "fps": self.fps, "splits": {"train": f"0:{len(self.episodes)}"},
                 "data_path": "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet", "video_path": None,
                 "features": self.info_features()}

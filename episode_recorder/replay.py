@@ -24,7 +24,7 @@ from cdf_fabric.streams import GLOVE_JOINTS as GLOVE_JOINTS_STREAM
 from cdf_fabric.streams import SIDES, TRACKER_POSE
 
 from .layout import POSE_FIELDS
-from .lerobot_writer import DATA_FILE
+from .lerobot_writer import EPISODES_FILE, data_file
 
 
 def _indices(names: list[str], wanted: list[str]) -> list[int] | None:
@@ -38,9 +38,13 @@ def load_episode(root: str | Path, episode: int) -> tuple[dict, dict[str, np.nda
     root = Path(root)
     try:
         info = json.loads((root / "meta" / "info.json").read_text())
-        table = pq.read_table(root / DATA_FILE)
+        episodes = pq.read_table(root / EPISODES_FILE).to_pylist()
     except (OSError, ValueError) as exc:
         raise ConfigError(f"{root} is not a dataset written by `cdf record`: {exc}") from exc
+    row = next((e for e in episodes if e["episode_index"] == episode), None)
+    if row is None:
+        raise ConfigError(f"{root} has no episode {episode} (it has {len(episodes)})")
+    table = pq.read_table(root / data_file(row["data/file_index"]))
     mask = np.asarray(table.column("episode_index").to_pylist()) == episode
     if not mask.any():
         raise ConfigError(f"{root} has no episode {episode} (it has {info.get('total_episodes', 0)})")

@@ -62,6 +62,26 @@ def test_writer_refuses_nan_and_resumes(tmp_path):
     assert info["total_episodes"] == 2 and info["total_frames"] == 8 and info["total_tasks"] == 2
 
 
+def test_data_files_roll_over_and_stats_aggregate(tmp_path):
+    feats = [Feature("observation.state", ("a", "b", "c"))]
+    w = LeRobotWriter(tmp_path, 30, feats, data_files_size_in_mb=0.001)   # ~1 kB: one file per episode
+    rng = np.random.default_rng(3)
+    chunks = [rng.normal(i, 1.0 + i, (40, 3)) for i in range(3)]
+    for c in chunks:
+        w.add_episode({"observation.state": c}, "t")
+    files = sorted(p.name for p in (tmp_path / "data" / "chunk-000").glob("*.parquet"))
+    assert files == ["file-000.parquet", "file-001.parquet", "file-002.parquet"]
+    episodes = pq.read_table(tmp_path / "meta/episodes/chunk-000/file-000.parquet").to_pylist()
+    assert [e["data/file_index"] for e in episodes] == [0, 1, 2]
+    assert [e["dataset_from_index"] for e in episodes] == [0, 40, 80]
+    stats = json.loads((tmp_path / "meta/stats.json").read_text())["observation.state"]
+    everything = np.concatenate(chunks)
+    assert np.allclose(stats["mean"], everything.mean(axis=0)) and np.allclose(stats["std"], everything.std(axis=0))
+    assert stats["count"] == [120] and np.allclose(stats["min"], everything.min(axis=0))
+    resumed = LeRobotWriter(tmp_path, 30, feats, data_files_size_in_mb=0.001)
+    assert resumed.file_index == 2 and resumed.total_frames == 120
+
+
 def _rig(procs, router, tmp_path):
     _, link = start_glove_emulator(procs, tmp_path)
     glove = procs.cdf("glove", "--side", "left", "--port", link, "--connect", router)
@@ -172,7 +192,7 @@ def test_lerobot_own_loader_reads_our_dataset(tmp_path):
     from episode_recorder.layout import features_of, layout
 
     feats = features_of(layout("ry-h2", 6))
-    w = LeRobotWriter(tmp_path, 30, feats, robot_type="cdf-glove+ry-h2")
+    w = LeRobotWriter(tmp_path, 30, feats, robot_type="cdf-glove+ry-h2", data_files_size_in_mb=0.01)  # 2 files
     rng = np.random.default_rng(1)
     for n, task in ((40, "stack cups"), (25, "transfer film roll")):
         w.add_episode({f.name: rng.random((n, len(f.names))) for f in feats}, task)
