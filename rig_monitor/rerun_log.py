@@ -5,7 +5,8 @@ Layout (per side S):
   S/hand/command        commanded hand joints; S/hand/state measured
   S/hand/current        motor currents (A); S/hand/force forces (N) with the Table I thresholds
   S/haptics/level       Table I level per finger; S/haptics/ff_mode, S/haptics/tension
-  world/S/operator      3D skeleton of the operator's hand (glove kinematics), placed at the wrist
+  world/S/operator      3D skeleton of the operator's hand (glove kinematics)
+  world/S/robot         the commanded robot hand on the same skeleton, 15 cm beside it
   world/S/wrist         tracker pose (Transform3D)
   log/status, log/releases   text logs
   stats/rate/KEY, stats/latency_ms/KEY   per-stream rate and end-to-end latency (from src_ns)
@@ -23,7 +24,10 @@ from cdf_fabric import messages as m
 from cdf_fabric.hand_skeleton import finger_polylines
 from cdf_fabric.joints import FINGERS, GLOVE_JOINTS, hand_joint_names
 
+from .robot_pose import glove_like
+
 THRESHOLDS_N = (0.1, 0.5, 1.0)
+ROBOT_OFFSET = np.array([0.0, 0.15, 0.0])
 TIMELINE = "time"
 
 
@@ -65,6 +69,10 @@ class RigLogger:
         elif isinstance(msg, m.HandCommand):
             self._series_names(f"{side}/hand/command", hand_joint_names(msg.hand, len(msg.target)))
             rr.log(f"{side}/hand/command", rr.Scalars(msg.target))
+            pose = glove_like(msg.hand, msg.target)
+            if pose is not None:       # the commanded robot hand, drawn 15 cm beside the operator's
+                for finger, pts in finger_polylines(pose, side).items():
+                    rr.log(f"world/{side}/robot/{finger}", rr.LineStrips3D([pts + ROBOT_OFFSET], colors=[[230, 120, 40]]))
         elif isinstance(msg, m.HandState):
             self._series_names(f"{side}/hand/state", hand_joint_names(msg.hand, len(msg.position)))
             rr.log(f"{side}/hand/state", rr.Scalars(msg.position))
@@ -121,4 +129,3 @@ def blueprint():
                                                name="fabric")))
 
 
-__all__ = ["RigLogger", "blueprint", "np"]

@@ -33,7 +33,7 @@ def test_monitor_rrd_has_every_stream_at_consistent_rates(procs, router, tmp_pat
             rows[chunk.entity_path] += chunk.num_rows
     expected = ["/left/glove/joints", "/left/hand/command", "/left/hand/state", "/left/hand/current",
                 "/left/hand/force", "/left/haptics/level", "/left/haptics/ff_mode", "/world/left/operator/index",
-                "/world/left/operator/thumb", "/world/left/wrist", "/world/right/wrist", "/log/status",
+                "/world/left/operator/thumb", "/world/left/robot/index", "/world/left/wrist", "/world/right/wrist", "/log/status",
                 "/stats/rate/glove/left/joints", "/stats/latency_ms/hand/left/current"]
     missing = [e for e in expected if rows[e] == 0]
     assert not missing, f"missing entities: {missing}; have {sorted(rows)}"
