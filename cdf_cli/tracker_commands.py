@@ -39,15 +39,52 @@ def register_nodes(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_tracker)
 
 
+def _capture_pairs(args: argparse.Namespace) -> list[dict]:
+    import sys
+
+    from arm_tracker.capture import mean_tracker_pose, parse_pose
+    from cdf_fabric.errors import ConfigError
+    from cdf_fabric.session import open_session
+
+    session = open_session(zenoh_config_from_args(args))
+    pairs = []
+    try:
+        while len(pairs) < args.capture:
+            k = len(pairs) + 1
+            print(f"POSE {k}/{args.capture}: move the wrist to a new orientation, hold it still, then type the "
+                  "robot's wrist pose 'x y z qx qy qz qw' and Enter", flush=True)
+            line = sys.stdin.readline()
+            if not line:
+                raise SystemExit("cdf calibrate tracker: input ended before all poses were captured")
+            try:
+                robot_position, robot_quat = parse_pose(line)
+                position, quat = mean_tracker_pose(session, args.side)
+            except ConfigError as exc:
+                print(f"  not captured: {exc}; try this pose again", flush=True)
+                continue
+            pairs.append({"tracker": {"position": position, "quat": quat},
+                          "robot": {"position": robot_position, "quat": robot_quat}})
+            print(f"  captured pose {k}", flush=True)
+    finally:
+        session.close()
+    return pairs
+
+
 def _calibrate_tracker(args: argparse.Namespace) -> int:
     import json
-
-    import numpy as np
 
     from arm_tracker.calibration import TrackerCalibration, residuals, solve_ax_yb
     from arm_tracker.transforms import pose_matrix
 
-    pairs = json.loads(open(args.pairs).read())
+    if args.pairs:
+        pairs = json.loads(open(args.pairs).read())
+    elif args.capture:
+        pairs = _capture_pairs(args)
+        if args.save_pairs:
+            with open(args.save_pairs, "w") as f:
+                json.dump(pairs, f, indent=1)
+    else:
+        raise SystemExit("cdf calibrate tracker: give --pairs FILE or --capture N")
     base_wrist = [pose_matrix(p["robot"]["position"], p["robot"]["quat"]) for p in pairs]
     world_tracker = [pose_matrix(p["tracker"]["position"], p["tracker"]["quat"]) for p in pairs]
     x, y = solve_ax_yb(base_wrist, world_tracker)
@@ -57,15 +94,19 @@ def _calibrate_tracker(args: argparse.Namespace) -> int:
     digest = cal.save(out)
     print(f"{len(pairs)} pairs; worst residual {rot:.3f} deg, {trans * 1000:.2f} mm")
     print(f"calibration saved to {out} (hash {digest})")
-    np.set_printoptions(precision=4, suppress=True)
     return 0
 
 
 def register_calibration(calibrate_sub: argparse._SubParsersAction) -> None:
     p = calibrate_sub.add_parser("tracker", help="solve tracker world -> robot base and tracker -> wrist")
     p.add_argument("--side", required=True, choices=("left", "right"))
-    p.add_argument("--pairs", required=True, metavar="FILE.json",
-                   help='list of {"tracker": {"position", "quat"}, "robot": {"position", "quat"}} (m, x y z w)')
+    source = p.add_mutually_exclusive_group(required=True)
+    source.add_argument("--pairs", metavar="FILE.json",
+                        help='list of {"tracker": {"position", "quat"}, "robot": {"position", "quat"}} (m, x y z w)')
+    source.add_argument("--capture", type=int, metavar="N",
+                        help="capture N poses: tracker from the fabric, robot wrist pose typed at the prompt")
+    p.add_argument("--save-pairs", default=None, metavar="FILE.json", help="with --capture: keep the pairs")
     p.add_argument("--frame", default="robot_base", help="name of the output frame (default robot_base)")
     p.add_argument("--out", default=None, metavar="FILE")
+    add_zenoh_args(p)
     p.set_defaults(func=_calibrate_tracker)

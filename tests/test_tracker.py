@@ -231,3 +231,51 @@ def test_calibrate_cli_then_tracker_publishes_robot_frame(procs, router, tmp_pat
     assert np.linalg.norm(got[:3, 3] - expected[:3, 3]) < 0.002
     assert math.degrees(rotation_angle(got[:3, :3].T @ expected[:3, :3])) < 0.5
     assert np.allclose(got, cal.apply(world), atol=1e-6)
+
+
+def test_calibrate_tracker_capture_from_the_fabric(procs, router, tmp_path, zsession):
+    """The CLI captures each tracker pose from tracker/left/pose while the operator types the robot pose."""
+    import threading
+
+    from cdf_fabric.messages import TrackerPose
+    from cdf_fabric.pubsub import Publisher
+
+    x, y = random_transform(), random_transform(0.5, 0.05)
+    session = zsession(router)
+    pub = Publisher(session, TRACKER_POSE, "tracker/left/pose")
+    current = {"b": random_transform(1.0, 0.4)}
+    stop = threading.Event()
+
+    def publish():
+        while not stop.is_set():
+            b = current["b"]
+            pub.put(TrackerPose(position=b[:3, 3].tolist(), quat=matrix_to_quat(b[:3, :3]).tolist(),
+                                lin_vel=[0.0] * 3, ang_vel=[0.0] * 3, frame="tracker_world", valid=True,
+                                serial="LHR-TEST"))
+            time.sleep(0.01)
+
+    thread = threading.Thread(target=publish)
+    thread.start()
+    out = tmp_path / "cal.json"
+    cli = procs.cdf("calibrate", "tracker", "--side", "left", "--capture", "6", "--out", str(out),
+                    "--connect", router, stdin=subprocess.PIPE)
+    try:
+        cli.stdin.write("not a pose\n")                         # a typo is refused, the pose asked again
+        cli.stdin.flush()
+        wait_for_line(cli, "not captured")
+        for k in range(6):
+            current["b"] = b = random_transform(1.2, 0.4)
+            time.sleep(0.1)
+            a = x @ b @ y
+            cli.stdin.write(" ".join(f"{v:.9f}" for v in [*a[:3, 3], *matrix_to_quat(a[:3, :3])]) + "\n")
+            cli.stdin.flush()
+            wait_for_line(cli, f"captured pose {k + 1}")
+        wait_for_line(cli, "calibration saved")
+        assert cli.wait(20) == 0
+    finally:
+        stop.set()
+        thread.join()
+        pub.close()
+    cal = load_tracker_calibration(out)
+    assert math.degrees(rotation_angle(cal.base_from_world[:3, :3].T @ x[:3, :3])) < 0.5
+    assert np.linalg.norm(cal.base_from_world[:3, 3] - x[:3, 3]) < 0.002
