@@ -1,9 +1,11 @@
 """`cdf monitor [--spawn | --web [--port P] | --save FILE.rrd]`.
 
-The subscriber callback only appends to a bounded queue, so the monitor can
-never slow the rig down: when rerun logging falls behind, the oldest queued
-samples are dropped and counted (the monitor's own drops, published in its
-status and logged as stats/monitor_dropped); nothing upstream waits.
+The subscriber callback only counts the sample and, at most `max_hz` times a
+second per key, appends its raw bytes to a bounded queue; decoding,
+validation and rerun logging happen on the monitor's own thread.  So the
+monitor can never slow the rig down and spends CPU only on what it draws:
+when logging falls behind, the oldest queued samples are dropped and counted
+(the monitor's own drops, in its status and as stats/monitor_dropped).
 """
 
 from __future__ import annotations
@@ -12,17 +14,25 @@ import logging
 import os
 import threading
 import time
-from collections import deque
+from collections import Counter, deque
 from dataclasses import dataclass
 
 import rerun as rr
+import zenoh
 
+from cdf_fabric.errors import MessageError
 from cdf_fabric.node import Node, NodeIdentity
+from cdf_fabric.pubsub import strip_namespace
+from cdf_fabric.schema import decode
 from cdf_fabric.session import ZenohConfig
+from cdf_fabric.streams import stream_for_key
 
 from .rerun_log import RigLogger, blueprint
 
 log = logging.getLogger(__name__)
+
+
+NOT_DRAWN = ("/raw", "/servo")
 
 
 @dataclass
@@ -81,26 +91,48 @@ def run_monitor(cfg: MonitorConfig, zenoh_cfg: ZenohConfig) -> int:
     where = _open_sink(cfg)
     queue = BoundedQueue(cfg.queue_size)
     rig_logger = RigLogger(cfg.max_hz)
+    period_ns = int(1e9 / cfg.max_hz)
+    last_taken: dict[str, int] = {}
+    seen: Counter[str] = Counter()
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        seen[key] += 1
+        now = time.time_ns()
+        if key.endswith(NOT_DRAWN):
+            return                 # counted for the rate; nothing of it is drawn
+        if key.endswith(("/status", "/release")) or now - last_taken.get(key, 0) >= period_ns:
+            last_taken[key] = now
+            queue.put((key, sample.payload.to_bytes(), now))
+
     with Node(NodeIdentity("monitor", "both"), zenoh_cfg) as node:
-        node.subscribe("**", lambda msg, key, recv_ns: queue.put((key, msg, recv_ns)))
-        node.extra_counters = lambda: {"monitor_dropped": queue.dropped, "logged": rig_logger.logged,
-                                       "decimated": rig_logger.decimated}
+        subscriber = node._require_session().declare_subscriber("**", on_sample)
+        node.extra_counters = lambda: {"monitor_dropped": queue.dropped, "logged": rig_logger.logged}
         node.set_health("ok")
         print(f"cdf monitor: {where}", flush=True)
         end = None if cfg.duration_s is None else time.monotonic() + cfg.duration_s
         next_stats = time.monotonic() + 1.0
-        while not node.stop.is_set() and (end is None or time.monotonic() < end):
-            queue.ready.wait(0.05)
-            for key, msg, recv_ns in queue.drain():
-                try:
-                    rig_logger.handle(key, msg, recv_ns)
-                except Exception as exc:  # a logging bug must not stop monitoring of everything else
-                    node.counters["log_errors"] += 1
-                    log.debug("could not log %s: %s", key, exc)
-            if time.monotonic() >= next_stats:
-                rig_logger.log_stats(queue.dropped)
-                next_stats += 1.0
+        try:
+            while not node.stop.is_set() and (end is None or time.monotonic() < end):
+                queue.ready.wait(0.05)
+                for key, payload, recv_ns in queue.drain():
+                    spec = stream_for_key(strip_namespace(key, zenoh_cfg.namespace))
+                    try:
+                        if spec is None:
+                            raise MessageError("unknown_key", key)
+                        msg = decode(spec.schema, payload)
+                        rig_logger.handle(key, msg, recv_ns)
+                    except MessageError as err:
+                        node.drops.drop(key, err.reason, str(err))
+                    except Exception as exc:  # a logging bug must not stop monitoring of everything else
+                        node.counters["log_errors"] += 1
+                        log.debug("could not log %s: %s", key, exc)
+                if time.monotonic() >= next_stats:
+                    rig_logger.log_stats(queue.dropped, dict(seen))
+                    seen.clear()
+                    next_stats += 1.0
+        finally:
+            subscriber.undeclare()
     rr.disconnect()
-    print(f"cdf monitor: stopped; logged {rig_logger.logged}, decimated {rig_logger.decimated}, "
-          f"dropped by the monitor {queue.dropped}", flush=True)
+    print(f"cdf monitor: stopped; logged {rig_logger.logged}, dropped by the monitor {queue.dropped}", flush=True)
     return 0

@@ -15,7 +15,6 @@ Layout (per side S):
 from __future__ import annotations
 
 import time
-from collections import defaultdict
 
 import numpy as np
 import rerun as rr
@@ -32,14 +31,12 @@ TIMELINE = "time"
 
 
 class RigLogger:
-    """Logs decoded messages; decimates each stream to at most max_hz."""
+    """Logs decoded messages to rerun (the caller decimates)."""
 
-    def __init__(self, max_hz: float = 60.0):
-        self.min_period_ns = int(1e9 / max_hz)
-        self.last_logged: dict[str, int] = {}
-        self.decimated = 0
+    def __init__(self, max_hz: float = 30.0, skeleton_hz: float = 10.0):
+        self.skeleton_period_ns = int(1e9 / skeleton_hz)
+        self._last_skeleton: dict[str, int] = {}
         self.logged = 0
-        self.counts: dict[str, int] = defaultdict(int)
         self.latency_ms: dict[str, float] = {}
         self._names_sent: set[str] = set()
         self._rate_t0 = time.monotonic()
@@ -49,14 +46,16 @@ class RigLogger:
             rr.log(entity, rr.SeriesLines(names=list(names)), static=True)
             self._names_sent.add(entity)
 
+    def _skeleton_due(self, what: str, now_ns: int) -> bool:
+        """3D skeletons are drawn at skeleton_hz (10 Hz): plenty for the eye, a third of the cost."""
+        if now_ns - self._last_skeleton.get(what, 0) < self.skeleton_period_ns:
+            return False
+        self._last_skeleton[what] = now_ns
+        return True
+
     def handle(self, key: str, msg: m.Message, recv_ns: int) -> None:
-        self.counts[key] += 1
+        """Log one (already decimated by the caller) message."""
         self.latency_ms[key] = (recv_ns - msg.src_ns) / 1e6
-        last = self.last_logged.get(key, 0)
-        if recv_ns - last < self.min_period_ns and not isinstance(msg, (m.HapticsRelease, m.NodeStatus)):
-            self.decimated += 1
-            return
-        self.last_logged[key] = recv_ns
         rr.set_time(TIMELINE, timestamp=msg.src_ns / 1e9)
         parts = key.split("/")
         side = parts[1] if len(parts) > 1 else "both"
@@ -64,12 +63,14 @@ class RigLogger:
         if isinstance(msg, m.GloveJoints):
             self._series_names(f"{side}/glove/joints", GLOVE_JOINTS)
             rr.log(f"{side}/glove/joints", rr.Scalars(msg.angles))
+            if not self._skeleton_due(f"operator/{side}", recv_ns):
+                return
             for finger, pts in finger_polylines(msg.angles, side).items():
                 rr.log(f"world/{side}/operator/{finger}", rr.LineStrips3D([pts]))
         elif isinstance(msg, m.HandCommand):
             self._series_names(f"{side}/hand/command", hand_joint_names(msg.hand, len(msg.target)))
             rr.log(f"{side}/hand/command", rr.Scalars(msg.target))
-            pose = glove_like(msg.hand, msg.target)
+            pose = glove_like(msg.hand, msg.target) if self._skeleton_due(f"robot/{side}", recv_ns) else None
             if pose is not None:       # the commanded robot hand, drawn 15 cm beside the operator's
                 for finger, pts in finger_polylines(pose, side).items():
                     rr.log(f"world/{side}/robot/{finger}", rr.LineStrips3D([pts + ROBOT_OFFSET], colors=[[230, 120, 40]]))
@@ -97,17 +98,16 @@ class RigLogger:
             drops = msg.counters.get("drops", 0)
             rr.log("log/status", rr.TextLog(f"{msg.node}: {msg.health}, drops {drops}", level=level))
 
-    def log_stats(self, dropped_by_monitor: int) -> None:
-        """Per-stream rate (Hz) over the last window and the newest end-to-end latency."""
+    def log_stats(self, dropped_by_monitor: int, counts: dict[str, int]) -> None:
+        """Per-stream rate (Hz, every sample counted) over the last window, and the newest latency."""
         now = time.monotonic()
         window = max(1e-3, now - self._rate_t0)
         rr.set_time(TIMELINE, timestamp=time.time())
-        for key, n in self.counts.items():
+        for key, n in counts.items():
             rr.log(f"stats/rate/{key}", rr.Scalars([n / window]))
             if key in self.latency_ms:
                 rr.log(f"stats/latency_ms/{key}", rr.Scalars([self.latency_ms[key]]))
         rr.log("stats/monitor_dropped", rr.Scalars([float(dropped_by_monitor)]))
-        self.counts.clear()
         self._rate_t0 = now
 
 
