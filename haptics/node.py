@@ -56,6 +56,8 @@ class SideChannel:
         self.current: HapticsCommand | None = None
         self.last_current_mono: float | None = None
         self.src_ns = 0
+        # start released, silently: "no hand data yet" is the initial safe state, not a release event
+        self.safety.force_release("stale_hand", "no hand current yet")
 
     # inputs ------------------------------------------------------------------
     def on_current(self, msg: HandCurrent, key: str, recv_ns: int) -> None:

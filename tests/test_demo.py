@@ -39,3 +39,30 @@ def test_demo_runs_the_whole_rig(tmp_path):
     info = json.loads((dataset / "meta" / "info.json").read_text())
     assert info["total_episodes"] == 1 and info["total_frames"] > 150
     assert "summary" in run.stdout and "haptics left: levels reached" in run.stdout
+
+
+def test_demo_stops_cleanly_on_sigterm_without_orphans(tmp_path):
+    import signal
+    import time
+
+    import psutil
+
+    ep = endpoint(free_port())
+    demo = subprocess.Popen([sys.executable, "-m", "cdf_cli", "demo", "--listen", ep, "--save", str(tmp_path / "d.rrd")],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        for line in demo.stdout:
+            if "processes up" in line or time.monotonic() > deadline:
+                break
+        children = psutil.Process(demo.pid).children(recursive=True)
+        assert len(children) >= 12
+        demo.send_signal(signal.SIGTERM)
+        out, _ = demo.communicate(timeout=60)
+        assert demo.returncode == 0, out[-2000:]
+        assert "summary" in out
+        time.sleep(0.5)
+        assert not [p for p in children if p.is_running() and p.status() != psutil.STATUS_ZOMBIE], "orphans left"
+    finally:
+        if demo.poll() is None:
+            demo.kill()

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import sys
 import tempfile
 import threading
@@ -141,7 +142,17 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
     return specs
 
 
+def _stop_on_signals() -> None:
+    """SIGINT and SIGTERM both end the demo cleanly (SIGINT may arrive ignored from a background shell)."""
+    def raise_interrupt(*_: object) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, raise_interrupt)
+    signal.signal(signal.SIGTERM, raise_interrupt)
+
+
 def run_demo(cfg: DemoConfig, out=sys.stdout) -> int:
+    _stop_on_signals()
     listen = cfg.zenoh.listen or ["tcp/127.0.0.1:7447"]
     connect = _client_endpoint(listen[0])
     rrd = None if cfg.web else (cfg.save or os.path.join(tempfile.gettempdir(), "cdf-demo.rrd"))
