@@ -80,7 +80,7 @@ def bench_lab_approach(link: str, seconds: float) -> dict[str, float]:
 
     port = serial.Serial(link, 500000, timeout=0)
     request = read_request(1, 21)
-    cycles, t0 = 0, time.perf_counter()
+    cycles, failures, t0 = 0, 0, time.perf_counter()
     sw = []
     while time.perf_counter() - t0 < seconds:
         port.reset_input_buffer()
@@ -91,12 +91,16 @@ def bench_lab_approach(link: str, seconds: float) -> dict[str, float]:
         while len(buf) < 47 and time.perf_counter() < deadline:
             buf += port.read(47 - len(buf))
         ts = time.perf_counter()
-        words_to_joints(parse_read_reply(buf, 21))
+        try:
+            words_to_joints(parse_read_reply(buf, 21))
+        except ValueError:          # no or partial reply within 50 ms: a lost cycle, as on the lab's host
+            failures += 1
+            continue
         sw.append((time.perf_counter() - ts) * 1e6)
         cycles += 1
     port.close()
     elapsed = time.perf_counter() - t0
-    return {"rate_hz": cycles / elapsed, "sw_p50_us": float(np.median(sw))}
+    return {"rate_hz": cycles / elapsed, "sw_p50_us": float(np.median(sw)), "failures": failures}
 
 
 def main() -> int:
