@@ -26,8 +26,8 @@ def stream_section(spec: StreamSpec) -> str:
         f"- producer: {spec.producer}",
         f"- consumers: {spec.consumers}",
         f"- rate: {spec.rate}",
-        f"- qos: priority {spec.priority.name if hasattr(spec.priority, 'name') else _enum(spec.priority)}, "
-        f"congestion {_enum(spec.congestion)}, express {str(spec.express).lower()}",
+        f"- qos: priority {_enum(spec.priority)}, congestion {_enum(spec.congestion)}, "
+        f"express {str(spec.express).lower()}",
         "",
         "| field | type | length | unit | range | meaning |",
         "| --- | --- | --- | --- | --- | --- |",

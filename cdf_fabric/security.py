@@ -114,33 +114,24 @@ def access_control(nodes: list[NodeCert], namespace: str = "") -> dict:
     }
 
 
+def _tls(certs: Path, node: NodeCert, side: str) -> dict:
+    """The transport/link/tls block: CA, this node's key and certificate (side: listen | connect), mTLS."""
+    return {"transport": {"link": {"tls": {
+        "root_ca_certificate": str(certs / "ca.pem"),
+        f"{side}_private_key": str(certs / f"{node.name}.key"),
+        f"{side}_certificate": str(certs / f"{node.name}.pem"),
+        "enable_mtls": True,
+    }}}}
+
+
 def router_config(certs: Path, router: NodeCert, listen: list[str], nodes: list[NodeCert], namespace: str = "") -> dict:
-    return {
-        "mode": "router",
-        "listen": {"endpoints": listen},
-        "scouting": {"multicast": {"enabled": False}},
-        "transport": {"link": {"tls": {
-            "root_ca_certificate": str(certs / "ca.pem"),
-            "listen_private_key": str(certs / f"{router.name}.key"),
-            "listen_certificate": str(certs / f"{router.name}.pem"),
-            "enable_mtls": True,
-        }}},
-        "access_control": access_control(nodes, namespace),
-    }
+    return {"mode": "router", "listen": {"endpoints": listen}, "scouting": {"multicast": {"enabled": False}},
+            **_tls(certs, router, "listen"), "access_control": access_control(nodes, namespace)}
 
 
 def client_config(certs: Path, node: NodeCert, connect: list[str]) -> dict:
-    return {
-        "mode": "client",
-        "connect": {"endpoints": connect},
-        "scouting": {"multicast": {"enabled": False}},
-        "transport": {"link": {"tls": {
-            "root_ca_certificate": str(certs / "ca.pem"),
-            "connect_private_key": str(certs / f"{node.name}.key"),
-            "connect_certificate": str(certs / f"{node.name}.pem"),
-            "enable_mtls": True,
-        }}},
-    }
+    return {"mode": "client", "connect": {"endpoints": connect}, "scouting": {"multicast": {"enabled": False}},
+            **_tls(certs, node, "connect")}
 
 
 def build_lab(out: str | Path, nodes: list[NodeCert], listen: list[str], connect: list[str],
