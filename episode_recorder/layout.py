@@ -31,28 +31,19 @@ class Slice:
 
 def layout(hand: str, hand_joints: int) -> list[Slice]:
     hj = hand_joint_names(hand, hand_joints)
-    slices = []
-    for side in SIDES:
-        slices.append(Slice("observation.state", f"glove/{side}/joints", tuple(f"{side}.glove.{j}" for j in GLOVE_JOINTS),
-                            "glove"))
-    for side in SIDES:
-        slices.append(Slice("observation.state", f"tracker/{side}/pose", tuple(f"{side}.wrist.{f}" for f in POSE_FIELDS),
-                            "pose"))
-    for side in SIDES:
-        slices.append(Slice("observation.state", f"hand/{side}/state", tuple(f"{side}.hand.{j}" for j in hj),
-                            "hand_position"))
-    for side in SIDES:
-        slices.append(Slice("action", f"hand/{side}/command", tuple(f"{side}.hand.{j}" for j in hj), "hand_target"))
-    for side in SIDES:
-        slices.append(Slice("action", f"tracker/{side}/pose", tuple(f"{side}.wrist_target.{f}" for f in POSE_FIELDS),
-                            "pose"))
-    for side in SIDES:
-        slices.append(Slice("observation.force", f"hand/{side}/current", tuple(f"{side}.force.{j}" for j in hj),
-                            "force"))
-    for side in SIDES:
-        names = tuple(f"{side}.haptics.{what}.{f}" for what in ("level", "ff_mode", "ff_tension") for f in FINGERS)
-        slices.append(Slice("observation.haptics", f"haptics/{side}/command", names, "haptics"))
-    return slices
+    haptic_fields = tuple(f"{what}.{f}" for what in ("level", "ff_mode", "ff_tension") for f in FINGERS)
+    # (feature, stream, name prefix, field names, extractor), each for both sides in turn
+    table = (
+        ("observation.state", "glove/{side}/joints", "glove", GLOVE_JOINTS, "glove"),
+        ("observation.state", "tracker/{side}/pose", "wrist", POSE_FIELDS, "pose"),
+        ("observation.state", "hand/{side}/state", "hand", hj, "hand_position"),
+        ("action", "hand/{side}/command", "hand", hj, "hand_target"),
+        ("action", "tracker/{side}/pose", "wrist_target", POSE_FIELDS, "pose"),
+        ("observation.force", "hand/{side}/current", "force", hj, "force"),
+        ("observation.haptics", "haptics/{side}/command", "haptics", haptic_fields, "haptics"),
+    )
+    return [Slice(feature, key.format(side=side), tuple(f"{side}.{prefix}.{n}" for n in names), kind)
+            for feature, key, prefix, names, kind in table for side in SIDES]
 
 
 def features_of(slices: list[Slice]) -> list[Feature]:

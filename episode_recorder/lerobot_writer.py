@@ -28,9 +28,6 @@ from cdf_fabric.errors import ConfigError
 
 CODEBASE_VERSION = "v3.0"
 BOOKKEEPING = ("timestamp", "frame_index", "episode_index", "index", "task_index")
-DATA_FILE = "data/chunk-000/file-000.parquet"     # the first data file
-
-
 def data_file(index: int) -> str:
     return f"data/chunk-000/file-{index:03d}.parquet"
 EPISODES_FILE = "meta/episodes/chunk-000/file-000.parquet"

@@ -171,6 +171,8 @@ class GloveBoard:
             return result
         self.consecutive_failures += 1
         self.counters["failures"] += 1
+        log.debug("glove board transaction failed (%s); last frames: %s", last,
+                  " | ".join(f"{d} {f.hex(' ')}" for d, f in self.recent_frames))
         assert last is not None
         raise last
 

@@ -11,7 +11,6 @@ from typing import TextIO
 import zenoh
 
 from ..node import Node, NodeIdentity
-from ..pubsub import strip_namespace
 from ..session import ZenohConfig
 from ..streams import LIVELINESS_PREFIX, stream_for_key
 
@@ -34,7 +33,7 @@ def run_doctor(zenoh_cfg: ZenohConfig, duration_s: float = 3.0, expect: list[str
         live: set[str] = set()
 
         def on_live(sample):
-            name = strip_namespace(str(sample.key_expr), "").removeprefix(LIVELINESS_PREFIX + "/")
+            name = str(sample.key_expr).removeprefix(LIVELINESS_PREFIX + "/")
             with lock:
                 if sample.kind == zenoh.SampleKind.PUT:
                     live.add(name)

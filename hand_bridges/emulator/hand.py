@@ -18,8 +18,6 @@ import struct
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from cdf_fabric.joints import FINGERS
 
 from ..ruiyan import (
@@ -170,6 +168,3 @@ class EmulatedHand:
         """(position, current counts, status, control commands received) per motor."""
         return {m: (s.position, s.current, s.status, s.controls) for m, s in self.motors.items()}
 
-
-def positions(hand: EmulatedHand) -> np.ndarray:
-    return np.array([hand.motors[m].position for m in sorted(hand.motors)])
