@@ -1,0 +1,1 @@
+"""Arm teleoperation: calibrated wrist poses -> clutch -> IK (mink on MuJoCo) -> arm joint commands."""
