@@ -17,6 +17,7 @@ from . import (
     haptics_commands,
     launch_commands,
     monitor_commands,
+    netlab_commands,
     record_commands,
     tracker_commands,
 )
@@ -40,6 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
     monitor_commands.register(sub)
     demo_commands.register(sub)
     launch_commands.register(sub)
+    netlab_commands.register(sub)
     calibrate = sub.add_parser("calibrate", help="guided calibration of a device")
     calibrate_sub = calibrate.add_subparsers(dest="device", metavar="DEVICE", required=True)
     glove_commands.register_calibration(calibrate_sub)

@@ -1,0 +1,1 @@
+"""Network rehearsal lab: impaired links between network namespaces (tests, benches, lab rehearsals)."""
