@@ -10,6 +10,12 @@ The session is closed in the node's own shutdown path (not atexit), because a
 Zenoh session with a callback subscriber still open hangs the interpreter at
 exit.  SIGINT and SIGTERM set the stop event; the loop returns and the
 context manager publishes a final `stopping` status and closes everything.
+
+Liveness: the node's own loop writes a heartbeat file (see `heartbeat`):
+`run_loop` beats every cycle and `wait` beats from the waiting thread every
+`WAIT_BEAT_S`; a node with a loop of its own calls `beat()` in it.  The
+beat therefore proves that the loop doing the node's work is alive, not just
+that some thread of the process is.
 """
 
 from __future__ import annotations
@@ -26,6 +32,8 @@ from dataclasses import dataclass
 
 import zenoh
 
+from .errors import ConfigError
+from .heartbeat import Heartbeat, heartbeat_path
 from .messages import HEALTH_STATES, NodeStatus
 from .pubsub import DropCounter, Handler, Publisher, Subscription
 from .rate import RateLoop
@@ -33,6 +41,8 @@ from .session import ZenohConfig, open_session
 from .streams import LIVELINESS_PREFIX, NODE_SIDES, NODE_STATUS, StreamSpec
 
 log = logging.getLogger(__name__)
+
+WAIT_BEAT_S = 0.05      # beat period of an event-driven node blocked in Node.wait()
 
 
 @dataclass(frozen=True)
@@ -80,6 +90,8 @@ class Node:
         self._publishers: list[Publisher] = []
         self._subscriptions: list[Subscription] = []
         self._token = None
+        self._declared: list[object] = []      # queryables / raw subscribers, undeclared at close
+        self.heartbeat: Heartbeat | None = None
         self._status_pub: Publisher | None = None
         self._status_thread: threading.Thread | None = None
         self._started = time.monotonic()
@@ -92,6 +104,13 @@ class Node:
             for sig in (signal.SIGINT, signal.SIGTERM):
                 self._old_handlers[sig] = signal.signal(sig, self._on_signal)
         self.session = open_session(self.zenoh_cfg)
+        path = heartbeat_path(self.identity, self.zenoh_cfg.namespace)
+        try:
+            self.heartbeat = Heartbeat(path)     # first beat once connected, so connecting is not "hung"
+        except OSError as exc:
+            self.close()
+            raise ConfigError(f"cannot write the heartbeat file {path}: {exc} "
+                              "(set CDF_HEARTBEAT_DIR to a writable directory)") from exc
         self._token = self.session.liveliness().declare_token(
             f"{LIVELINESS_PREFIX}/{self.identity.device}/{self.identity.side}")
         self._status_pub = Publisher(self.session, NODE_STATUS,
@@ -117,6 +136,12 @@ class Node:
             self.publish_status()
         except Exception as exc:  # the router may be gone; shutting down regardless
             log.debug("final status not sent: %s", exc)
+        for entity in reversed(self._declared):
+            try:
+                entity.undeclare()
+            except Exception:  # already undeclared by its owner
+                pass
+        self._declared.clear()
         for sub in self._subscriptions:
             sub.close()
         for pub in self._publishers:
@@ -130,6 +155,9 @@ class Node:
                 pass
         self.session.close()
         self.session = None
+        if self.heartbeat is not None:
+            self.heartbeat.close()
+            self.heartbeat = None
         for sig, handler in self._old_handlers.items():
             signal.signal(sig, handler)
         self._old_handlers.clear()
@@ -141,22 +169,48 @@ class Node:
         self.close()
 
     # fabric helpers ------------------------------------------------------
-    def _require_session(self) -> zenoh.Session:
+    def zenoh_session(self) -> zenoh.Session:
+        """The node's open Zenoh session, for what the helpers below do not cover.
+
+        Valid from `open()` until `close()`, which closes it: do not close it
+        yourself and do not keep it past the node's lifetime.  Entities you
+        declare on it directly must be undeclared before `close()`; prefer
+        `queryable()` / `raw_subscriber()`, which the node undeclares itself.
+        Raises RuntimeError when the node is not open.
+        """
         if self.session is None:
-            raise RuntimeError("node is not open")
+            raise RuntimeError(f"node {self.identity.name} is not open")
         return self.session
+
+    def queryable(self, key_expr: str, handler: Callable[[zenoh.Query], None],
+                  complete: bool = False) -> zenoh.Queryable:
+        """Declare a queryable (undeclared at close). The handler runs on a Zenoh thread: never block in it."""
+        q = self.zenoh_session().declare_queryable(key_expr, handler, complete=complete)
+        self._declared.append(q)
+        return q
+
+    def raw_subscriber(self, key_expr: str, callback: Callable[[zenoh.Sample], None]) -> zenoh.Subscriber:
+        """A subscriber handing raw samples to `callback` (no validation; undeclared at close)."""
+        s = self.zenoh_session().declare_subscriber(key_expr, callback)
+        self._declared.append(s)
+        return s
 
     def publisher(self, spec: StreamSpec, side: str | None = None) -> Publisher:
         """A publisher for one stream on this node's side (or the given side)."""
-        pub = Publisher(self._require_session(), spec, spec.key(side or self.identity.side))
+        pub = Publisher(self.zenoh_session(), spec, spec.key(side or self.identity.side))
         self._publishers.append(pub)
         return pub
 
     def subscribe(self, key_expr: str, handler: Handler, spec: StreamSpec | None = None) -> Subscription:
         """Subscribe with validation; drops are counted in this node's status."""
-        sub = Subscription(self._require_session(), key_expr, handler, spec=spec, drops=self.drops)
+        sub = Subscription(self.zenoh_session(), key_expr, handler, spec=spec, drops=self.drops)
         self._subscriptions.append(sub)
         return sub
+
+    def beat(self) -> None:
+        """Write this node's heartbeat (rate-limited); call it from the loop that does the node's work."""
+        if self.heartbeat is not None:
+            self.heartbeat.beat()
 
     def set_health(self, health: str) -> None:
         if health not in HEALTH_STATES:
@@ -198,6 +252,7 @@ class Node:
         self.loop = RateLoop(hz, self.stop)
         while not self.stop.is_set():
             step()
+            self.beat()
             if not self.loop.wait():
                 break
 
@@ -205,4 +260,9 @@ class Node:
         """Block until stopped (or timeout) for event-driven nodes."""
         if self.health == "starting":
             self.health = "ok"
-        self.stop.wait(timeout_s)
+        end = None if timeout_s is None else time.monotonic() + timeout_s
+        while True:
+            self.beat()
+            left = WAIT_BEAT_S if end is None else min(WAIT_BEAT_S, end - time.monotonic())
+            if left <= 0 or self.stop.wait(left):
+                return

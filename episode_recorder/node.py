@@ -136,7 +136,7 @@ class Recorder:
 def run_recorder(cfg: RecorderConfig, zenoh_cfg: ZenohConfig) -> int:
     with Node(NodeIdentity("recorder", "both"), zenoh_cfg) as node:
         rec = Recorder(cfg, node)
-        queryable = node._require_session().declare_queryable(CONTROL_KEY, rec.on_query)
+        queryable = node.queryable(CONTROL_KEY, rec.on_query)
         print(f"cdf record: ready ({cfg.fps} fps -> {cfg.out}; control on {CONTROL_KEY})", flush=True)
         if cfg.interactive and cfg.duration_s is None and sys.stdin.isatty():
             threading.Thread(target=_terminal, args=(rec, node), daemon=True).start()
@@ -150,6 +150,7 @@ def run_recorder(cfg: RecorderConfig, zenoh_cfg: ZenohConfig) -> int:
         try:
             while not node.stop.is_set():
                 rec.sample()
+                node.beat()
                 if cfg.duration_s is not None and rec.recording and \
                         len(rec.frames[rec.features[0].name]) >= round(cfg.duration_s * cfg.fps):
                     rec.stop()

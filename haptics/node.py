@@ -168,7 +168,7 @@ def run_haptics(cfg: HapticsConfig, zenoh_cfg: ZenohConfig) -> int:
             states = {s: channels[s].manual(action == "release", params.get("detail", "cdf haptics")) for s in targets}
             query.reply(CONTROL_KEY, (", ".join(f"{s}: {st}" for s, st in states.items())).encode())
 
-        queryable = node._require_session().declare_queryable(CONTROL_KEY, on_query)
+        queryable = node.queryable(CONTROL_KEY, on_query)
         print(f"cdf haptics: running for {', '.join(sides)}", flush=True)
 
         def keepalive() -> None:

@@ -106,7 +106,7 @@ def run_monitor(cfg: MonitorConfig, zenoh_cfg: ZenohConfig) -> int:
             queue.put((key, sample.payload.to_bytes(), now))
 
     with Node(NodeIdentity("monitor", "both"), zenoh_cfg) as node:
-        subscriber = node._require_session().declare_subscriber("**", on_sample)
+        subscriber = node.raw_subscriber("**", on_sample)
         node.extra_counters = lambda: {"monitor_dropped": queue.dropped, "logged": rig_logger.logged}
         node.set_health("ok")
         print(f"cdf monitor: {where}", flush=True)
@@ -115,6 +115,7 @@ def run_monitor(cfg: MonitorConfig, zenoh_cfg: ZenohConfig) -> int:
         try:
             while not node.stop.is_set() and (end is None or time.monotonic() < end):
                 queue.ready.wait(0.05)
+                node.beat()
                 for key, payload, recv_ns in queue.drain():
                     spec = stream_for_key(strip_namespace(key, zenoh_cfg.namespace))
                     try:

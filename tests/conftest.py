@@ -112,6 +112,19 @@ def json_lines(text: str) -> list[dict]:
     return [json.loads(line) for line in text.splitlines() if line.strip().startswith("{")]
 
 
+@pytest.fixture(autouse=True, scope="session")
+def heartbeat_dir(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
+    """Every node of the test run (and its children) writes heartbeats into a private directory."""
+    path = tmp_path_factory.mktemp("heartbeats")
+    old = os.environ.get("CDF_HEARTBEAT_DIR")
+    os.environ["CDF_HEARTBEAT_DIR"] = str(path)
+    yield path
+    if old is None:
+        os.environ.pop("CDF_HEARTBEAT_DIR", None)
+    else:
+        os.environ["CDF_HEARTBEAT_DIR"] = old
+
+
 @pytest.fixture(autouse=True)
 def no_thread_leaks() -> Iterator[None]:
     """Fail a test that leaves non-daemon threads running."""

@@ -22,7 +22,7 @@ def run_doctor(zenoh_cfg: ZenohConfig, duration_s: float = 3.0, expect: list[str
     invalid: Counter[str] = Counter()
     lock = threading.Lock()
     with Node(NodeIdentity("doctor", "both"), zenoh_cfg) as node:
-        session = node._require_session()
+        session = node.zenoh_session()
 
         def on_msg(msg, key, recv_ns):
             with lock:
