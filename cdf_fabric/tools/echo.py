@@ -26,6 +26,8 @@ def run_echo(zenoh_cfg: ZenohConfig, key_expr: str, count: int | None = None,
         def on_msg(msg: Message, key: str, recv_ns: int) -> None:
             nonlocal seen
             with lock:
+                if count is not None and seen >= count:
+                    return          # samples still arriving while the node shuts down
                 out.write(_line(key, msg) + "\n")
                 out.flush()
                 seen += 1
