@@ -1,0 +1,65 @@
+"""Bench helper process: subscribes to stream keys and reports receive - src_ns latency per key as JSON.
+
+    python bench/net_probe.py --connect EP KEY [KEY ...]      (SIGTERM prints the summary line)
+
+With --check-namespace TAG it also counts messages whose `calib_hash` (the
+synthetic rigs' tag field) is not TAG: cross-talk between rig namespaces.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import sys
+import threading
+import time
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+
+from cdf_fabric.pubsub import Subscription  # noqa: E402
+from cdf_fabric.session import add_zenoh_args, open_session, zenoh_config_from_args  # noqa: E402
+from cdf_fabric.streams import stream_for_key  # noqa: E402
+
+
+def main() -> int:
+    p = argparse.ArgumentParser()
+    p.add_argument("keys", nargs="+")
+    p.add_argument("--check-tag", default=None)
+    add_zenoh_args(p)
+    args = p.parse_args()
+    cfg = zenoh_config_from_args(args)
+    lat: dict[str, list[float]] = {k: [] for k in args.keys}
+    arrivals: dict[str, list[int]] = {k: [] for k in args.keys}
+    foreign = [0]
+    lock = threading.Lock()
+    session = open_session(cfg)
+    subs = []
+    for key in args.keys:
+        spec = stream_for_key(key)
+
+        def on_msg(msg, k, recv_ns, key=key):
+            with lock:
+                lat[key].append((recv_ns - msg.src_ns) / 1e6)
+                arrivals[key].append(recv_ns)
+                if args.check_tag is not None and getattr(msg, "calib_hash", args.check_tag) != args.check_tag:
+                    foreign[0] += 1
+
+        subs.append(Subscription(session, key, on_msg, spec=spec))
+    print("probe ready", flush=True)
+    done = threading.Event()
+    signal.signal(signal.SIGTERM, lambda s, f: done.set())
+    signal.signal(signal.SIGINT, lambda s, f: done.set())
+    done.wait()
+    for sub in subs:
+        sub.close()
+    session.close()
+    with lock:
+        out = {"latency_ms": lat, "arrivals_ns": arrivals, "foreign": foreign[0], "t_end_ns": time.time_ns()}
+    print(json.dumps(out), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,218 @@
+"""Network bench: the rig across impaired links (profile x transport), and many rigs on one router.
+
+    sudo python bench/network.py [--profiles lan,wifi,wan,bad] [--transports tcp,udp] [--seconds 20]
+                                 [--scale 0,4,8,16] [--scale-seconds 15]
+
+Part 1 (needs root: network namespaces, see docs/deploy.md "Rehearse your link"):
+for each link profile and Zenoh transport, the glove side (glove emulator +
+bridge, haptics) runs in the operator namespace, the router and the hand side
+(hand emulator + bridge) in the robot namespace. Measured over --seconds:
+glove sample -> hand command seen on the robot PC (median, p99), hand current
+sample -> haptics command seen on the operator side (median, p99), the hand
+bridge's stale holds, haptic safety releases, subscription drops, and any
+process that died.
+
+Part 2 (loopback, no root): one real rig (emulated glove + RY-H2 bridge) in
+namespace `real`, plus N synthetic rigs (bench/synthetic_rig.py: the traffic
+of a full bimanual rig each) in namespaces rig1..rigN, all on one router.
+Prints the real rig's glove -> hand command p99 against N = 0 (ratio), the
+router's CPU, and cross-talk (messages of another namespace seen by a rig:
+must be 0).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+import numpy as np
+import psutil
+from rig import REPO, free_port
+
+from netlab.profiles import PROFILES
+from netlab.topology import ROBOT_IP, LinkLab, lab_unavailable
+
+PY = sys.executable
+WARMUP_S = 3.0
+
+
+class Proc:
+    def __init__(self, argv: list[str], ready: str = "", timeout: float = 40.0):
+        self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, cwd=REPO)
+        self.lines: list[str] = []
+        if ready:
+            deadline = time.monotonic() + timeout
+            while time.monotonic() < deadline:
+                line = self.proc.stdout.readline()
+                self.lines.append(line)
+                if ready in line:
+                    break
+                if not line and self.proc.poll() is not None:
+                    raise RuntimeError(f"{argv[:8]} exited {self.proc.returncode}")
+        threading.Thread(target=self._drain, daemon=True).start()
+
+    def _drain(self) -> None:
+        for line in self.proc.stdout:
+            self.lines.append(line)
+
+    def stop(self) -> str:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        time.sleep(0.2)   # let the drain thread take the last line (summary printed at exit)
+        return self.lines[-1] if self.lines else ""
+
+
+def pct(values, q):
+    return float(np.percentile(values, q)) if len(values) else float("nan")
+
+
+def probe_summary(line: str) -> dict:
+    try:
+        return json.loads(line)
+    except json.JSONDecodeError:
+        return {"latency_ms": {}, "foreign": -1}
+
+
+def counters_from_status(echo: Proc, key: str) -> int:
+    values = []
+    for line in echo.lines:
+        if line.startswith("{") and '"node.status"' in line:
+            values.append(json.loads(line)["msg"]["counters"].get(key, 0))
+    return values[-1] if values else 0
+
+
+def run_profile(profile_name: str, transport: str, seconds: float, tmp: str) -> dict:
+    lab = LinkLab(PROFILES[profile_name]).up()
+    procs: list[Proc] = []
+    try:
+        ep = f"{transport}/{ROBOT_IP}:7447"
+        con = ["--connect", ep]
+
+        def cdf(host, *args, ready=""):
+            p = Proc(lab.exec_argv(host, [PY, "-u", "-m", "cdf_cli", *args]), ready=ready)
+            procs.append(p)
+            return p
+
+        cdf("robot", "router", "--listen", ep, ready="listening")
+        cdf("robot", "emulate", "hand", "ry-h2", "--link", f"{tmp}/hand", ready="ready")
+        cdf("operator", "emulate", "glove", "--link", f"{tmp}/glove", "--pose", "fist", ready="ready")
+        hand = cdf("robot", "hand", "ry-h2", "--side", "left", "--port", f"{tmp}/hand", *con, ready="running")
+        cdf("operator", "glove", "--side", "left", "--port", f"{tmp}/glove", *con, ready="running")
+        cdf("operator", "haptics", "--side", "left", *con, ready="running")
+        status = cdf("robot", "echo", "hand/left/status", *con)
+        releases = cdf("operator", "echo", "haptics/left/release", *con)
+        time.sleep(WARMUP_S)           # start-up transients are not the link's behaviour
+        robot_probe = Proc(lab.exec_argv("robot", [PY, "-u", "bench/net_probe.py", "hand/left/command", *con]),
+                           ready="probe ready")
+        op_probe = Proc(lab.exec_argv("operator", [PY, "-u", "bench/net_probe.py", "haptics/left/command", *con]),
+                        ready="probe ready")
+        procs += [robot_probe, op_probe]
+        time.sleep(seconds)            # the measurement window
+        died = [p.proc.args[5] for p in procs if p.proc.poll() is not None]
+        holds = counters_from_status(status, "stale_holds")
+        n_releases = sum(1 for line in releases.lines if '"haptics.release"' in line)
+        hand_cmd = probe_summary(robot_probe.stop())["latency_ms"].get("hand/left/command", [])
+        haptic = probe_summary(op_probe.stop())["latency_ms"].get("haptics/left/command", [])
+        del hand
+        result = {"profile": profile_name, "transport": transport, "hand_n": len(hand_cmd),
+                "hand_med": pct(hand_cmd, 50), "hand_p99": pct(hand_cmd, 99),
+                "haptic_med": pct(haptic, 50), "haptic_p99": pct(haptic, 99), "holds": holds,
+                  "releases": n_releases, "died": died}
+    finally:
+        for p in reversed(procs):
+            p.stop()
+        lab.down()
+    result["stalls"] = json.loads(lab.relay_counters or "{}").get("stalls", "?")
+    return result
+
+
+def scale_point(n_synthetic: int, seconds: float, tmp: str) -> dict:
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    procs: list[Proc] = []
+    try:
+        router = Proc([PY, "-u", "-m", "cdf_cli", "router", "--listen", ep], ready="listening")
+        procs.append(router)
+        real = ["--connect", ep, "--namespace", "real"]
+        procs.append(Proc([PY, "-u", "-m", "cdf_cli", "emulate", "hand", "ry-h2", "--link", f"{tmp}/h{n_synthetic}"],
+                          ready="ready"))
+        procs.append(Proc([PY, "-u", "-m", "cdf_cli", "emulate", "glove", "--link", f"{tmp}/g{n_synthetic}",
+                           "--pose", "fist"], ready="ready"))
+        procs.append(Proc([PY, "-u", "-m", "cdf_cli", "hand", "ry-h2", "--side", "left", "--port",
+                           f"{tmp}/h{n_synthetic}", *real], ready="running"))
+        procs.append(Proc([PY, "-u", "-m", "cdf_cli", "glove", "--side", "left", "--port", f"{tmp}/g{n_synthetic}",
+                           *real], ready="running"))
+        for i in range(1, n_synthetic + 1):
+            procs.append(Proc([PY, "-u", "bench/synthetic_rig.py", "--connect", ep, "--namespace", f"rig{i}"],
+                              ready="synthetic rig ready"))
+        time.sleep(WARMUP_S)
+        probes = [Proc([PY, "-u", "bench/net_probe.py", "hand/left/command", *real], ready="probe ready")]
+        for i in range(1, min(n_synthetic, 4) + 1):      # cross-talk checked on up to four synthetic rigs
+            probes.append(Proc([PY, "-u", "bench/net_probe.py", "glove/left/joints", "--check-tag", f"rig{i}",
+                                "--connect", ep, "--namespace", f"rig{i}"], ready="probe ready"))
+        procs += probes
+        rproc = psutil.Process(router.proc.pid)
+        rproc.cpu_percent()
+        time.sleep(seconds)
+        router_cpu = rproc.cpu_percent() / 100.0
+        summaries = [probe_summary(p.stop()) for p in probes]
+        lat = summaries[0]["latency_ms"].get("hand/left/command", [])
+        foreign = sum(s.get("foreign", 0) for s in summaries[1:])
+        return {"rigs": n_synthetic, "real_n": len(lat), "real_med": pct(lat, 50), "real_p99": pct(lat, 99),
+                "router_cpu": router_cpu, "foreign": foreign}
+    finally:
+        for p in reversed(procs):
+            p.stop()
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--profiles", default="lan,wifi,wan,bad")
+    ap.add_argument("--transports", default="tcp,udp")
+    ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--scale", default="0,4,8,16")
+    ap.add_argument("--scale-seconds", type=float, default=15.0)
+    args = ap.parse_args()
+    os.environ.setdefault("CDF_HEARTBEAT_DIR", tempfile.mkdtemp(prefix="cdf-hb-"))
+    with tempfile.TemporaryDirectory() as tmp:
+        if args.profiles:
+            reason = lab_unavailable()
+            if reason:
+                print(f"part 1 skipped: {reason}")
+            else:
+                print("| profile | transport | glove->hand cmd median / p99 (ms) | hand current->haptic cmd "
+                      "median / p99 (ms) | samples | stale holds | releases | relay stalls | died |")
+                print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+                for prof in args.profiles.split(","):
+                    for tr in args.transports.split(","):
+                        r = run_profile(prof, tr, args.seconds, tmp)
+                        print(f"| {prof} | {tr} | {r['hand_med']:.1f} / {r['hand_p99']:.1f} | "
+                              f"{r['haptic_med']:.1f} / {r['haptic_p99']:.1f} | {r['hand_n']} | {r['holds']} | "
+                              f"{r['releases']} | {r['stalls']} | {','.join(r['died']) or '-'} |", flush=True)
+        if args.scale:
+            print("\n| synthetic rigs | real rig glove->hand cmd median / p99 (ms) | p99 / p99 with 0 rigs | "
+                  "router CPU (cores) | cross-talk messages |")
+            print("| --- | --- | --- | --- | --- |")
+            base = None
+            for n in (int(x) for x in args.scale.split(",")):
+                r = scale_point(n, args.scale_seconds, tmp)
+                base = base or r["real_p99"]
+                print(f"| {n} | {r['real_med']:.1f} / {r['real_p99']:.1f} (n={r['real_n']}) | "
+                      f"{r['real_p99'] / base:.2f} | {r['router_cpu']:.2f} | {r['foreign']} |", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
