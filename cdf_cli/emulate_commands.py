@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from . import glove_commands, hand_commands
+from . import arm_commands, glove_commands, hand_commands
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -12,3 +12,4 @@ def register(sub: argparse._SubParsersAction) -> None:
     emulate_sub = p.add_subparsers(dest="device", metavar="DEVICE", required=True)
     glove_commands.register_emulators(emulate_sub)
     hand_commands.register_emulators(emulate_sub)
+    arm_commands.register_emulators(emulate_sub)

@@ -9,6 +9,7 @@ import sys
 from cdf_fabric.errors import FabricError
 
 from . import (
+    arm_commands,
     demo_commands,
     emulate_commands,
     fabric_commands,
@@ -41,6 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
     monitor_commands.register(sub)
     demo_commands.register(sub)
     launch_commands.register(sub)
+    arm_commands.register(sub)
     netlab_commands.register(sub)
     calibrate = sub.add_parser("calibrate", help="guided calibration of a device")
     calibrate_sub = calibrate.add_subparsers(dest="device", metavar="DEVICE", required=True)

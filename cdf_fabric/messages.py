@@ -162,3 +162,73 @@ class NodeStatus(Message):
     stats: dict[str, float] = wire("map[str,float]", "", "gauges (loop rate Hz, jitter us, ...)")
     config_hash: str = wire("str", "", "hash of the node's effective configuration / calibration")
     uptime_s: float = wire("float", "s", "time since the node started", lo=0.0)
+
+
+# ---- arms (arm teleop node <-> arm driver), clutch, lift ------------------
+CLUTCH_REASONS = ("start", "operator", "stale_pose", "invalid_pose", "uncalibrated", "no_arm_state",
+                  "shutdown", "arm_fault")
+ARM_LENGTHS = tuple(range(1, 17))
+
+
+def _same_length(msg: Message, a: str, b: str) -> None:
+    if len(getattr(msg, a)) != len(getattr(msg, b)):
+        raise MessageError("length", f"{b} has {len(getattr(msg, b))} values, {a} has {len(getattr(msg, a))}")
+
+
+@message("arm.command", 1)
+class ArmCommand(Message):
+    """Joint targets for one arm, in the robot file's joint order, from the arm teleop node."""
+
+    robot: str = wire("str", "", "robot file name the joint order comes from")
+    joints: list[float] = wire("float[]", "rad", "joint targets", length=ARM_LENGTHS, lo=-TWO_PI, hi=TWO_PI)
+    velocity: list[float] = wire("float[]", "rad/s", "joint velocity of this step", length=ARM_LENGTHS,
+                                 lo=-50.0, hi=50.0)
+    engaged: bool = wire("bool", "", "clutch engaged (false: the arm holds these targets)")
+    target_pos: list[float] = wire("float[]", "m", "end-effector target position, robot_base", length=3,
+                                   lo=-10.0, hi=10.0)
+    target_quat: list[float] = wire("float[]", "", "end-effector target orientation x, y, z, w", length=4,
+                                    lo=-1.0, hi=1.0)
+    clamped: bool = wire("bool", "", "the target was clamped into the workspace box")
+
+    def check(self) -> None:
+        _same_length(self, "joints", "velocity")
+
+
+@message("arm.state", 1)
+class ArmState(Message):
+    """Measured state of one arm, from whatever drives it (arm driver or emulator)."""
+
+    robot: str = wire("str", "", "robot file name the joint order comes from")
+    joints: list[float] = wire("float[]", "rad", "measured joint angles", length=ARM_LENGTHS, lo=-TWO_PI, hi=TWO_PI)
+    velocity: list[float] = wire("float[]", "rad/s", "measured joint velocities", length=ARM_LENGTHS,
+                                 lo=-50.0, hi=50.0)
+    ee_pos: list[float] = wire("float[]", "m", "end-effector position, robot_base", length=3, lo=-10.0, hi=10.0)
+    ee_quat: list[float] = wire("float[]", "", "end-effector orientation x, y, z, w", length=4, lo=-1.0, hi=1.0)
+    fault: str = wire("str", "", "driver fault ('' = none); a fault releases the clutch")
+
+    def check(self) -> None:
+        _same_length(self, "joints", "velocity")
+
+
+@message("teleop.clutch", 1)
+class ClutchState(Message):
+    """The clutch of one arm (one writer: the arm teleop node of that side)."""
+
+    engaged: bool = wire("bool", "", "true while wrist motion drives the arm")
+    reason: str = wire("str", "", "why the clutch is in this state", choices=CLUTCH_REASONS)
+    changed_ns: int = wire("int", "ns", "wall-clock time of the last change", lo=0)
+
+
+@message("lift.command", 1)
+class LiftCommand(Message):
+    """Vertical lift target (one joint shared by both arms, commanded by one node)."""
+
+    position: float = wire("float", "m", "lift target", lo=-2.0, hi=2.0)
+
+
+@message("lift.state", 1)
+class LiftState(Message):
+    """Measured vertical lift position."""
+
+    position: float = wire("float", "m", "measured lift position", lo=-2.0, hi=2.0)
+    velocity: float = wire("float", "m/s", "measured lift velocity", lo=-5.0, hi=5.0)

@@ -83,13 +83,43 @@ HAND_CURRENT = StreamSpec("hand/{side}/current", m.HandCurrent, "hand bridge", "
                           "hand rate (>= 80 Hz)", P.REAL_TIME, CC.DROP, True)
 TRACKER_POSE = StreamSpec("tracker/{side}/pose", m.TrackerPose, "arm tracker", "arm controller, monitor, recorder",
                           ">= 90 Hz", P.DATA_HIGH, CC.DROP, True)
+ARM_COMMAND = StreamSpec("arm/{side}/command", m.ArmCommand, "arm teleop", "arm driver, monitor, recorder",
+                         "one per tracker sample (~100 Hz) + 50 Hz hold", P.REAL_TIME, CC.DROP, True)
+ARM_STATE = StreamSpec("arm/{side}/state", m.ArmState, "arm driver", "arm teleop, monitor, recorder",
+                       "driver rate (100 Hz emulated)", P.DATA_HIGH, CC.DROP, False)
+CLUTCH_STATE = StreamSpec("teleop/{side}/clutch/state", m.ClutchState, "arm teleop", "monitor, recorder, operator",
+                          "on change", P.INTERACTIVE_HIGH, CC.BLOCK, True)
+LIFT_COMMAND = StreamSpec("lift/both/command", m.LiftCommand, "arm teleop (the robot file's lift side)",
+                          "arm driver, recorder", "with the arm commands", P.REAL_TIME, CC.DROP, True)
+LIFT_STATE = StreamSpec("lift/both/state", m.LiftState, "arm driver (lift side)", "monitor, recorder",
+                        "driver rate", P.DATA_HIGH, CC.DROP, False)
 NODE_STATUS = StreamSpec("{device}/{side}/status", m.NodeStatus, "every node", "doctor, monitor, launch",
                          "1 Hz", P.DATA_LOW, CC.DROP, False)
 
 STREAMS: tuple[StreamSpec, ...] = (
     GLOVE_RAW, GLOVE_JOINTS, GLOVE_SERVO, HAPTICS_COMMAND, HAPTICS_RELEASE,
-    HAND_COMMAND, HAND_STATE, HAND_CURRENT, TRACKER_POSE, NODE_STATUS,
+    HAND_COMMAND, HAND_STATE, HAND_CURRENT, TRACKER_POSE, ARM_COMMAND, ARM_STATE, CLUTCH_STATE,
+    LIFT_COMMAND, LIFT_STATE, NODE_STATUS,
 )
+
+@dataclass(frozen=True)
+class QuerySpec:
+    """A queryable of the contract: one server answers text replies to `key?params`."""
+
+    template: str
+    server: str
+    askers: str
+    params: str
+
+    def key(self, side: str) -> str:
+        if "{side}" in self.template and side not in SIDES:
+            raise ConfigError(f"side must be one of {SIDES}, got {side!r}")
+        return self.template.format(side=side)
+
+
+CLUTCH_QUERY = QuerySpec("teleop/{side}/clutch", "arm teleop (the only writer of the clutch state)",
+                         "cdf clutch, operator tools", "action=engage|release|status; action=lift;height=M")
+QUERIES: tuple[QuerySpec, ...] = (CLUTCH_QUERY,)
 
 # Liveliness tokens: every node declares LIVELINESS_PREFIX/<device>/<side>.
 LIVELINESS_PREFIX = "live"

@@ -1,0 +1,125 @@
+"""Arm teleop over real processes: clutch engage without a jump, following, workspace clamp, stale release.
+
+The wrist poses come from this test over real Zenoh (a TrackerPose publisher);
+the arm teleop node runs its emulated driver (`--backend emulated`), whose
+end-effector pose is MuJoCo's own forward kinematics of the joints it moved.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+
+from cdf_fabric.messages import TrackerPose
+from cdf_fabric.pubsub import Publisher, Subscription
+from cdf_fabric.streams import ARM_COMMAND, ARM_STATE, CLUTCH_STATE, TRACKER_POSE
+
+from .conftest import REPO, wait_for_line
+
+
+class Keep:
+    def __init__(self, session, spec, key):
+        self.items: list = []
+        self.lock = threading.Lock()
+        self.sub = Subscription(session, key, self._add, spec=spec)
+
+    def _add(self, msg, key, recv_ns):
+        with self.lock:
+            self.items.append(msg)
+
+    def snapshot(self) -> list:
+        with self.lock:
+            return list(self.items)
+
+
+def wait_until(predicate, timeout: float, what: str):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.02)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+class Wrist:
+    """Publishes the wrist pose at 100 Hz until told to stop (a tracker that goes silent)."""
+
+    def __init__(self, session):
+        self.pub = Publisher(session, TRACKER_POSE, TRACKER_POSE.key("left"))
+        self.position = np.array([0.3, 0.2, 1.0])
+        self.running = True
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self):
+        while self.running:
+            self.pub.put(TrackerPose(position=self.position.tolist(), quat=[0.0, 0.0, 0.0, 1.0], lin_vel=[0.0] * 3,
+                                     ang_vel=[0.0] * 3, frame="robot_base", valid=True, serial="TEST"))
+            time.sleep(0.01)
+
+    def stop(self):
+        self.running = False
+        self.thread.join(2)
+
+
+def clutch(router, action):
+    return subprocess.run([sys.executable, "-m", "cdf_cli", "clutch", "left", action, "--connect", router],
+                          capture_output=True, text=True, timeout=30, cwd=REPO)
+
+
+def test_clutch_follow_clamp_and_stale_release(procs, router, zsession):
+    arm = procs.cdf("arm", "--side", "left", "--backend", "emulated", "--connect", router)
+    wait_for_line(arm, "running", timeout=30)
+    session = zsession(router)
+    states = Keep(session, ARM_STATE, ARM_STATE.key("left"))
+    commands = Keep(session, ARM_COMMAND, ARM_COMMAND.key("left"))
+    clutch_states = Keep(session, CLUTCH_STATE, CLUTCH_STATE.key("left"))
+    wrist = Wrist(session)
+    try:
+        wait_until(lambda: len(commands.snapshot()) > 20, 15, "hold commands before engage")
+        before = commands.snapshot()
+        assert not any(c.engaged for c in before), "the clutch starts released"
+        held = before[-1].joints
+        assert all(np.allclose(c.joints, held) for c in before[-10:]), "released: the arm holds"
+
+        out = clutch(router, "on")
+        assert out.returncode == 0 and "engaged" in out.stdout, out.stdout + out.stderr
+        engaged = wait_until(lambda: [c for c in commands.snapshot() if c.engaged], 5, "an engaged command")
+        # at engage the target is the current pose: the first engaged step barely moves
+        assert np.max(np.abs(np.array(engaged[0].joints) - np.array(held))) < 0.01, "engaging must not jump"
+        ee0 = np.array(states.snapshot()[-1].ee_pos)
+
+        # move the wrist 4 cm forward and 3 cm down: the end effector follows by the same motion
+        wrist.position = wrist.position + np.array([0.04, 0.0, -0.03])
+        goal = ee0 + np.array([0.04, 0.0, -0.03])
+        wait_until(lambda: np.linalg.norm(np.array(states.snapshot()[-1].ee_pos) - goal) < 1e-3, 15,
+                   f"end effector at {goal} within 1 mm")
+
+        # a reach 2 m forward: clamped into the workspace box, never beyond it
+        wrist.position = wrist.position + np.array([2.0, 0.0, 0.0])
+        wait_until(lambda: any(c.clamped for c in commands.snapshot()[-20:]), 5, "a clamped command")
+        assert all(c.target_pos[0] <= 0.75 + 1e-9 for c in commands.snapshot() if c.engaged)
+
+        # the tracker goes silent: released (stale_pose) and the arm holds its last command
+        wrist.stop()
+        t_stop = time.monotonic()
+        wait_until(lambda: any(not s.engaged and s.reason == "stale_pose" for s in clutch_states.snapshot()), 5,
+                   "release on stale poses")
+        assert time.monotonic() - t_stop < 2.0
+        def held_after_release():
+            tail = commands.snapshot()
+            last_engaged = max(i for i, c in enumerate(tail) if c.engaged)
+            after = tail[last_engaged + 1:]
+            return after if len(after) >= 10 else None
+
+        after = wait_until(held_after_release, 5, "hold commands after the release")
+        assert all(np.allclose(c.joints, after[0].joints) for c in after), "released: the arm holds"
+        refused = clutch(router, "on")
+        assert refused.returncode == 1 and "stale_pose" in refused.stdout
+    finally:
+        wrist.stop()
