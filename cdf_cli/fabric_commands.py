@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
 
@@ -53,8 +54,10 @@ def _certs(args: argparse.Namespace) -> int:
     nodes = []
     for spec in args.node:
         parts = spec.split(":")
-        if len(parts) < 2 or parts[1] not in ROLES:
-            raise SystemExit(f"cdf certs: --node {spec!r}: use NAME:ROLE[:DNS,..][:IP,..], ROLE one of {ROLES}")
+        if len(parts) < 2 or not parts[0] or not all(r in ROLES for r in parts[1].split("+")):
+            print(f"cdf certs: --node {spec!r}: use NAME:ROLE[+ROLE..][:DNS,..][:IP,..], ROLE one of "
+                  f"{', '.join(ROLES)}", file=sys.stderr)
+            return 2
         dns = tuple(d for d in (parts[2].split(",") if len(parts) > 2 else ["localhost"]) if d)
         ips = tuple(i for i in (parts[3].split(",") if len(parts) > 3 else ["127.0.0.1"]) if i)
         nodes.append(NodeCert(parts[0], parts[1], dns, ips))
@@ -70,7 +73,8 @@ def register_certs(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("certs", help="make a lab CA, per-node certificates and TLS + access-control Zenoh configs")
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--node", action="append", required=True, metavar="NAME:ROLE[:DNS,..][:IP,..]",
-                   help="a node and its role (router, glove, hand, observer); repeatable")
+                   help="a node and its role(s), ROLE+ROLE for several nodes on one machine (router, glove, haptics, "
+                        "hand, tracker, arm_teleop, arm, camera, recorder, operator, observer); repeatable")
     p.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
                    help="router TLS endpoints (default tls/0.0.0.0:7447)")
     p.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",

@@ -6,10 +6,12 @@
                                   DNS names and IPs (Zenoh rejects v1 certificates)
   router.json5                    router: TLS listener, mutual TLS, access control
   <node>.json5                    client: TLS connect with its own certificate
-Access control (router, default deny): every authenticated node may subscribe, query, declare
-liveliness and publish status (`*/*/status`), tracker poses and recorder control; only nodes of
-role `glove` may publish glove/** and haptics/**, only role `hand` may publish hand/**.
-A client without a certificate signed by the CA cannot connect at all (mutual TLS).
+Access control (router, default deny, least privilege per role: ROLE_RIGHTS): every
+authenticated node may subscribe, watch liveliness and receive data; it may publish the status
+and declare the liveliness token of its own device names only; publishing a stream family,
+serving a queryable and asking a control queryable are rights of named roles. A node that runs
+several roles on one machine gets "ROLE+ROLE". A client without a certificate signed by the CA
+cannot connect at all (mutual TLS).
 """
 
 from __future__ import annotations
@@ -25,17 +27,58 @@ from cryptography.hazmat.primitives import hashes, serialization
 from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
-ROLES = ("glove", "hand", "observer", "router")
-ALL_MESSAGES_BUT_PUBLISH = ["declare_subscriber", "query", "declare_queryable", "reply", "liveliness_token",
-                            "declare_liveliness_subscriber", "liveliness_query"]
+
+@dataclass(frozen=True)
+class RoleRights:
+    """What the nodes of one role may do on the fabric (everything else is denied).
+
+    devices:  node device names the role runs: it may publish `<device>/*/status`
+              and declare the liveliness token `live/<device>/*` of these only
+    publish:  keys it may put (and delete)
+    serve:    queryables it may declare and answer
+    ask:      control queryables it may query
+    """
+
+    devices: tuple[str, ...]
+    publish: tuple[str, ...] = ()
+    serve: tuple[str, ...] = ()
+    ask: tuple[str, ...] = ()
+
+
+# The one table of who may do what. Every role may also subscribe to everything,
+# watch liveliness and query liveliness (what the monitor and `cdf doctor` need).
+ROLE_RIGHTS: dict[str, RoleRights] = {
+    "router": RoleRights(devices=("router",)),
+    "glove": RoleRights(devices=("glove", "glove_guardian"), publish=("glove/**",)),
+    "haptics": RoleRights(devices=("haptics",), publish=("haptics/**",), serve=("haptics/control",)),
+    "hand": RoleRights(devices=("hand",), publish=("hand/**",)),
+    "tracker": RoleRights(devices=("tracker",), publish=("tracker/**",)),
+    "arm_teleop": RoleRights(devices=("arm_teleop",), publish=("arm/*/command", "teleop/**", "lift/both/command"),
+                             serve=("teleop/*/clutch",)),
+    "arm": RoleRights(devices=("arm",), publish=("arm/*/state", "lift/both/state")),
+    "camera": RoleRights(devices=("camera",), publish=("camera/**",), serve=("camera/*/info",)),
+    "recorder": RoleRights(devices=("recorder", "replay"), publish=("recorder/**",), serve=("recorder/control",)),
+    # a person at a terminal: release/resume haptics, the clutch, start/stop episodes
+    "operator": RoleRights(devices=("operator", "doctor", "echo"),
+                           ask=("haptics/control", "teleop/*/clutch", "recorder/control")),
+    # the monitor, `cdf doctor`, `cdf echo`: watch only
+    "observer": RoleRights(devices=("monitor", "doctor", "echo")),
+}
+ROLES = tuple(ROLE_RIGHTS)
+# Information queryables anyone may ask (not control: asking changes nothing).
+OPEN_QUERIES = ("camera/*/info",)
 
 
 @dataclass(frozen=True)
 class NodeCert:
     name: str                  # the certificate CN
-    role: str                  # glove | hand | observer | router
+    role: str                  # one role of ROLE_RIGHTS, or several joined by "+" (one machine, several nodes)
     dns: tuple[str, ...] = ("localhost",)
     ips: tuple[str, ...] = ("127.0.0.1",)
+
+    @property
+    def roles(self) -> tuple[str, ...]:
+        return tuple(self.role.split("+"))
 
 
 def _key() -> ec.EllipticCurvePrivateKey:
@@ -88,30 +131,61 @@ def _ns(namespace: str, expr: str) -> str:
     return f"{namespace.strip('/')}/{expr}" if namespace else expr
 
 
+def _rules_of(role: str, rights: RoleRights, namespace: str) -> list[dict]:
+    def keys(exprs) -> list[str]:
+        return [_ns(namespace, e) for e in exprs]
+
+    rules = [
+        {"id": f"{role}-own-status", "permission": "allow", "flows": ["ingress"], "messages": ["put", "delete"],
+         "key_exprs": keys(f"{d}/*/status" for d in rights.devices)},
+        {"id": f"{role}-own-token", "permission": "allow", "flows": ["ingress"], "messages": ["liveliness_token"],
+         "key_exprs": keys(f"live/{d}/*" for d in rights.devices)},
+    ]
+    if rights.publish:
+        rules.append({"id": f"{role}-publish", "permission": "allow", "flows": ["ingress"],
+                      "messages": ["put", "delete"], "key_exprs": keys(rights.publish)})
+    if rights.serve:
+        rules.append({"id": f"{role}-serve", "permission": "allow", "flows": ["ingress"],
+                      "messages": ["declare_queryable", "reply"], "key_exprs": keys(rights.serve)})
+        rules.append({"id": f"{role}-receive-queries", "permission": "allow", "flows": ["egress"],
+                      "messages": ["query"], "key_exprs": keys(rights.serve)})
+    if rights.ask:
+        rules.append({"id": f"{role}-ask", "permission": "allow", "flows": ["ingress"], "messages": ["query"],
+                      "key_exprs": keys(rights.ask)})
+    return rules
+
+
 def access_control(nodes: list[NodeCert], namespace: str = "") -> dict:
-    by_role = {role: [n.name for n in nodes if n.role == role] for role in ROLES}
+    """The router's access-control block: default deny, least privilege per role (ROLE_RIGHTS)."""
+    for node in nodes:
+        unknown = [r for r in node.roles if r not in ROLE_RIGHTS]
+        if unknown:
+            raise ValueError(f"node {node.name}: unknown role(s) {unknown}; roles: {', '.join(ROLES)}")
     everyone = [n.name for n in nodes]
-    return {
-        "enabled": True,
-        "default_permission": "deny",
-        "rules": [
-            {"id": "read-and-declare", "permission": "allow", "flows": ["ingress", "egress"],
-             "messages": ALL_MESSAGES_BUT_PUBLISH, "key_exprs": ["**"]},
-            {"id": "deliver", "permission": "allow", "flows": ["egress"], "messages": ["put", "delete"],
-             "key_exprs": ["**"]},
-            {"id": "publish-common", "permission": "allow", "flows": ["ingress"], "messages": ["put", "delete"],
-             "key_exprs": [_ns(namespace, e) for e in ("*/*/status", "tracker/**", "recorder/**")]},
-            {"id": "publish-glove", "permission": "allow", "flows": ["ingress"], "messages": ["put", "delete"],
-             "key_exprs": [_ns(namespace, e) for e in ("glove/**", "haptics/**")]},
-            {"id": "publish-hand", "permission": "allow", "flows": ["ingress"], "messages": ["put", "delete"],
-             "key_exprs": [_ns(namespace, "hand/**")]},
-        ],
-        "subjects": [{"id": "everyone", "cert_common_names": everyone}]
-        + [{"id": role, "cert_common_names": names} for role, names in by_role.items() if names],
-        "policies": [{"id": "all", "rules": ["read-and-declare", "deliver", "publish-common"], "subjects": ["everyone"]}]
-        + ([{"id": "glove-side", "rules": ["publish-glove"], "subjects": ["glove"]}] if by_role["glove"] else [])
-        + ([{"id": "hand-side", "rules": ["publish-hand"], "subjects": ["hand"]}] if by_role["hand"] else []),
-    }
+    rules = [
+        # everyone may watch: subscribe, see liveliness, and receive data, replies and tokens
+        {"id": "watch", "permission": "allow", "flows": ["ingress"],
+         "messages": ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"],
+         "key_exprs": ["**"]},
+        {"id": "ask-info", "permission": "allow", "flows": ["ingress"], "messages": ["query"],
+         "key_exprs": [_ns(namespace, e) for e in OPEN_QUERIES]},
+        # egress: data, replies, and the declarations a client needs to route its own puts and queries
+        {"id": "deliver", "permission": "allow", "flows": ["egress"],
+         "messages": ["put", "delete", "reply", "liveliness_token", "declare_subscriber", "declare_queryable",
+                      "declare_liveliness_subscriber", "liveliness_query"], "key_exprs": ["**"]},
+    ]
+    subjects = [{"id": "everyone", "cert_common_names": everyone}]
+    policies = [{"id": "everyone", "rules": ["watch", "ask-info", "deliver"], "subjects": ["everyone"]}]
+    for role, rights in ROLE_RIGHTS.items():
+        names = [n.name for n in nodes if role in n.roles]
+        if not names:
+            continue
+        role_rules = _rules_of(role, rights, namespace)
+        rules += role_rules
+        subjects.append({"id": f"role-{role}", "cert_common_names": names})
+        policies.append({"id": f"role-{role}", "rules": [r["id"] for r in role_rules], "subjects": [f"role-{role}"]})
+    return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
+            "policies": policies}
 
 
 def _tls(certs: Path, node: NodeCert, side: str) -> dict:
@@ -140,13 +214,13 @@ def build_lab(out: str | Path, nodes: list[NodeCert], listen: list[str], connect
     out = Path(out).resolve()
     out.mkdir(parents=True, exist_ok=True)
     ca_cert, ca_key = make_ca(out)
-    routers = [n for n in nodes if n.role == "router"]
+    routers = [n for n in nodes if "router" in n.roles]
     if len(routers) != 1:
         raise ValueError("exactly one node must have role router")
     files: dict[str, Path] = {}
     for node in nodes:
         make_node_cert(out, node, ca_cert, ca_key)
-        cfg = router_config(out, node, listen, nodes, namespace) if node.role == "router" \
+        cfg = router_config(out, node, listen, nodes, namespace) if "router" in node.roles \
             else client_config(out, node, connect)
         path = out / f"{node.name}.json5"
         path.write_text(json.dumps(cfg, indent=2) + "\n")
