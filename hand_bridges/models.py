@@ -5,7 +5,12 @@ RY-H1 (15 motors, IDs 1..15, optional 16th): per finger swing, proximal,
 distal; swing and proximal form a differential pair
     m1 = K (swing / 2 + prox),  m2 = K (-swing / 2 + prox),  K = 4095 / 90 per deg,
 distal = 4095 / 75 per deg; left hands swap m1 and m2; the 16th motor drives
-the thumb's second joint (0..110 deg, 4095 / 110).
+the thumb's second joint (0..110 deg, 4095 / 110).  Both pair motors must stay
+in 0..4095, so a pair reaches |swing| / 2 <= prox <= 90 - |swing| / 2: targets
+are clipped in joint space (`clip`) before the pair map, keeping the swing and
+moving the proximal joint just as far as the mechanism needs (a 12 deg swing
+at an open hand becomes 12 deg swing + 6 deg proximal).  Clipping motor by
+motor instead would distort both (6 deg swing + 3 deg proximal).
 Shadow (simulation, 24 joints): no motors, joint targets only.
 """
 
@@ -36,6 +41,10 @@ class HandModel:
     def has_motors(self) -> bool:
         return bool(self.motor_ids)
 
+    def clip(self, q: np.ndarray) -> np.ndarray:
+        """The nearest reachable joint target: each joint within its range (and any coupling the hand has)."""
+        return np.clip(np.asarray(q, dtype=float), self.lo, self.hi)
+
     def joints_to_motors(self, q: np.ndarray, side: str) -> np.ndarray:
         raise NotImplementedError
 
@@ -60,9 +69,20 @@ K_DISTAL = COUNTS / 75.0
 K_THUMB2 = COUNTS / 110.0
 
 
+PAIR_SPAN_DEG = 90.0        # each pair motor covers 0..90 deg of (prox +- swing / 2)
+
+
 class RyH1(HandModel):
+    def clip(self, q: np.ndarray) -> np.ndarray:
+        """Joint ranges, then each differential pair into |swing|/2 <= prox <= 90 - |swing|/2 (swing kept)."""
+        out = super().clip(q)
+        for f in range(len(FINGERS)):
+            half = abs(out[3 * f]) / DEG / 2
+            out[3 * f + 1] = np.clip(out[3 * f + 1], half * DEG, (PAIR_SPAN_DEG - half) * DEG)
+        return out
+
     def joints_to_motors(self, q: np.ndarray, side: str) -> np.ndarray:
-        deg = np.asarray(q, dtype=float) / DEG
+        deg = self.clip(q) / DEG
         out = np.zeros(len(self.joints))
         for f in range(len(FINGERS)):
             swing, prox, distal = deg[3 * f:3 * f + 3]

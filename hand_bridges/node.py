@@ -130,7 +130,7 @@ class HandBridge:
             self._src_ns = msg.src_ns
             raw_target = self.retarget(np.asarray(msg.angles))
             target = self.smoother.step(raw_target, dt)
-        target = np.clip(target, self.model.lo, self.model.hi)
+        target = self.model.clip(target)       # joint space, so a differential pair keeps its swing
         motors: list[int] = []
         statuses = [0] * len(target)
         currents = np.zeros(len(target))

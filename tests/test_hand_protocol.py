@@ -100,6 +100,27 @@ def test_ry_h1_differential_pair_and_left_swap():
     assert RY_H1_16.joints_to_motors(q16, "right")[15] == round(4095 / 110 * 55)
 
 
+# (swing, proximal) commanded -> (swing, proximal) the motors reach, degrees; the swing is kept
+PAIR_EDGES = [((0, 0), (0, 0)), ((12, 0), (12, 6)), ((-12, 0), (-12, 6)), ((20, 0), (20, 10)),
+              ((-20, 3), (-20, 10)), ((30, 0), (20, 10)), ((12, 90), (12, 84)), ((-20, 90), (-20, 80)),
+              ((5, 45), (5, 45)), ((0, 90), (0, 90)), ((8, -5), (8, 4))]
+
+
+@pytest.mark.parametrize("side", ["left", "right"])
+@pytest.mark.parametrize("commanded,reached", PAIR_EDGES)
+def test_ry_h1_pair_clipped_in_joint_space(side, commanded, reached):
+    q = np.zeros(15)
+    q[3:5] = np.radians(commanded)            # index swing, proximal
+    q[5] = math.radians(30)
+    words = RY_H1.joints_to_motors(q, side)
+    assert words.min() >= 0 and words.max() <= 4095
+    back = np.degrees(RY_H1.motors_to_joints(words, side))
+    assert back[3:5] == pytest.approx(reached, abs=0.05), f"motors reach {back[3:5]}"
+    assert np.degrees(RY_H1.clip(q)[3:5]) == pytest.approx(reached, abs=1e-9)
+    assert back[5] == pytest.approx(30, abs=0.05)
+    assert np.array_equal(RY_H1.clip(RY_H1.clip(q)), RY_H1.clip(q))
+
+
 @pytest.mark.parametrize("side", ["left", "right"])
 def test_golden_ry_h2(side):
     r = load_retargeter(RY_H2, side)
@@ -121,6 +142,8 @@ def test_golden_ry_h1(side):
     assert fist[5] == pytest.approx((70.0 + (70.0 + 0.23) / 0.989) / 2, abs=0.01)   # mean of PIP, DIP
     spread = np.degrees(r(POSES["spread"]))
     assert spread[3] == pytest.approx(12.0 if side == "right" else -12.0)   # index swing, mirrored on the left
+    reached = np.degrees(RY_H1.motors_to_joints(RY_H1.joints_to_motors(r(POSES["spread"]), side), side))
+    assert abs(reached[3]) == pytest.approx(12.0, abs=0.05) and reached[4] == pytest.approx(6.0, abs=0.05)
 
 
 def test_golden_shadow_drives_pip_and_dip_separately():
