@@ -67,7 +67,8 @@ def _hand(args: argparse.Namespace) -> int:
 
     cfg = HandBridgeConfig(hand=args.hand, side=args.side, port=args.port, baud=args.baud, rate_hz=args.rate,
                            stale_s=args.stale_ms / 1000.0, sixteen_motors=args.sixteen,
-                           retarget_file=args.retarget, current_unit_a=args.current_unit)
+                           retarget_file=args.retarget, current_unit_a=args.current_unit,
+                           clear_faults=args.clear_faults)
     return run_hand_bridge(cfg, zenoh_config_from_args(args))
 
 
@@ -84,5 +85,8 @@ def register_nodes(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--retarget", default=None, metavar="FILE", help="retarget config (default: shipped per hand)")
     p.add_argument("--current-unit", type=float, default=0.001, metavar="A",
                    help="amperes per reply current count (default 0.001)")
+    p.add_argument("--clear-faults", action="store_true",
+                   help="clear latched motor faults (over-current, stall, ...) once at start, logged; "
+                        "without it a faulted motor stays undriven")
     add_zenoh_args(p)
     p.set_defaults(func=_hand)

@@ -8,7 +8,10 @@ hand/{side}/command, hand/{side}/state and hand/{side}/current.
 Safety: glove data older than `stale_s` (200 ms) -> hold the current
 position with `hold_current_limit`; invalid input never reaches here (the
 subscription drops it); a motor reporting a fault stops being driven (it is
-only read) and the fault is logged and counted until cleared.
+only read) and the fault is logged and counted until cleared.  Latched faults
+are never cleared by the bridge on its own (a restart after a crash must not
+clear an over-current again): only `cdf hand ... --clear-faults` clears them,
+once at start, and says so in the log.
 """
 
 from __future__ import annotations
@@ -63,7 +66,7 @@ class HandBridgeConfig:
     retarget_file: str | None = None
     smoothing: SmoothingConfig = field(default_factory=SmoothingConfig)
     force_scale: dict[int, float] = field(default_factory=dict)
-    clear_faults_on_start: bool = True
+    clear_faults: bool = False          # --clear-faults: clear latched motor faults once, at start
 
 
 class HandBridge:
@@ -95,14 +98,25 @@ class HandBridge:
                                            **{f"bus_{k}": v for k, v in driver.transport.counters().items()}}
 
     def start(self) -> None:
-        """Read every motor once (and clear latched faults) so holding starts where the hand is."""
+        """Read every motor once so holding starts where the hand is; latched faults stay unless asked."""
         if self.driver is None:
             return
-        if self.cfg.clear_faults_on_start:
-            self.driver.clear_fault(list(self.model.motor_ids))
         n = len(self.model.joints)
-        replies = self.driver.cycle(np.zeros(n), self.cfg.velocity, np.zeros(n), np.zeros(n, dtype=bool))
-        self._absorb(replies)
+        read_only = np.zeros(n, dtype=bool)
+        statuses = self._absorb(self.driver.cycle(np.zeros(n), self.cfg.velocity, np.zeros(n), read_only))
+        latched = {m: code for m, code in zip(self.model.motor_ids, statuses, strict=True) if code in FAULT_STATUSES}
+        if latched and self.cfg.clear_faults:
+            text = ", ".join(f"motor {m} {STATUS_TEXT[c]}" for m, c in sorted(latched.items()))
+            log.warning("%s %s: clearing latched faults at start (--clear-faults): %s", self.cfg.hand,
+                        self.cfg.side, text)
+            self.driver.clear_fault(sorted(latched))
+            self.node.counters["faults_cleared_at_start"] += len(latched)
+            statuses = self._absorb(self.driver.cycle(np.zeros(n), self.cfg.velocity, np.zeros(n), read_only))
+        self._track_faults(statuses)
+        if self.faulted:
+            log.error("%s %s: motors %s keep their latched faults and are not driven; check the hand, then "
+                      "restart with --clear-faults to clear them once", self.cfg.hand, self.cfg.side,
+                      sorted(self.faulted))
         self.smoother.reset(self.measured)
 
     def _absorb(self, replies) -> list[int]:
