@@ -26,6 +26,7 @@ from cdf_fabric.errors import DeviceError
 from cdf_fabric.messages import GloveJoints, HandCommand, HandCurrent, HandState
 from cdf_fabric.node import Node, NodeIdentity, config_hash
 from cdf_fabric.pubsub import Latest
+from cdf_fabric.ratelog import RateLimitedLog
 from cdf_fabric.session import ZenohConfig
 from cdf_fabric.streams import GLOVE_JOINTS, HAND_COMMAND, HAND_CURRENT, HAND_STATE
 
@@ -92,6 +93,8 @@ class HandBridge:
         self._last = time.perf_counter()
         self._src_ns = 0
         self.latency_us: list[float] = []
+        self.started = driver is None
+        self._bus_log = RateLimitedLog(log)
         if driver is not None:
             driver_counters = driver.counters
             node.extra_counters = lambda: {**{f"bus_{k}": v for k, v in driver_counters.items()},
@@ -112,6 +115,7 @@ class HandBridge:
             self.driver.clear_fault(sorted(latched))
             self.node.counters["faults_cleared_at_start"] += len(latched)
             statuses = self._absorb(self.driver.cycle(np.zeros(n), self.cfg.velocity, np.zeros(n), read_only))
+        self.started = True
         self._track_faults(statuses)
         if self.faulted:
             log.error("%s %s: motors %s keep their latched faults and are not driven; check the hand, then "
@@ -126,7 +130,19 @@ class HandBridge:
         self.measured = self.model.motors_to_joints(self.motor_position, self.cfg.side)
         return status_codes(replies)
 
+    def _bus_failed(self, exc: DeviceError) -> None:
+        """A failed cycle (serial port or CAN bus): count, degrade, retry next cycle; never fatal."""
+        self.node.counters["bus_errors"] += 1
+        self.node.set_health("degraded")
+        self._bus_log("%s %s: %s (retrying every cycle)", self.cfg.hand, self.cfg.side, exc)
+
     def step(self) -> None:
+        if not self.started:
+            try:
+                self.start()
+            except DeviceError as exc:
+                self._bus_failed(exc)
+                return
         now = time.perf_counter()
         dt, self._last = now - self._last, now
         stamped = self.glove.get(self.cfg.stale_s)
@@ -157,9 +173,7 @@ class HandBridge:
                 replies = self.driver.cycle(words, self.cfg.velocity, limit, drive)
                 t_reply = time.time_ns()
             except DeviceError as exc:
-                self.node.counters["bus_errors"] += 1
-                self.node.set_health("degraded")
-                log.warning("%s %s: %s", self.cfg.hand, self.cfg.side, exc)
+                self._bus_failed(exc)
                 return
             if self._src_ns and not self.holding:
                 self.latency_us.append((t_send - self._src_ns) / 1000.0)
@@ -245,7 +259,10 @@ def run_hand_bridge(cfg: HandBridgeConfig, zenoh_cfg: ZenohConfig) -> int:
         with Node(NodeIdentity("hand", cfg.side), zenoh_cfg, config_digest=digest) as node:
             bridge = HandBridge(cfg, node, driver)
             node.extra_stats = bridge.stats
-            bridge.start()
+            try:
+                bridge.start()
+            except DeviceError as exc:          # the loop keeps trying to read the hand before commanding it
+                bridge._bus_failed(exc)
             print(f"cdf hand {cfg.hand} {cfg.side}: running on {cfg.port or 'simulation'} "
                   f"({len(model.joints)} joints)", flush=True)
             try:

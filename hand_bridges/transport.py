@@ -7,6 +7,7 @@ extra `can`).
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass
 
@@ -17,6 +18,7 @@ from cdf_fabric.errors import DeviceError
 from .ruiyan import FrameScanner, frame
 
 DEFAULT_BAUD = 460_800
+log = logging.getLogger(__name__)
 
 
 class HandTransport:
@@ -121,21 +123,30 @@ class SerialTransport(HandTransport):
 
 
 class CanTransport(HandTransport):
-    """CAN (1 Mbit/s, 11-bit IDs) through python-can; `channel` like "can0" or a virtual channel."""
+    """CAN (1 Mbit/s, 11-bit IDs) through python-can; `channel` like "can0" or a virtual channel.
+
+    A bus error (`can.CanError`: bus-off, a full transmit queue, a closed
+    interface) is a `DeviceError`, as a failed serial port is: the bus is
+    shut down and reopened on the next cycle, and the bridge degrades instead
+    of dying.  Error frames are counted, never decoded.
+    """
 
     name = "can"
+    SEND_TIMEOUT_S = 0.005          # a bus that cannot take a frame fails the cycle rather than blocking it
 
     def __init__(self, interface: str, channel: str, bitrate: int = 1_000_000):
         try:
-            import can  # noqa: F401
+            import can
         except ImportError as exc:
             raise DeviceError("CAN transport needs python-can: pip install 'cdf-teleop[can]'") from exc
+        self._can = can
         self.interface, self.channel, self.bitrate = interface, channel, bitrate
         self._bus = None
+        self.bus_errors = 0
+        self.error_frames = 0
 
     def open(self) -> None:
-        import can
-
+        can = self._can
         try:
             self._bus = can.Bus(interface=self.interface, channel=self.channel, bitrate=self.bitrate)
         except (can.CanError, OSError, ValueError) as exc:
@@ -143,24 +154,47 @@ class CanTransport(HandTransport):
 
     def close(self) -> None:
         if self._bus is not None:
-            self._bus.shutdown()
-            self._bus = None
+            bus, self._bus = self._bus, None
+            try:
+                bus.shutdown()
+            except (self._can.CanError, OSError) as exc:
+                log.debug("CAN shutdown: %s", exc)
+
+    def _require(self):
+        if self._bus is None:
+            self.open()
+        return self._bus
+
+    def _failed(self, exc: Exception) -> DeviceError:
+        self.bus_errors += 1
+        self.close()
+        return DeviceError(f"CAN {self.interface}:{self.channel} failed: {exc}")
 
     def send(self, frames: list[tuple[int, bytes]]) -> None:
-        import can
-
-        if self._bus is None:
-            self.open()
-        for cid, data in frames:
-            self._bus.send(can.Message(arbitration_id=cid, data=data, is_extended_id=False))
+        can = self._can
+        bus = self._require()
+        try:
+            for cid, data in frames:
+                bus.send(can.Message(arbitration_id=cid, data=data, is_extended_id=False),
+                         timeout=self.SEND_TIMEOUT_S)
+        except (can.CanError, OSError) as exc:
+            raise self._failed(exc) from exc
 
     def receive(self, timeout_s: float) -> list[tuple[int, bytes]]:
-        if self._bus is None:
-            self.open()
-        msg = self._bus.recv(timeout=timeout_s)
+        can = self._can
+        bus = self._require()
         out = []
-        while msg is not None:
-            if len(msg.data) == 8 and not msg.is_extended_id:
-                out.append((msg.arbitration_id, bytes(msg.data)))
-            msg = self._bus.recv(timeout=0)
+        try:
+            msg = bus.recv(timeout=timeout_s)
+            while msg is not None:
+                if msg.is_error_frame:
+                    self.error_frames += 1
+                elif len(msg.data) == 8 and not msg.is_extended_id:
+                    out.append((msg.arbitration_id, bytes(msg.data)))
+                msg = bus.recv(timeout=0)
+        except (can.CanError, OSError) as exc:
+            raise self._failed(exc) from exc
         return out
+
+    def counters(self) -> dict[str, int]:
+        return {"can_errors": self.bus_errors, "error_frames": self.error_frames}

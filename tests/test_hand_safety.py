@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import signal
+import threading
 import time
+
+import pytest
 
 from cdf_fabric.streams import NODE_STATUS
 
@@ -61,3 +64,96 @@ def test_clear_faults_flag_clears_once_and_logs(procs, router, tmp_path, zsessio
     assert bridge.wait(5) == 0
     err = bridge.stderr.read()
     assert err.count("clearing latched faults at start (--clear-faults): motor 3 over-current") == 1, err
+
+
+# CAN bus errors: the same clean degradation as a failed RS485 port ---------------------------------
+class VirtualHand:
+    """Emulated RY-H2 motors answering on a python-can virtual channel (a thread of the test)."""
+
+    def __init__(self, can, channel: str):
+        from hand_bridges.emulator.hand import EmulatedHand, HandEmulatorConfig
+
+        self.can = can
+        self.hand = EmulatedHand(HandEmulatorConfig(hand="ry-h2", motors=6))
+        self.bus = can.Bus(interface="virtual", channel=channel)
+        self.stop = threading.Event()
+        self.t0 = time.monotonic()
+        self.thread = threading.Thread(target=self._serve, daemon=True)
+        self.thread.start()
+
+    def _serve(self) -> None:
+        from hand_bridges.ruiyan import frame, parse_frame
+
+        while not self.stop.is_set():
+            msg = self.bus.recv(timeout=0.05)
+            if msg is None:
+                continue
+            reply = self.hand.handle(frame(msg.arbitration_id, bytes(msg.data)), time.monotonic() - self.t0)
+            if reply is not None:
+                cid, data = parse_frame(reply)
+                try:
+                    self.bus.send(self.can.Message(arbitration_id=cid, data=data, is_extended_id=False), timeout=0.005)
+                except self.can.CanError:
+                    pass                      # the same bus fault hits the motors' replies
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join(2)
+        self.bus.shutdown()
+
+
+def _steps(bridge, n: int) -> None:
+    """n bridge cycles in a worker, so a cycle that blocks on the bus fails the test instead of hanging it."""
+    errors: list[BaseException] = []
+
+    def run() -> None:
+        try:
+            for _ in range(n):
+                bridge.step()
+                time.sleep(0.002)             # pacing like the node's rate loop, not synchronisation
+        except BaseException as exc:  # noqa: BLE001 - reported to the test below
+            errors.append(exc)
+
+    worker = threading.Thread(target=run, daemon=True)
+    worker.start()
+    worker.join(10)
+    assert not worker.is_alive(), "a bridge cycle blocked on the failing bus"
+    assert not errors, f"a bus error escaped the bridge cycle: {errors[0]!r}"
+
+
+def test_can_bus_error_degrades_and_recovers(router):
+    can = pytest.importorskip("can")
+    from cdf_fabric.node import Node, NodeIdentity
+    from cdf_fabric.session import ZenohConfig
+    from hand_bridges.driver import HandDriver
+    from hand_bridges.node import HandBridge, HandBridgeConfig, make_transport
+
+    channel = f"cdf-fault-{time.monotonic_ns()}"
+    motors = VirtualHand(can, channel)
+    cfg = HandBridgeConfig(hand="ry-h2", side="left", port=f"can:virtual:{channel}")
+    transport = make_transport(cfg)
+    transport.open()
+    node = Node(NodeIdentity("hand", "left"), ZenohConfig(connect=[router]), handle_signals=False).open()
+    try:
+        bridge = HandBridge(cfg, node, HandDriver(bridge_ids := (1, 2, 3, 4, 5, 6), transport))
+        bridge.start()
+        _steps(bridge, 20)
+        assert node.health == "ok" and node.counters["bus_errors"] == 0
+        # 1) a node on the bus that stops acknowledging: every send fails (CanOperationError)
+        stuck = can.Bus(interface="virtual", channel=channel, rx_queue_size=1)
+        _steps(bridge, 30)
+        assert node.health == "degraded" and node.counters["bus_errors"] >= 20
+        stuck.shutdown()
+        _steps(bridge, 30)
+        assert node.health == "ok", "the bridge reopens the bus and carries on"
+        assert all(bridge.driver.last[m].status == 0 for m in bridge_ids)
+        # 2) the interface itself goes away under the bridge (bus-off / link down)
+        transport._bus.shutdown()
+        errors_before = node.counters["bus_errors"]
+        _steps(bridge, 30)
+        assert node.counters["bus_errors"] == errors_before + 1 and node.health == "ok"
+        assert node.status_message().counters["bus_can_errors"] == errors_before + 1
+    finally:
+        node.close()
+        transport.close()
+        motors.close()
