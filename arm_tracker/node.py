@@ -6,6 +6,9 @@ enumeration order.  Every cycle each side gets a pose: the newest valid one
 tracking is lost, the last good pose with valid = false.  A NaN, an
 infinite value or a degenerate quaternion from a source is counted and
 treated as lost tracking: nothing non-finite or non-unit is ever published.
+A sample older than `stale_s` is lost tracking too, whatever the source
+says (libsurvive, for one, keeps reporting its last pose as valid after a
+tracker stops updating).
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ log = logging.getLogger(__name__)
 class TrackerConfig:
     source: str = "emulated"
     rate_hz: float = 100.0
+    stale_s: float = 0.1            # a sample older than this is lost tracking, for every source
     serials: dict[str, str] = field(default_factory=lambda: dict(zip(SIDES, DEFAULT_SERIALS, strict=True)))
     calibration_files: dict[str, str] = field(default_factory=dict)
     source_options: dict = field(default_factory=dict)
@@ -82,10 +86,14 @@ class TrackerPublisher:
                 self.node.counters["unassigned_samples"] += 1
                 continue
             seen[side] = sample
+        now_ns = time.time_ns()
         for side, state in self.state.items():
             sample = seen.get(side)
             if sample is not None and not sane(sample):
                 self.node.counters[f"{side}_invalid_samples"] += 1
+                sample = None
+            if sample is not None and abs(now_ns - sample.t_ns) > self.cfg.stale_s * 1e9:
+                self.node.counters[f"{side}_stale_samples"] += 1
                 sample = None
             if sample is not None and sample.valid:
                 if state.warned:

@@ -19,8 +19,8 @@ def _tracker(args: argparse.Namespace) -> int:
     calibration = {side: path for side, path in (("left", args.left_calibration), ("right", args.right_calibration))
                    if path}
     options = {"replay": args.replay, "dropout_every_s": args.dropout_every, "invalid_pct": args.invalid_pct}
-    cfg = TrackerConfig(source=args.source, rate_hz=args.rate, serials=serials, calibration_files=calibration,
-                        source_options=options)
+    cfg = TrackerConfig(source=args.source, rate_hz=args.rate, stale_s=args.stale_ms / 1000.0, serials=serials,
+                        calibration_files=calibration, source_options=options)
     return run_tracker(cfg, zenoh_config_from_args(args))
 
 
@@ -32,6 +32,8 @@ def register_nodes(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--left-calibration", default=None, metavar="FILE", help="from `cdf calibrate tracker`")
     p.add_argument("--right-calibration", default=None, metavar="FILE")
     p.add_argument("--rate", type=float, default=100.0, help="publish rate in Hz (default 100, >= 90)")
+    p.add_argument("--stale-ms", type=float, default=100.0,
+                   help="a source sample older than this is published as valid=false (default 100)")
     p.add_argument("--replay", default=None, metavar="FILE.jsonl", help="emulated: replay a recording")
     p.add_argument("--dropout-every", type=float, default=0.0, metavar="S", help="emulated: lose tracking every S s")
     p.add_argument("--invalid-pct", type=float, default=0.0, help="emulated: %% of garbage samples (NaN, zero quat)")

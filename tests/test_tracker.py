@@ -279,3 +279,57 @@ def test_calibrate_tracker_capture_from_the_fabric(procs, router, tmp_path, zses
     cal = load_tracker_calibration(out)
     assert math.degrees(rotation_angle(cal.base_from_world[:3, :3].T @ x[:3, :3])) < 0.5
     assert np.linalg.norm(cal.base_from_world[:3, 3] - x[:3, 3]) < 0.002
+
+
+SURVIVE_STAND_IN = '''
+"""Stand-in of pysurvive: T20 updates while the flag file exists, then never again (still Running)."""
+import os
+FLAG = os.environ["CDF_TEST_SURVIVE_FLAG"]
+
+class _Pose:
+    Pos = [0.5, 0.0, 1.0]
+    Rot = [1.0, 0.0, 0.0, 0.0]
+
+class _Obj:
+    def Name(self):
+        return b"T20"
+    def Pose(self):
+        return _Pose(), 0.0
+
+class SimpleContext:
+    def __init__(self, argv):
+        self.served = False
+    def Running(self):
+        return True
+    def NextUpdated(self):
+        if self.served or not os.path.exists(FLAG):
+            self.served = False
+            return None
+        self.served = True
+        return _Obj()
+'''
+
+
+def test_survive_tracker_that_stops_updating_is_published_invalid(procs, router, tmp_path, zsession):
+    """libsurvive keeps its last pose 'valid' after updates stop; the node must publish valid=false."""
+    (tmp_path / "pysurvive.py").write_text(SURVIVE_STAND_IN)
+    flag = tmp_path / "updating"
+    flag.write_text("1")
+    env = {"PYTHONPATH": str(tmp_path), "CDF_TEST_SURVIVE_FLAG": str(flag)}
+    tracker = procs.cdf("tracker", "--source", "survive", "--left-serial", "T20", "--connect", router, env=env)
+    wait_for_line(tracker, "running")
+    left = Collector(zsession(router), "tracker/left/pose", TRACKER_POSE)
+    deadline = time.monotonic() + 10
+    while not (left.items and left.items[-1][1].valid) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert left.items and left.items[-1][1].valid, "T20 is tracked while it updates"
+    flag.unlink()
+    t_stop = time.monotonic()
+    while not (left.items and not left.items[-1][1].valid) and time.monotonic() < t_stop + 10:
+        time.sleep(0.02)
+    assert not left.items[-1][1].valid, "a tracker that stopped updating must be published as lost"
+    n = len(left.items)
+    while len(left.items) < n + 20 and time.monotonic() < t_stop + 10:
+        time.sleep(0.02)
+    assert not any(m.valid for _, m in left.items[n:]), "and stays lost"
+    assert left.items[-1][1].position == [0.5, 0.0, 1.0], "the last good pose is repeated"
