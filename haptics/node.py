@@ -1,11 +1,14 @@
 """`cdf haptics [--side left|right|both]`: the haptics service.
 
-Event driven for latency: each hand/{side}/current message is turned into a
-force, a Table I level and a command right in the subscriber callback, and
-the command is published at once when it changes.  A 50 Hz keepalive thread
-re-publishes the newest command (the glove bridge releases when it stops
-hearing one) and applies the staleness rule.  Manual release / resume come
-through the `haptics/control` queryable (`cdf haptics release`).
+Zenoh callbacks only queue: each hand/{side}/current message, glove status
+and `haptics/control` query goes into an inbox and wakes the service's
+worker (the main thread), which turns it into a force, a Table I level and
+a command and publishes the command at once when it changes.  The worker
+also runs the 50 Hz keepalive (re-publish the newest command: the glove
+bridge releases when it stops hearing one) and the staleness rule.  Release
+events go out on `haptics/{side}/release` (blocking congestion, so they are
+not lost) from a thread of their own, so a slow subscriber on that key can
+delay the events but never the commands.
 """
 
 from __future__ import annotations
@@ -13,19 +16,22 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 import zenoh
 
-from cdf_fabric.messages import HandCurrent, HapticsCommand, HapticsRelease, NodeStatus
+from cdf_fabric.messages import HandCurrent, HapticsRelease, NodeStatus
 from cdf_fabric.node import Node, NodeIdentity, config_hash
+from cdf_fabric.ratelog import RateLimitedLog
 from cdf_fabric.session import ZenohConfig
 from cdf_fabric.streams import HAND_CURRENT, HAPTICS_COMMAND, HAPTICS_RELEASE, NODE_STATUS, SIDES
 
-from .force import ForceConfig, ForceEstimator
-from .policy import LevelTracker, PolicyConfig, command_for, released_command
-from .safety import SafetyConfig, SafetyMonitor
+from .channel import SideChannel
+from .force import ForceConfig
+from .policy import PolicyConfig
+from .safety import SafetyConfig
 
 log = logging.getLogger(__name__)
 CONTROL_KEY = "haptics/control"
@@ -40,105 +46,6 @@ class HapticsConfig:
     safety: SafetyConfig = field(default_factory=SafetyConfig)
 
 
-class SideChannel:
-    """Force, level, safety and publishing of one side."""
-
-    def __init__(self, side: str, cfg: HapticsConfig, node: Node):
-        self.side = side
-        self.cfg = cfg
-        self.node = node
-        self.estimator = ForceEstimator(cfg.force)
-        self.levels = LevelTracker(cfg.policy)
-        self.safety = SafetyMonitor(cfg.safety)
-        self.pub = node.publisher(HAPTICS_COMMAND, side)
-        self.pub_release = node.publisher(HAPTICS_RELEASE, side)
-        self.lock = threading.Lock()
-        self.current: HapticsCommand | None = None
-        self.last_current_mono: float | None = None
-        self.src_ns = 0
-        # start released, silently: "no hand data yet" is the initial safe state, not a release event
-        self.safety.force_release("stale_hand", "no hand current yet")
-
-    # inputs ------------------------------------------------------------------
-    def on_current(self, msg: HandCurrent, key: str, recv_ns: int) -> None:
-        now = time.monotonic()
-        with self.lock:
-            self.last_current_mono = now
-            self.src_ns = msg.src_ns
-            force = self.estimator.update(msg.hand, msg.current, now)
-            if force is None:
-                self.node.counters[f"{self.side}_unsupported_hand"] += 1
-                return
-            if self.safety.on_force(force, now):
-                self._announce()
-            self._evaluate(force)
-
-    def on_glove_status(self, msg: NodeStatus, key: str, recv_ns: int) -> None:
-        with self.lock:
-            if self.safety.on_glove_health(msg.health):
-                self._announce()
-                self._evaluate(self.estimator.force)
-
-    def tick(self) -> None:
-        """Keepalive: staleness check, then re-publish the newest command."""
-        with self.lock:
-            age = None if self.last_current_mono is None else time.monotonic() - self.last_current_mono
-            if self.safety.on_stale(age):
-                self._announce()
-                self._evaluate(self.estimator.force)
-            self._evaluate(self.estimator.force)     # also ends waveforms held past their minimum
-            self._publish(self.current)
-
-    def manual(self, release: bool, detail: str) -> str:
-        with self.lock:
-            if release:
-                if self.safety.manual(detail):
-                    self._announce()
-            else:
-                self.safety.resume()
-                self.estimator.reset()
-                self.levels.reset()
-                log.warning("haptics %s: resumed (%s)", self.side, detail)
-            self._evaluate(self.estimator.force)
-            return self.safety.reason or "active"
-
-    def shutdown(self) -> None:
-        with self.lock:
-            self.safety.force_release("shutdown", "haptics service stopping")
-            self._announce()
-            self._evaluate(self.estimator.force)
-
-    # policy ------------------------------------------------------------------
-    def _evaluate(self, force: np.ndarray) -> None:
-        if self.safety.released:
-            self.levels.reset()
-            cmd = released_command(self.safety.reason, force)
-        else:
-            levels = self.levels.update(force)
-            cmd = command_for(levels, force, self.cfg.policy, self.levels.lra_levels(time.monotonic()))
-        if self.current is None or _content(cmd) != _content(self.current):
-            self.current = cmd
-            self._publish(cmd)
-            self.node.counters[f"{self.side}_changes"] += 1
-
-    def _publish(self, cmd: HapticsCommand | None) -> None:
-        if cmd is None:
-            return
-        cmd.src_ns = self.src_ns or time.time_ns()
-        self.pub.put(cmd)
-
-    def _announce(self) -> None:
-        reason, detail = self.safety.reason, self.safety.detail
-        self.node.counters[f"{self.side}_release_{reason}"] += 1
-        log.warning("haptics %s: RELEASE (%s) %s", self.side, reason, detail)
-        self.pub_release.put(HapticsRelease(reason=reason, detail=detail[:256]))
-
-
-def _content(cmd: HapticsCommand) -> tuple:
-    return (tuple(cmd.level), tuple(cmd.lra_mode), tuple(cmd.lra_gain), tuple(cmd.ff_mode),
-            tuple(round(t, 2) for t in cmd.ff_tension), cmd.released, cmd.reason)
-
-
 def _parse_params(text: str) -> dict[str, str]:
     out = {}
     for part in text.replace("&", ";").split(";"):
@@ -148,39 +55,167 @@ def _parse_params(text: str) -> dict[str, str]:
     return out
 
 
-def run_haptics(cfg: HapticsConfig, zenoh_cfg: ZenohConfig) -> int:
-    """Run the haptics service until SIGINT/SIGTERM; the last word to the glove is a release."""
-    sides = SIDES if cfg.side == "both" else (cfg.side,)
-    digest = config_hash({"policy": cfg.policy.__dict__, "safety": cfg.safety.__dict__, "force": cfg.force.__dict__})
-    with Node(NodeIdentity("haptics", cfg.side), zenoh_cfg, config_digest=digest) as node:
-        channels = {side: SideChannel(side, cfg, node) for side in sides}
-        for side, ch in channels.items():
-            node.subscribe(HAND_CURRENT.key(side), ch.on_current, spec=HAND_CURRENT)
-            node.subscribe(NODE_STATUS.key(side, "glove"), ch.on_glove_status, spec=NODE_STATUS)
+INBOX_MAX = 1024           # queued inputs; past this the oldest is dropped and counted
+RELEASES_MAX = 256         # queued release events waiting for a slow link
 
-        def on_query(query: zenoh.Query) -> None:
+
+class ReleaseSender:
+    """Publishes release events from its own thread: a blocking put there never stalls the worker."""
+
+    def __init__(self, node: Node, sides: tuple[str, ...]):
+        self.node = node
+        self.pubs = {side: node.publisher(HAPTICS_RELEASE, side) for side in sides}
+        self.queue: deque[tuple[str, HapticsRelease]] = deque()
+        self.wake = threading.Event()
+        self.done = threading.Event()
+        self.thread = threading.Thread(target=self._run, name="haptics-release", daemon=True)
+        self.thread.start()
+
+    def send(self, side: str, event: HapticsRelease) -> None:
+        if len(self.queue) >= RELEASES_MAX:
+            self.queue.popleft()
+            self.node.counters["release_events_dropped"] += 1
+        self.queue.append((side, event))
+        self.wake.set()
+
+    def _run(self) -> None:
+        while True:
+            self.wake.wait(0.1)
+            self.wake.clear()
+            while self.queue:
+                side, event = self.queue.popleft()
+                try:
+                    self.pubs[side].put(event)
+                except Exception as exc:  # the session may be closing; the command stream carries the release
+                    log.warning("haptics %s: release event not published: %s", side, exc)
+            if self.done.is_set():
+                return
+
+    def close(self, timeout_s: float = 0.5) -> None:
+        """Flush what is queued (waiting at most timeout_s for a slow link), then stop."""
+        self.done.set()
+        self.wake.set()
+        self.thread.join(timeout_s)
+        if self.thread.is_alive():
+            log.warning("haptics: %d release events still waiting for a slow link at exit", len(self.queue))
+
+
+class HapticsService:
+    """Inbox fed by Zenoh callbacks, drained by `serve()`, which owns every side's state."""
+
+    def __init__(self, cfg: HapticsConfig, node: Node):
+        self.cfg = cfg
+        self.node = node
+        self.sides = SIDES if cfg.side == "both" else (cfg.side,)
+        self.inbox: deque[tuple] = deque()
+        self.wake = threading.Event()
+        self.releases = ReleaseSender(node, self.sides)
+        self.channels: dict[str, SideChannel] = {}
+        for side in self.sides:
+            pub = node.publisher(HAPTICS_COMMAND, side)
+            self.channels[side] = SideChannel(side, cfg, pub.put, lambda e, s=side: self.releases.send(s, e),
+                                              node.counters)
+            node.subscribe(HAND_CURRENT.key(side), self._queued("current", side), spec=HAND_CURRENT)
+            node.subscribe(NODE_STATUS.key(side, "glove"), self._queued("glove", side), spec=NODE_STATUS)
+        self.queue_delay_us: deque[float] = deque(maxlen=2000)
+        self.errors = RateLimitedLog(log, logging.ERROR, period_s=10.0)
+
+    # Zenoh callbacks: queue and return ----------------------------------------
+    def _post(self, item: tuple) -> None:
+        if len(self.inbox) >= INBOX_MAX:
+            self.inbox.popleft()
+            self.node.counters["inbox_overflow"] += 1
+        self.inbox.append(item)
+        self.wake.set()
+
+    def _queued(self, kind: str, side: str):
+        def handler(msg, key: str, recv_ns: int) -> None:
+            self._post((kind, side, msg, time.monotonic()))
+        return handler
+
+    def on_query(self, query: zenoh.Query) -> None:
+        self._post(("control", "", query, time.monotonic()))
+
+    # worker ---------------------------------------------------------------
+    def _handle(self, kind: str, side: str, payload, arrived: float) -> None:
+        if kind == "current":
+            msg: HandCurrent = payload
+            self.channels[side].on_current(msg, arrived)
+        elif kind == "glove":
+            status: NodeStatus = payload
+            self.channels[side].on_glove_health(status.health)
+        elif kind == "control":
+            self._control(payload)
+
+    def _control(self, query: zenoh.Query) -> None:
+        try:
             params = _parse_params(str(query.parameters))
             action = params.get("action", "")
-            targets = [s for s in sides if params.get("side", "both") in ("both", s)]
+            targets = [s for s in self.sides if params.get("side", "both") in ("both", s)]
             if action not in ("release", "resume") or not targets:
-                query.reply(CONTROL_KEY, f"error: action must be release|resume and side one of {sides}".encode())
-                return
-            states = {s: channels[s].manual(action == "release", params.get("detail", "cdf haptics")) for s in targets}
-            query.reply(CONTROL_KEY, (", ".join(f"{s}: {st}" for s, st in states.items())).encode())
+                text = f"error: action must be release|resume and side one of {self.sides}"
+            else:
+                detail = params.get("detail", "cdf haptics")
+                states = {s: self.channels[s].manual(action == "release", detail) for s in targets}
+                text = ", ".join(f"{s}: {st}" for s, st in states.items())
+            query.reply(CONTROL_KEY, text.encode())
+        finally:
+            query.drop()
 
-        queryable = node._require_session().declare_queryable(CONTROL_KEY, on_query)
-        print(f"cdf haptics: running for {', '.join(sides)}", flush=True)
+    def drain(self) -> None:
+        while self.inbox:
+            kind, side, payload, arrived = self.inbox.popleft()
+            self.queue_delay_us.append((time.monotonic() - arrived) * 1e6)
+            try:
+                self._handle(kind, side, payload, arrived)
+            except Exception as exc:  # the channels catch their own; this is the control path
+                self.node.counters["handler_errors"] += 1
+                self.errors("haptics: %s input failed (%s: %s)", kind, type(exc).__name__, exc,
+                            exc_info=self.errors.total == 0)
 
-        def keepalive() -> None:
-            for ch in channels.values():
-                ch.tick()
+    def serve(self) -> None:
+        """Drain the inbox as inputs arrive and run the keepalive, until the node stops."""
+        period = 1.0 / self.cfg.keepalive_hz
+        next_tick = time.monotonic()
+        self.node.set_health("ok")
+        while not self.node.stop.is_set():
+            self.wake.wait(max(0.0, next_tick - time.monotonic()))
+            self.wake.clear()
+            self.drain()
+            now = time.monotonic()
+            if now >= next_tick:
+                for ch in self.channels.values():
+                    ch.tick(now)
+                next_tick = max(next_tick + period, now - period)   # no burst after a stall
+                self.node.counters["keepalive_ticks"] += 1
 
+    def stats(self) -> dict[str, float]:
+        if not self.queue_delay_us:
+            return {}
+        arr = np.asarray(self.queue_delay_us)
+        return {"inbox_delay_p50_us": float(np.percentile(arr, 50)),
+                "inbox_delay_p99_us": float(np.percentile(arr, 99))}
+
+    def shutdown(self) -> None:
+        for ch in self.channels.values():   # leave every glove released
+            ch.shutdown()
+        self.releases.close()
+
+
+def run_haptics(cfg: HapticsConfig, zenoh_cfg: ZenohConfig) -> int:
+    """Run the haptics service until SIGINT/SIGTERM; the last word to the glove is a release."""
+    digest = config_hash({"policy": cfg.policy.__dict__, "safety": cfg.safety.__dict__, "force": cfg.force.__dict__})
+    with Node(NodeIdentity("haptics", cfg.side), zenoh_cfg, config_digest=digest) as node:
+        service = HapticsService(cfg, node)
+        node.extra_stats = service.stats
+        queryable = node._require_session().declare_queryable(CONTROL_KEY, service.on_query)
+        print(f"cdf haptics: running for {', '.join(service.sides)}", flush=True)
         try:
-            node.run_loop(cfg.keepalive_hz, keepalive)
+            service.serve()
         finally:
             queryable.undeclare()
-            for ch in channels.values():   # leave every glove released
-                ch.shutdown()
+            service.drain()
+            service.shutdown()
     return 0
 
 

@@ -157,3 +157,19 @@ def test_can_bus_error_degrades_and_recovers(router):
         node.close()
         transport.close()
         motors.close()
+
+
+def test_rate_limited_log_says_how_many_it_suppressed(caplog):
+    import logging
+
+    from cdf_fabric.ratelog import RateLimitedLog
+
+    logger = logging.getLogger("cdf-test-ratelog")
+    rl = RateLimitedLog(logger, period_s=3600.0)
+    with caplog.at_level(logging.WARNING, logger="cdf-test-ratelog"):
+        assert rl("bus failed %d", 1)
+        assert not any(rl("bus failed %d", k) for k in range(2, 100))
+        rl._last -= 3600.0                       # as if the period had passed
+        assert rl("bus failed %d", 100)
+    lines = [r.getMessage() for r in caplog.records]
+    assert lines == ["bus failed 1", "bus failed 100 (98 more in the last 3600 s)"] and rl.total == 100

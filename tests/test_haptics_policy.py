@@ -66,8 +66,8 @@ def test_commands_per_level():
 def test_release_force_cap_latches_until_quiet():
     s = SafetyMonitor(SafetyConfig(force_cap_n=5.0, rearm_s=0.5))
     s.on_force(np.zeros(5), 0.0)
-    assert s.on_force(np.array([0, 4.9, 0, 0, 0]), 1.0) is False and not s.released
-    assert s.on_force(np.array([0, 5.1, 0, 0, 0]), 1.1) is True and s.reason == "force_cap"
+    assert s.on_force(np.array([0, 4.9, 0, 0, 0]), 1.0) == "" and not s.released
+    assert s.on_force(np.array([0, 5.1, 0, 0, 0]), 1.1) == "force_cap" and s.reason == "force_cap"
     s.on_force(np.zeros(5), 1.2)
     assert s.released, "still latched"
     s.on_force(np.zeros(5), 1.8)
@@ -100,9 +100,37 @@ def test_release_glove_degraded_and_manual():
     s.on_glove_health("ok")
     s.on_force(np.zeros(5), 10.0)
     assert s.reason == "manual", "manual release holds until resume"
-    assert not s.on_stale(None), "other causes do not override manual"
+    assert s.on_stale(None) == "stale_hand" and s.reason == "manual", "other causes do not override manual"
     s.resume()
+    assert s.reason == "stale_hand", "resume lifts the manual release only"
+    s.on_force(np.zeros(5), 10.1)
     assert not s.released
+
+
+def test_stale_hand_never_replaces_a_latched_force_cap():
+    s = SafetyMonitor(SafetyConfig(force_cap_n=5.0, stale_s=0.1, rearm_s=0.5))
+    s.on_force(np.zeros(5), 0.0)
+    assert s.on_force(np.array([0, 6.0, 0, 0, 0]), 1.0) == "force_cap"
+    s.on_force(np.zeros(5), 1.01)                      # quiet starts here...
+    assert s.on_stale(0.3) == "stale_hand"             # ...then the hand data stops
+    assert s.reason == "force_cap", "the latched release stays the reason"
+    s.on_force(np.zeros(5), 1.6)                       # fresh again, 0.59 s after the quiet began
+    assert s.released and s.reason == "force_cap", "fresh data must not lift a force-cap latch"
+    s.on_force(np.zeros(5), 2.0)
+    assert s.released, "the quiet period restarts after a gap"
+    s.on_force(np.zeros(5), 2.11)
+    assert not s.released, "re-armed after 0.5 s of fresh quiet data"
+
+
+def test_force_cap_during_glove_degraded_outlives_it():
+    s = SafetyMonitor(SafetyConfig(force_cap_n=5.0, rearm_s=0.5))
+    s.on_force(np.zeros(5), 0.0)
+    s.on_glove_health("degraded")
+    s.on_force(np.array([0, 6.0, 0, 0, 0]), 0.1)
+    s.on_glove_health("ok")
+    assert s.reason == "force_cap"
+    s.on_force(np.zeros(5), 0.2)
+    assert s.released
 
 
 def test_fast_press_still_plays_a_waveform_for_its_minimum_time():
@@ -116,3 +144,33 @@ def test_fast_press_still_plays_a_waveform_for_its_minimum_time():
     cmd = command_for(tracker.level, np.array([0, 2.0, 0, 0, 0]), cfg, waves)
     assert cmd.ff_mode[1] == FF_LOCK and (cmd.lra_mode[1], cmd.lra_gain[1]) == cfg.waveform1
     assert tracker.lra_levels(10.07)[1] == 0, "then Table I: no vibration during cable force feedback"
+
+
+def test_handler_errors_are_counted_logged_once_then_rate_limited_and_not_fresh(caplog):
+    import logging
+    from collections import Counter
+
+    from cdf_fabric.messages import HandCurrent
+    from haptics.channel import SideChannel
+    from haptics.node import HapticsConfig
+
+    commands, events, counters = [], [], Counter()
+    ch = SideChannel("left", HapticsConfig(side="left"), commands.append, events.append, counters)
+    msg = HandCurrent(hand="ry-h2", current=[0.0] * 6, force=[0.0] * 6)
+    ch.on_current(msg, 1.0)
+    ch.tick(1.01)
+    assert not commands[-1].released
+
+    def broken(*args):
+        raise RuntimeError("estimator bug")
+
+    ch.estimator.update = broken
+    with caplog.at_level(logging.ERROR, logger="haptics.channel"):
+        for k in range(50):
+            ch.on_current(msg, 1.02 + k * 0.005)
+    assert counters["left_handler_errors"] == 50
+    logged = [r for r in caplog.records if "hand current failed" in r.getMessage()]
+    assert len(logged) == 1 and logged[0].exc_info is not None, "the first is logged with its traceback"
+    ch.tick(1.2)                                  # no usable data since 1.0: stale, released
+    assert commands[-1].released and commands[-1].reason == "stale_hand"
+    assert [e.reason for e in events] == ["stale_hand"]
