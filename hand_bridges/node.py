@@ -17,7 +17,9 @@ once at start, and says so in the log.
 from __future__ import annotations
 
 import logging
+import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -91,8 +93,10 @@ class HandBridge:
         self.faulted: set[int] = set()
         self.holding = True
         self._last = time.perf_counter()
-        self._src_ns = 0
-        self.latency_us: list[float] = []
+        self._src_ns = 0                     # src_ns of the glove sample the target derives from (0: none)
+        self._used: object | None = None     # the glove sample used last cycle, to tell fresh from reused
+        self.latency_us: deque[float] = deque(maxlen=2000)
+        self._stats_lock = threading.Lock()  # the status thread reads what the loop appends
         self.started = driver is None
         self._bus_log = RateLimitedLog(log)
         if driver is not None:
@@ -152,12 +156,15 @@ class HandBridge:
                             self.cfg.stale_s * 1000)
                 self.node.counters["stale_holds"] += 1
             self.holding = True
+            self._src_ns = 0                 # a hold derives from the hand's own state, not a glove sample
+            fresh = False
             target = self.smoother.position if self.smoother.position is not None else self.measured
             self.smoother.reset(target)
         else:
             msg: GloveJoints = stamped.msg  # type: ignore[assignment]
             self.holding = False
             self._src_ns = msg.src_ns
+            fresh, self._used = stamped is not self._used, stamped
             raw_target = self.retarget(np.asarray(msg.angles))
             target = self.smoother.step(raw_target, dt)
         target = self.model.clip(target)       # joint space, so a differential pair keeps its swing
@@ -175,10 +182,9 @@ class HandBridge:
             except DeviceError as exc:
                 self._bus_failed(exc)
                 return
-            if self._src_ns and not self.holding:
-                self.latency_us.append((t_send - self._src_ns) / 1000.0)
-                if len(self.latency_us) > 4000:
-                    del self.latency_us[:2000]
+            if fresh:                        # a reused or held sample is not a latency measurement
+                with self._stats_lock:
+                    self.latency_us.append((t_send - self._src_ns) / 1000.0)
             statuses = self._absorb(replies)
             self._track_faults(statuses)
             currents = np.array([r.current * self.cfg.current_unit_a if r is not None else 0.0 for r in replies])
@@ -216,10 +222,12 @@ class HandBridge:
                 log.warning("%s %s motor %d: fault cleared", self.cfg.hand, self.cfg.side, motor)
 
     def stats(self) -> dict[str, float]:
-        if not self.latency_us:
-            return {}
-        arr = np.asarray(self.latency_us[-2000:])
-        return {"glove_to_command_p50_us": float(np.percentile(arr, 50)),
+        out = {"holding": float(self.holding)}
+        with self._stats_lock:
+            arr = np.asarray(self.latency_us)
+        if not len(arr):
+            return out
+        return {**out, "glove_to_command_p50_us": float(np.percentile(arr, 50)),
                 "glove_to_command_p99_us": float(np.percentile(arr, 99))}
 
     def shutdown(self) -> None:

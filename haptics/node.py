@@ -118,6 +118,7 @@ class HapticsService:
             node.subscribe(HAND_CURRENT.key(side), self._queued("current", side), spec=HAND_CURRENT)
             node.subscribe(NODE_STATUS.key(side, "glove"), self._queued("glove", side), spec=NODE_STATUS)
         self.queue_delay_us: deque[float] = deque(maxlen=2000)
+        self._stats_lock = threading.Lock()      # the status thread reads what the worker appends
         self.errors = RateLimitedLog(log, logging.ERROR, period_s=10.0)
 
     # Zenoh callbacks: queue and return ----------------------------------------
@@ -165,7 +166,8 @@ class HapticsService:
     def drain(self) -> None:
         while self.inbox:
             kind, side, payload, arrived = self.inbox.popleft()
-            self.queue_delay_us.append((time.monotonic() - arrived) * 1e6)
+            with self._stats_lock:
+                self.queue_delay_us.append((time.monotonic() - arrived) * 1e6)
             try:
                 self._handle(kind, side, payload, arrived)
             except Exception as exc:  # the channels catch their own; this is the control path
@@ -190,9 +192,10 @@ class HapticsService:
                 self.node.counters["keepalive_ticks"] += 1
 
     def stats(self) -> dict[str, float]:
-        if not self.queue_delay_us:
+        with self._stats_lock:
+            arr = np.asarray(self.queue_delay_us)
+        if not len(arr):
             return {}
-        arr = np.asarray(self.queue_delay_us)
         return {"inbox_delay_p50_us": float(np.percentile(arr, 50)),
                 "inbox_delay_p99_us": float(np.percentile(arr, 99))}
 

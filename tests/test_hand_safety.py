@@ -173,3 +173,36 @@ def test_rate_limited_log_says_how_many_it_suppressed(caplog):
         assert rl("bus failed %d", 100)
     lines = [r.getMessage() for r in caplog.records]
     assert lines == ["bus failed 1", "bus failed 100 (98 more in the last 3600 s)"] and rl.total == 100
+
+
+# holding is not latency -------------------------------------------------------------------------------
+def test_holding_commands_do_not_reuse_the_last_glove_time(procs, router, tmp_path, zsession):
+    from cdf_fabric.streams import GLOVE_JOINTS, HAND_COMMAND
+
+    from .test_hand_bridge_e2e import rig
+
+    glove, bridge, _ = rig(procs, router, tmp_path, pose="fist")
+    session = zsession(router)
+    joints = Collector(session, "glove/left/joints", GLOVE_JOINTS)
+    command = Collector(session, "hand/left/command", HAND_COMMAND)
+    status = Collector(session, "hand/left/status", NODE_STATUS)
+    wait_until(lambda: (s := _latest_status(status)) and s.stats.get("holding") == 0.0
+               and "glove_to_command_p99_us" in s.stats, what="the bridge following the glove")
+    glove.send_signal(signal.SIGSTOP)                    # a hung glove bridge: the hand holds
+    try:
+        t_hold = wait_until(lambda: (s := _latest_status(status)) and s.stats.get("holding") == 1.0
+                            and status.items[-1][0], what="holding reported in the status")
+        last_glove = max(m.src_ns for _, m in joints.items)
+        n = len(command.items)
+        wait_until(lambda: len(command.items) > n + 20, what="commands while holding")
+        held = [m for t, m in command.items if t > t_hold]
+        assert held and all(m.src_ns > last_glove for m in held), \
+            "a held command must not carry the last glove sample's time (latency would grow without bound)"
+    finally:
+        glove.send_signal(signal.SIGCONT)
+    wait_until(lambda: (s := _latest_status(status)) and s.stats.get("holding") == 0.0 and status.items[-1][0]
+               > t_hold, what="following again")
+    n = len(command.items)
+    wait_until(lambda: len(command.items) > n + 20, what="commands after the hold")
+    glove_src = {m.src_ns for _, m in joints.items}
+    assert any(m.src_ns in glove_src for _, m in command.items[n:]), "fresh commands carry the glove's time"
