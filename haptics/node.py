@@ -188,7 +188,9 @@ class HapticsService:
             if now >= next_tick:
                 for ch in self.channels.values():
                     ch.tick(now)
-                next_tick = max(next_tick + period, now - period)   # no burst after a stall
+                next_tick += period
+                if next_tick <= now:            # behind by a whole period (a stall): no burst to catch up
+                    next_tick = now + period
                 self.node.counters["keepalive_ticks"] += 1
 
     def stats(self) -> dict[str, float]:
