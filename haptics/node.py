@@ -192,6 +192,7 @@ class HapticsService:
                 if next_tick <= now:            # behind by a whole period (a stall): no burst to catch up
                     next_tick = now + period
                 self.node.counters["keepalive_ticks"] += 1
+            self.node.beat()                    # the worker is the loop that does this node's work
 
     def stats(self) -> dict[str, float]:
         with self._stats_lock:
@@ -213,7 +214,7 @@ def run_haptics(cfg: HapticsConfig, zenoh_cfg: ZenohConfig) -> int:
     with Node(NodeIdentity("haptics", cfg.side), zenoh_cfg, config_digest=digest) as node:
         service = HapticsService(cfg, node)
         node.extra_stats = service.stats
-        queryable = node._require_session().declare_queryable(CONTROL_KEY, service.on_query)
+        queryable = node.queryable(CONTROL_KEY, service.on_query)
         print(f"cdf haptics: running for {', '.join(service.sides)}", flush=True)
         try:
             service.serve()
