@@ -1,16 +1,18 @@
-"""Every message that crosses the fabric, as typed schemas.
+"""Every message that crosses the fabric, as typed msgspec schemas.
 
-Units are SI (rad, m, N, A, s); keyexprs.md documents each field and a test
-keeps that document and these classes in step.
+Units are SI (rad, m, N, A, s); keyexprs.md is generated from these classes
+(`python -m cdf_fabric.contract`) and a test checks the document against
+their behaviour.  Declare a new message as
+`class X(Message, kw_only=True, tag=VERSION)` with a `SCHEMA` name and fields
+`name: Annotated[<bounded type>, wire(doc, unit)]` (see cdf_fabric.schema).
 """
 
-from __future__ import annotations
-
 import math
+from typing import Annotated, ClassVar
 
 from .errors import MessageError
 from .joints import GLOVE_JOINTS, HAND_JOINT_COUNTS, HAND_TYPES, LRA_CHANNELS, SERVOS
-from .schema import Message, message, wire
+from .schema import FLOAT_MAX, Array, Bool, Choice, Float, Int, Map, Message, Str, wire
 
 TWO_PI = 2 * math.pi
 HEALTH_STATES = ("starting", "ok", "degraded", "error", "stopping")
@@ -21,64 +23,61 @@ HAPTIC_LEVELS = ("none", "wave1", "wave2", "force")
 FF_MODES = ("off", "follow", "lock")
 RELEASE_REASONS = ("manual", "force_cap", "force_rate", "stale_hand", "glove_degraded", "shutdown", "stale_command")
 
+HAND_LENGTHS = (6, 15, 16, 24)
+Angle = Float(-math.pi, math.pi)
+ServoAngle = Float(-TWO_PI * 8, TWO_PI * 8)
+Byte = Int(0, 255)
 
-@message("glove.raw", 1)
-class GloveRaw(Message):
+
+class GloveRaw(Message, kw_only=True, tag=1):
     """The 21 position words of the glove board, exactly as read (0x0001)."""
 
-    words: list[int] = wire("int[]", "count", "board words: 5 servo + 16 potentiometer, board order",
-                            length=21, lo=0, hi=65535)
+    SCHEMA: ClassVar[str] = "glove.raw"
+    words: Annotated[Array(Int(0, 65535), 21),
+                     wire("board words: 5 servo + 16 potentiometer, board order", "count")]
 
 
-@message("glove.joints", 1)
-class GloveJoints(Message):
+class GloveJoints(Message, kw_only=True, tag=1):
     """20 operator finger joint angles from the kinematic model."""
 
-    angles: list[float] = wire("float[]", "rad", "joint angles in GLOVE_JOINTS order", length=len(GLOVE_JOINTS),
-                               lo=-math.pi, hi=math.pi)
-    calib_hash: str = wire("str", "", "content hash of the calibration in use ('' = uncalibrated)")
+    SCHEMA: ClassVar[str] = "glove.joints"
+    angles: Annotated[Array(Angle, len(GLOVE_JOINTS)), wire("joint angles in GLOVE_JOINTS order", "rad")]
+    calib_hash: Annotated[Str, wire("content hash of the calibration in use ('' = uncalibrated)")]
 
 
-@message("glove.servo", 1)
-class GloveServo(Message):
+class GloveServo(Message, kw_only=True, tag=1):
     """The five force-feedback servos: measured angle, commanded target, mode."""
 
-    position: list[float] = wire("float[]", "rad", "servo angle relative to its zero", length=len(SERVOS),
-                                 lo=-TWO_PI * 8, hi=TWO_PI * 8)
-    target: list[float] = wire("float[]", "rad", "commanded servo angle relative to its zero",
-                               length=len(SERVOS), lo=-TWO_PI * 8, hi=TWO_PI * 8)
-    mode: list[int] = wire("int[]", "", "0 off, 1 follow, 2 lock (FF_MODES)", length=len(SERVOS),
-                           lo=0, hi=len(FF_MODES) - 1)
-    torque: list[int] = wire("int[]", "pwm", "PWM torque word written (0 = torque off)", length=len(SERVOS),
-                             lo=0, hi=1000)
+    SCHEMA: ClassVar[str] = "glove.servo"
+    position: Annotated[Array(ServoAngle, len(SERVOS)), wire("servo angle relative to its zero", "rad")]
+    target: Annotated[Array(ServoAngle, len(SERVOS)), wire("commanded servo angle relative to its zero", "rad")]
+    mode: Annotated[Array(Int(0, len(FF_MODES) - 1), len(SERVOS)), wire("0 off, 1 follow, 2 lock (FF_MODES)")]
+    torque: Annotated[Array(Int(0, 1000), len(SERVOS)), wire("PWM torque word written (0 = torque off)", "pwm")]
 
 
-@message("haptics.command", 1)
-class HapticsCommand(Message):
+class HapticsCommand(Message, kw_only=True, tag=1):
     """What the glove should do per finger: LRA pattern and cable feedback."""
 
-    level: list[int] = wire("int[]", "", "Table I level per finger: 0 none, 1 wave1, 2 wave2, 3 force",
-                            length=len(SERVOS), lo=0, hi=len(HAPTIC_LEVELS) - 1)
-    lra_mode: list[int] = wire("int[]", "", "LRA driver mode byte per channel (0xFF = off)",
-                               length=len(LRA_CHANNELS), lo=0, hi=255)
-    lra_gain: list[int] = wire("int[]", "", "LRA driver gain byte per channel", length=len(LRA_CHANNELS),
-                               lo=0, hi=255)
-    ff_mode: list[int] = wire("int[]", "", "servo mode per finger: 0 off, 1 follow, 2 lock",
-                              length=len(SERVOS), lo=0, hi=len(FF_MODES) - 1)
-    ff_tension: list[float] = wire("float[]", "N", "extra cable tension requested in lock mode",
-                                   length=len(SERVOS), lo=0.0, hi=20.0)
-    force: list[float] = wire("float[]", "N", "estimated fingertip force behind this command",
-                              length=len(SERVOS), lo=0.0, hi=100.0)
-    released: bool = wire("bool", "", "true while a safety release holds (LRAs off, torque off)")
-    reason: str = wire("str", "", "release reason, '' when not released", choices=("", *RELEASE_REASONS))
+    SCHEMA: ClassVar[str] = "haptics.command"
+    level: Annotated[Array(Int(0, len(HAPTIC_LEVELS) - 1), len(SERVOS)),
+                     wire("Table I level per finger: 0 none, 1 wave1, 2 wave2, 3 force")]
+    lra_mode: Annotated[Array(Byte, len(LRA_CHANNELS)), wire("LRA driver mode byte per channel (0xFF = off)")]
+    lra_gain: Annotated[Array(Byte, len(LRA_CHANNELS)), wire("LRA driver gain byte per channel")]
+    ff_mode: Annotated[Array(Int(0, len(FF_MODES) - 1), len(SERVOS)),
+                       wire("servo mode per finger: 0 off, 1 follow, 2 lock")]
+    ff_tension: Annotated[Array(Float(0.0, 20.0), len(SERVOS)), wire("extra cable tension requested in lock mode", "N")]
+    force: Annotated[Array(Float(0.0, 100.0), len(SERVOS)),
+                     wire("estimated fingertip force behind this command", "N")]
+    released: Annotated[Bool, wire("true while a safety release holds (LRAs off, torque off)")]
+    reason: Annotated[Choice("", *RELEASE_REASONS), wire("release reason, '' when not released")]
 
 
-@message("haptics.release", 1)
-class HapticsRelease(Message):
+class HapticsRelease(Message, kw_only=True, tag=1):
     """A safety release event (published once per release, and logged)."""
 
-    reason: str = wire("str", "", "why the release happened", choices=RELEASE_REASONS)
-    detail: str = wire("str", "", "human-readable detail (finger, value, threshold)")
+    SCHEMA: ClassVar[str] = "haptics.release"
+    reason: Annotated[Choice(*RELEASE_REASONS), wire("why the release happened")]
+    detail: Annotated[Str, wire("human-readable detail (finger, value, threshold)")]
 
 
 def _check_hand_count(n: int, hand: str) -> None:
@@ -86,79 +85,80 @@ def _check_hand_count(n: int, hand: str) -> None:
         raise MessageError("length", f"{hand} has {HAND_JOINT_COUNTS[hand]} joints, message has {n}")
 
 
-@message("hand.command", 1)
-class HandCommand(Message):
+class HandCommand(Message, kw_only=True, tag=1):
     """Joint targets the hand bridge sent (the recorded action)."""
 
-    hand: str = wire("str", "", "hand type", choices=HAND_TYPES)
-    target: list[float] = wire("float[]", "rad", "joint targets in the hand's joint order",
-                               length=(6, 15, 16, 24), lo=-math.pi, hi=math.pi)
-    motor: list[int] = wire("int[]", "count", "motor position words sent (0..4095); empty for shadow-sim",
-                            length=(0, 6, 15, 16), lo=0, hi=4095)
+    SCHEMA: ClassVar[str] = "hand.command"
+    hand: Annotated[Choice(*HAND_TYPES), wire("hand type")]
+    target: Annotated[Array(Angle, HAND_LENGTHS), wire("joint targets in the hand's joint order", "rad")]
+    motor: Annotated[Array(Int(0, 4095), (0, 6, 15, 16)),
+                     wire("motor position words sent (0..4095); empty for shadow-sim", "count")]
 
-    def check(self) -> None:
+    def __post_init__(self) -> None:
+        super().__post_init__()
         _check_hand_count(len(self.target), self.hand)
-        if self.motor and len(self.motor) != len(self.target):
+        if len(self.motor) and len(self.motor) != len(self.target):
             raise MessageError("length", f"motor has {len(self.motor)} items, target has {len(self.target)}")
 
 
-@message("hand.state", 1)
-class HandState(Message):
+class HandState(Message, kw_only=True, tag=1):
     """Measured hand joints, velocities, per-motor status codes and fingertip pressure."""
 
-    hand: str = wire("str", "", "hand type", choices=HAND_TYPES)
-    position: list[float] = wire("float[]", "rad", "measured joint positions", length=(6, 15, 16, 24),
-                                 lo=-math.pi, hi=math.pi)
-    velocity: list[float] = wire("float[]", "rad/s", "measured joint velocities", same_length_as="position",
-                                 lo=-100.0, hi=100.0)
-    status: list[int] = wire("int[]", "", "Ruiyan status code per motor (0 ok, 250 no reply)",
-                             same_length_as="position", lo=0, hi=255)
-    pressure: list[int] = wire("int[]", "count", "fingertip pressure ADC per motor (0..4095)",
-                               same_length_as="position", lo=0, hi=4095)
+    SCHEMA: ClassVar[str] = "hand.state"
+    hand: Annotated[Choice(*HAND_TYPES), wire("hand type")]
+    position: Annotated[Array(Angle, HAND_LENGTHS), wire("measured joint positions", "rad")]
+    velocity: Annotated[Array(Float(-100.0, 100.0), same_length_as="position"),
+                        wire("measured joint velocities", "rad/s")]
+    status: Annotated[Array(Byte, same_length_as="position"),
+                      wire("Ruiyan status code per motor (0 ok, 250 no reply)")]
+    pressure: Annotated[Array(Int(0, 4095), same_length_as="position"),
+                        wire("fingertip pressure ADC per motor (0..4095)", "count")]
 
-    def check(self) -> None:
+    def __post_init__(self) -> None:
+        super().__post_init__()
         _check_hand_count(len(self.position), self.hand)
 
 
-@message("hand.current", 1)
-class HandCurrent(Message):
+class HandCurrent(Message, kw_only=True, tag=1):
     """Per-motor current and the fingertip force estimated from it."""
 
-    hand: str = wire("str", "", "hand type", choices=HAND_TYPES)
-    current: list[float] = wire("float[]", "A", "signed motor current", length=(6, 15, 16, 24), lo=-20.0, hi=20.0)
-    force: list[float] = wire("float[]", "N", "estimated contact force (default 1 N = 65 mA)",
-                              same_length_as="current", lo=-500.0, hi=500.0)
+    SCHEMA: ClassVar[str] = "hand.current"
+    hand: Annotated[Choice(*HAND_TYPES), wire("hand type")]
+    current: Annotated[Array(Float(-20.0, 20.0), HAND_LENGTHS), wire("signed motor current", "A")]
+    force: Annotated[Array(Float(-500.0, 500.0), same_length_as="current"),
+                     wire("estimated contact force (default 1 N = 65 mA)", "N")]
 
-    def check(self) -> None:
+    def __post_init__(self) -> None:
+        super().__post_init__()
         _check_hand_count(len(self.current), self.hand)
 
 
-@message("tracker.pose", 1)
-class TrackerPose(Message):
+class TrackerPose(Message, kw_only=True, tag=1):
     """A wrist pose from a VIVE tracker, in the frame it names."""
 
-    position: list[float] = wire("float[]", "m", "position x, y, z", length=3, lo=-100.0, hi=100.0)
-    quat: list[float] = wire("float[]", "", "unit quaternion x, y, z, w", length=4, lo=-1.0, hi=1.0)
-    lin_vel: list[float] = wire("float[]", "m/s", "linear velocity", length=3, lo=-50.0, hi=50.0)
-    ang_vel: list[float] = wire("float[]", "rad/s", "angular velocity", length=3, lo=-100.0, hi=100.0)
-    frame: str = wire("str", "", "frame the pose is expressed in (e.g. tracker_world, robot_base)")
-    valid: bool = wire("bool", "", "false while tracking is lost (the last good pose is repeated)")
-    serial: str = wire("str", "", "tracker serial number")
+    SCHEMA: ClassVar[str] = "tracker.pose"
+    position: Annotated[Array(Float(-100.0, 100.0), 3), wire("position x, y, z", "m")]
+    quat: Annotated[Array(Float(-1.0, 1.0), 4), wire("unit quaternion x, y, z, w")]
+    lin_vel: Annotated[Array(Float(-50.0, 50.0), 3), wire("linear velocity", "m/s")]
+    ang_vel: Annotated[Array(Float(-100.0, 100.0), 3), wire("angular velocity", "rad/s")]
+    frame: Annotated[Str, wire("frame the pose is expressed in (e.g. tracker_world, robot_base)")]
+    valid: Annotated[Bool, wire("false while tracking is lost (the last good pose is repeated)")]
+    serial: Annotated[Str, wire("tracker serial number")]
 
-    def check(self) -> None:
+    def __post_init__(self) -> None:
+        super().__post_init__()
         norm = math.sqrt(sum(q * q for q in self.quat))
         if abs(norm - 1.0) > 1e-3:
             raise MessageError("range", f"quat norm is {norm:.6f}, expected 1 within 1e-3")
 
 
-@message("node.status", 1)
-class NodeStatus(Message):
+class NodeStatus(Message, kw_only=True, tag=1):
     """Health and counters of one node, published at 1 Hz."""
 
-    node: str = wire("str", "", "node name, <device>/<side>")
-    health: str = wire("str", "", "node health", choices=HEALTH_STATES)
-    counters: dict[str, int] = wire("map[str,int]", "", "monotonic counters (drops per reason, CRC errors, ...)",
-                                    lo=0)
-    stats: dict[str, float] = wire("map[str,float]", "", "gauges (loop rate Hz, jitter us, ...)")
-    config_hash: str = wire("str", "", "hash of the node's effective configuration / calibration")
-    uptime_s: float = wire("float", "s", "time since the node started", lo=0.0)
+    SCHEMA: ClassVar[str] = "node.status"
+    node: Annotated[Str, wire("node name, <device>/<side>")]
+    health: Annotated[Choice(*HEALTH_STATES), wire("node health")]
+    counters: Annotated[Map(Int(0)), wire("monotonic counters (drops per reason, CRC errors, ...)")]
+    stats: Annotated[Map(Float()), wire("gauges (loop rate Hz, jitter us, ...)")]
+    config_hash: Annotated[Str, wire("hash of the node's effective configuration / calibration")]
+    uptime_s: Annotated[Float(0.0, FLOAT_MAX), wire("time since the node started", "s")]

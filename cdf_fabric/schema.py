@@ -1,10 +1,16 @@
-"""Declarative msgpack schemas with strict validation.
+"""Wire schemas as msgspec Structs, with strict validation.
 
-A message class lists its payload fields as `FieldSpec`s.  `encode` turns an
-instance into a msgpack map; `decode` turns bytes back into an instance and
-raises `MessageError` (never anything else) when the bytes are not msgpack,
-not a map, of another schema version, or when any field has the wrong type,
-length, a non-finite number or a value out of range.
+A message is a `Message` subclass whose fields are annotated with bounded
+types (`Float`, `Int`, `Str`, `Choice`, `Array`, `Map`) and described with
+`wire(doc, unit)`; the schema version is the struct tag (`tag=N`), written on
+the wire as the field `v`.  Cross-field rules go in `__post_init__` (call
+`super().__post_init__()` first), which msgspec runs on construction and on
+decode.  A new field or a changed meaning needs a new version.
+
+`encode` packs an instance as a msgpack map and checks it with exactly the
+receivers' rules (msgspec does not validate on construction or encode);
+`decode` turns bytes into an instance and raises `MessageError` (never
+anything else), whose `reason` token is the drop-counter name.
 
 Every payload carries the same header:
   v       schema version (int)
@@ -16,277 +22,158 @@ Every payload carries the same header:
 
 from __future__ import annotations
 
+import functools
 import math
-from dataclasses import dataclass, field, fields
-from typing import Any, ClassVar
+import re
+import sys
+from typing import Annotated, Any, ClassVar, Literal
 
-import msgpack
+import msgspec
+from msgspec import Meta
 
 from .errors import MessageError
 
-UINT64_MAX = 2**64 - 1
+UINT64_MAX = 2**64 - 1          # the largest msgpack integer: the implicit upper bound of every int
 INT64_MAX = 2**63 - 1
+FLOAT_MAX = sys.float_info.max  # the implicit bound of every float: NaN and inf never pass
+MAX_VERSION = 65535
 MAX_STR = 256
 MAX_ARRAY = 64
 MAX_MAP = 128
 MAX_PAYLOAD = 64 * 1024
 
-# Field kinds: scalar kinds and their array forms ("float[]" ...), plus a map.
-SCALAR_KINDS = ("float", "int", "bool", "str")
-KINDS = SCALAR_KINDS + tuple(k + "[]" for k in SCALAR_KINDS) + ("map[str,int]", "map[str,float]")
+
+# ---- field types ---------------------------------------------------------
+def Float(lo: float = -FLOAT_MAX, hi: float = FLOAT_MAX) -> Any:  # noqa: N802 (reads as a type)
+    """A finite float64 in [lo, hi] (always bounded, so NaN and inf are refused)."""
+    return Annotated[float, Meta(ge=lo, le=hi)]
 
 
-@dataclass(frozen=True)
-class FieldSpec:
-    """One payload field: name, kind, unit, valid range and allowed lengths.
-
-    `length` is an exact length, a tuple of allowed lengths, or None for any
-    length up to MAX_ARRAY.  `same_length_as` ties an array's length to
-    another array field of the same message.  `choices` restricts a string.
-    """
-
-    name: str
-    kind: str
-    unit: str = ""
-    lo: float | None = None
-    hi: float | None = None
-    length: int | tuple[int, ...] | None = None
-    same_length_as: str | None = None
-    choices: tuple[str, ...] | None = None
-    doc: str = ""
-
-    is_array: bool = field(init=False, repr=False, compare=False)
-    is_map: bool = field(init=False, repr=False, compare=False)
-    scalar_kind: str = field(init=False, repr=False, compare=False)
-
-    def __post_init__(self) -> None:
-        if self.kind not in KINDS:
-            raise ValueError(f"unknown field kind {self.kind!r}")
-        # derived once: these are read for every field of every message
-        object.__setattr__(self, "is_array", self.kind.endswith("[]"))
-        object.__setattr__(self, "is_map", self.kind.startswith("map"))
-        object.__setattr__(self, "scalar_kind", self.kind[:-2] if self.is_array else self.kind)
-
-    def range_text(self) -> str:
-        """Human-readable range, as written in keyexprs.md."""
-        if self.choices:
-            return " \\| ".join(self.choices)
-        if self.lo is None and self.hi is None:
-            return "-"
-        lo = "-inf" if self.lo is None else _fmt(self.lo)
-        hi = "inf" if self.hi is None else _fmt(self.hi)
-        return f"{lo} .. {hi}"
-
-    def length_text(self) -> str:
-        if not self.is_array:
-            return "-"
-        if self.same_length_as:
-            return f"= {self.same_length_as}"
-        if self.length is None:
-            return f"0..{MAX_ARRAY}"
-        if isinstance(self.length, tuple):
-            return " \\| ".join(str(n) for n in self.length)
-        return str(self.length)
+def Int(lo: int = 0, hi: int | None = None) -> Any:  # noqa: N802
+    """An integer in [lo, hi]; without `hi`, up to the msgpack maximum (2**64 - 1)."""
+    return Annotated[int, Meta(ge=lo, le=hi)] if hi is not None else Annotated[int, Meta(ge=lo)]
 
 
-def _fmt(x: float) -> str:
-    if isinstance(x, int):
-        return str(x)
-    return str(int(x)) if float(x).is_integer() else f"{x:g}"
+Str = Annotated[str, Meta(max_length=MAX_STR)]
+Bool = bool
 
 
-HEADER_FIELDS: tuple[FieldSpec, ...] = (
-    FieldSpec("v", "int", lo=0, hi=65535, doc="schema version"),
-    FieldSpec("seq", "int", lo=0, hi=UINT64_MAX, doc="per-publisher sequence number"),
-    FieldSpec("src_ns", "int", "ns", lo=0, hi=INT64_MAX, doc="source sample time (wall clock), carried through hops"),
-    FieldSpec("pub_ns", "int", "ns", lo=0, hi=INT64_MAX, doc="time this hop published (wall clock)"),
-)
-HEADER_NAMES = tuple(f.name for f in HEADER_FIELDS)
+def Choice(*values: str) -> Any:  # noqa: N802
+    """A string that must be one of `values`."""
+    return Literal[values]
 
 
-@dataclass(kw_only=True)
-class Message:
-    """Base of every wire message.
+def Array(item: Any, length: int | tuple[int, ...] | None = None, same_length_as: str | None = None) -> Any:  # noqa: N802
+    """A list of `item`: an exact length, one of several lengths, the length of another field, or 0..MAX_ARRAY."""
+    if isinstance(length, int):
+        return Annotated[list[item], Meta(min_length=length, max_length=length)]
+    extra: dict[str, Any] = {}
+    lo, hi = 0, MAX_ARRAY
+    if isinstance(length, tuple):
+        lo, hi = min(length), max(length)
+        extra["lengths"] = tuple(sorted(length))
+    if same_length_as is not None:
+        extra["same_length_as"] = same_length_as
+    return Annotated[list[item], Meta(min_length=lo, max_length=hi, extra=extra or None)]
 
-    Declare a message with the `message` decorator and one `wire(...)` field
-    per payload field; the header (seq, src_ns, pub_ns) is inherited and filled
-    by the publisher.  Override `check` for cross-field rules (for example a
-    unit quaternion).
+
+def Map(value: Any) -> Any:  # noqa: N802
+    """A map of short strings to `value`, at most MAX_MAP entries."""
+    return Annotated[dict[Str, value], Meta(max_length=MAX_MAP)]
+
+
+def wire(doc: str, unit: str = "") -> Meta:
+    """What a field means and its SI unit, as keyexprs.md shows them."""
+    return Meta(description=doc, extra={"unit": unit} if unit else None)
+
+
+# ---- the message base ------------------------------------------------------
+class _Version:
+    """`Message.VERSION`: the struct tag, which msgspec writes as `v` and checks on decode."""
+
+    def __get__(self, obj: object, cls: type) -> int:
+        tag = cls.__struct_config__.tag
+        if isinstance(tag, bool) or not isinstance(tag, int) or not 0 <= tag <= MAX_VERSION:
+            raise TypeError(f"{cls.__name__}: declare the schema version as tag=<0..{MAX_VERSION}>")
+        return tag
+
+
+class Message(msgspec.Struct, kw_only=True, forbid_unknown_fields=True, tag_field="v"):
+    """Base of every wire message; the header (seq, src_ns, pub_ns) is filled by the publisher.
+
+    Subclass as `class X(Message, kw_only=True, tag=VERSION)` with a
+    `SCHEMA: ClassVar[str]` name.
     """
 
     SCHEMA: ClassVar[str] = ""
-    VERSION: ClassVar[int] = 0
-    FIELDS: ClassVar[tuple[FieldSpec, ...]] = ()
+    VERSION: ClassVar[int] = _Version()  # type: ignore[assignment]
 
-    seq: int = 0
-    src_ns: int = 0
-    pub_ns: int = 0
+    seq: Annotated[Int(0), wire("per-publisher sequence number")] = 0
+    src_ns: Annotated[Int(0, INT64_MAX), wire("source sample time (wall clock), carried through hops", "ns")] = 0
+    pub_ns: Annotated[Int(0, INT64_MAX), wire("time this hop published (wall clock)", "ns")] = 0
 
-    def check(self) -> None:
-        """Cross-field validation hook; raise MessageError on failure."""
+    def __post_init__(self) -> None:
+        """Length rules tying arrays together (from the field metadata); subclasses add their own."""
+        for name, lengths, other in _length_rules(type(self)):
+            n = len(getattr(self, name))
+            if lengths is not None and n not in lengths:
+                raise MessageError("length", f"{name} has {n} items, expected one of {lengths}")
+            if other is not None and n != len(getattr(self, other)):
+                raise MessageError("length", f"{name} has {n} items, {other} has {len(getattr(self, other))}")
 
     def to_dict(self) -> dict[str, Any]:
-        """The payload as a plain dict (header included), as it goes on the wire."""
-        out: dict[str, Any] = {"v": self.VERSION, "seq": self.seq, "src_ns": self.src_ns, "pub_ns": self.pub_ns}
-        for spec in self.FIELDS:
-            value = getattr(self, spec.name)
-            if spec.is_array:
-                value = value.tolist() if hasattr(value, "tolist") else list(value)
-                if not {type(x) for x in value} <= _PLAIN_TYPES:
-                    value = [_plain(x) for x in value]
-            elif spec.is_map:
-                value = {str(k): _plain(v) for k, v in value.items()}
-            else:
-                value = _plain(value)
-            out[spec.name] = value
-        return out
+        """The payload as plain builtins (header and `v` included), as it goes on the wire."""
+        return msgspec.to_builtins(self, enc_hook=_plain)
 
     def encode(self) -> bytes:
-        """Validate, then pack as msgpack. Raises MessageError on invalid content."""
-        data = self.to_dict()
-        validate_dict(type(self), data)
-        self.check()
-        return msgpack.packb(data, use_bin_type=True)
+        """Pack as msgpack after the receivers' checks. Raises MessageError on invalid content."""
+        try:
+            payload = _ENCODER.encode(self)
+        except OverflowError as exc:
+            raise MessageError("range", f"{self.SCHEMA}: {exc}") from exc
+        except (TypeError, ValueError) as exc:
+            raise MessageError("type", f"{self.SCHEMA}: {exc}") from exc
+        _check(type(self), payload)
+        return payload
 
 
-def wire(kind: str, unit: str = "", doc: str = "", **limits: Any) -> Any:
-    """A payload field of a message: its kind, unit, description and limits (see FieldSpec)."""
-    return field(metadata={"wire": dict(kind=kind, unit=unit, doc=doc, **limits)})
+def _plain(obj: Any) -> Any:
+    """numpy arrays and scalars -> builtins (msgspec's encode hook)."""
+    tolist = getattr(obj, "tolist", None)
+    if tolist is None:
+        raise TypeError(f"cannot encode a {type(obj).__name__}")
+    return tolist()
 
 
-def message(schema: str, version: int):
-    """Class decorator: make a kw-only dataclass and collect its wire fields as FIELDS."""
-
-    def wrap(cls: type) -> type:
-        cls = dataclass(kw_only=True)(cls)
-        cls.SCHEMA = schema
-        cls.VERSION = version
-        cls.FIELDS = tuple(
-            FieldSpec(f.name, **f.metadata["wire"]) for f in fields(cls) if "wire" in f.metadata
-        )
-        return cls
-
-    return wrap
+_ENCODER = msgspec.msgpack.Encoder(enc_hook=_plain)
 
 
-_PLAIN_TYPES = frozenset((int, float, str, bool))
+@functools.cache
+def _length_rules(cls: type[Message]) -> tuple[tuple[str, tuple[int, ...] | None, str | None], ...]:
+    rules = []
+    for f in msgspec.inspect.type_info(cls).fields:
+        extra = getattr(f.type, "extra", None) or {}
+        if "lengths" in extra or "same_length_as" in extra:
+            rules.append((f.name, extra.get("lengths"), extra.get("same_length_as")))
+    return tuple(rules)
 
 
-def _plain(x: Any) -> Any:
-    """numpy scalars -> builtins, so msgpack packs them."""
-    if hasattr(x, "item") and not isinstance(x, (str, bytes)):
-        return x.item()
-    return x
+@functools.cache
+def _decoder(cls: type[Message]) -> msgspec.msgpack.Decoder:
+    return msgspec.msgpack.Decoder(cls)
 
 
-def _check_scalar(spec: FieldSpec, kind: str, value: Any, where: str) -> None:
-    if kind == "float":
-        if isinstance(value, bool) or not isinstance(value, (float, int)):
-            raise MessageError("type", f"{where} must be a number, got {type(value).__name__}")
-        if not math.isfinite(value):
-            raise MessageError("non_finite", f"{where} is {value}")
-    elif kind == "int":
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise MessageError("type", f"{where} must be an int, got {type(value).__name__}")
-    elif kind == "bool":
-        if not isinstance(value, bool):
-            raise MessageError("type", f"{where} must be a bool, got {type(value).__name__}")
-        return
-    elif kind == "str":
-        if not isinstance(value, str):
-            raise MessageError("type", f"{where} must be a string, got {type(value).__name__}")
-        if len(value) > MAX_STR:
-            raise MessageError("length", f"{where} is longer than {MAX_STR} characters")
-        if spec.choices is not None and value not in spec.choices:
-            raise MessageError("range", f"{where}={value!r} is not one of {spec.choices}")
-        return
-    if spec.lo is not None and value < spec.lo:
-        raise MessageError("range", f"{where}={value} is below {spec.lo}")
-    if spec.hi is not None and value > spec.hi:
-        raise MessageError("range", f"{where}={value} is above {spec.hi}")
+class _Header(msgspec.Struct):
+    """First pass of a decode: version and header presence, other fields skipped."""
+
+    v: Any = msgspec.UNSET
+    seq: Any = msgspec.UNSET
+    src_ns: Any = msgspec.UNSET
+    pub_ns: Any = msgspec.UNSET
 
 
-_FLOAT_TYPES = frozenset((float, int))
-_INT_TYPES = frozenset((int,))
-
-
-def _fast_numeric_ok(spec: FieldSpec, kind: str, value: list | tuple) -> bool:
-    """Whole-array check of a numeric array; False means "check item by item" (to name the culprit)."""
-    if kind == "float":
-        if not {type(x) for x in value} <= _FLOAT_TYPES or not math.isfinite(sum(value)):
-            return False
-    elif kind == "int":
-        if not {type(x) for x in value} <= _INT_TYPES:
-            return False
-    else:
-        return False
-    return (spec.lo is None or min(value) >= spec.lo) and (spec.hi is None or max(value) <= spec.hi)
-
-
-def _check_field(spec: FieldSpec, value: Any, data: dict[str, Any]) -> None:
-    if spec.is_array:
-        if not isinstance(value, (list, tuple)):
-            raise MessageError("type", f"{spec.name} must be an array, got {type(value).__name__}")
-        n = len(value)
-        if spec.same_length_as is not None:
-            other = data.get(spec.same_length_as)
-            if isinstance(other, (list, tuple)) and n != len(other):
-                raise MessageError("length", f"{spec.name} has {n} items, {spec.same_length_as} has {len(other)}")
-        elif isinstance(spec.length, int) and n != spec.length:
-            raise MessageError("length", f"{spec.name} has {n} items, expected {spec.length}")
-        elif isinstance(spec.length, tuple) and n not in spec.length:
-            raise MessageError("length", f"{spec.name} has {n} items, expected one of {spec.length}")
-        if n > MAX_ARRAY:
-            raise MessageError("length", f"{spec.name} has {n} items, more than {MAX_ARRAY}")
-        kind = spec.scalar_kind
-        if n and _fast_numeric_ok(spec, kind, value):
-            return
-        for i, item in enumerate(value):
-            _check_scalar(spec, kind, item, f"{spec.name}[{i}]")
-    elif spec.is_map:
-        if not isinstance(value, dict):
-            raise MessageError("type", f"{spec.name} must be a map, got {type(value).__name__}")
-        if len(value) > MAX_MAP:
-            raise MessageError("length", f"{spec.name} has more than {MAX_MAP} entries")
-        kind = "int" if spec.kind == "map[str,int]" else "float"
-        for k, v in value.items():
-            if not isinstance(k, str) or len(k) > MAX_STR:
-                raise MessageError("type", f"{spec.name} keys must be short strings")
-            _check_scalar(spec, kind, v, f"{spec.name}[{k!r}]")
-    else:
-        _check_scalar(spec, spec.kind, value, spec.name)
-
-
-_EXPECTED_KEYS: dict[type, frozenset[str]] = {}
-
-
-def _expected_keys(cls: type[Message]) -> frozenset[str]:
-    keys = _EXPECTED_KEYS.get(cls)
-    if keys is None:
-        keys = _EXPECTED_KEYS[cls] = frozenset(HEADER_NAMES) | {f.name for f in cls.FIELDS}
-    return keys
-
-
-def validate_dict(cls: type[Message], data: Any) -> None:
-    """Validate a decoded payload dict against `cls`; raise MessageError."""
-    if not isinstance(data, dict):
-        raise MessageError("not_a_map", f"payload is a {type(data).__name__}, expected a map")
-    version = data.get("v")
-    if version != cls.VERSION or isinstance(version, bool):
-        raise MessageError("version", f"{cls.SCHEMA} version {version!r}, this build speaks {cls.VERSION}")
-    expected = _expected_keys(cls)
-    if data.keys() != expected:
-        missing = expected - data.keys()
-        if missing:
-            raise MessageError("missing_field", f"{cls.SCHEMA} lacks {sorted(missing)}")
-        unknown = data.keys() - expected
-        raise MessageError("unknown_field", f"{cls.SCHEMA} has unexpected {sorted(map(str, unknown))}")
-    for spec in HEADER_FIELDS[1:]:
-        value = data[spec.name]
-        if type(value) is not int or not 0 <= value <= spec.hi:   # fast path; the checker names the problem
-            _check_field(spec, value, data)
-    for spec in cls.FIELDS:
-        _check_field(spec, data[spec.name], data)
+_HEADER_DECODER = msgspec.msgpack.Decoder(_Header)
+_HEADER_NAMES = ("seq", "src_ns", "pub_ns")
 
 
 def decode(cls: type[Message], payload: bytes) -> Message:
@@ -294,11 +181,73 @@ def decode(cls: type[Message], payload: bytes) -> Message:
     if len(payload) > MAX_PAYLOAD:
         raise MessageError("too_large", f"{len(payload)} bytes, more than {MAX_PAYLOAD}")
     try:
-        data = msgpack.unpackb(payload, raw=False, strict_map_key=True, use_list=True)
-    except Exception as exc:  # msgpack raises several unrelated types on garbage
-        raise MessageError("malformed", f"not msgpack: {exc.__class__.__name__}: {exc}") from exc
-    validate_dict(cls, data)
-    kwargs = {f.name: data[f.name] for f in fields(cls)}  # type: ignore[arg-type]
-    msg = cls(**kwargs)
-    msg.check()
-    return msg
+        head = _HEADER_DECODER.decode(payload)
+    except msgspec.DecodeError as err:
+        raise _classify(err, payload) from err
+    if type(head.v) is not int or head.v != cls.VERSION:
+        shown = None if head.v is msgspec.UNSET else head.v
+        raise MessageError("version", f"{cls.SCHEMA} version {shown!r}, this build speaks {cls.VERSION}")
+    for name in _HEADER_NAMES:
+        if getattr(head, name) is msgspec.UNSET:
+            raise MessageError("missing_field", f"{cls.SCHEMA} lacks {name!r}")
+    return _check(cls, payload)
+
+
+def _check(cls: type[Message], payload: bytes) -> Message:
+    if len(payload) > MAX_PAYLOAD:
+        raise MessageError("too_large", f"{len(payload)} bytes, more than {MAX_PAYLOAD}")
+    try:
+        return _decoder(cls).decode(payload)
+    except msgspec.DecodeError as err:
+        raise _classify(err, payload, cls.SCHEMA) from err
+
+
+_EXPECTED = re.compile(r"Expected `(\w+)`(.*?)(?: - at `(.+)`)?$")
+_PATH = re.compile(r"^\$\.(\w+)(?:\[(\d+|\.\.\.)\])?")
+
+
+def _classify(err: msgspec.DecodeError, payload: bytes, schema: str = "") -> MessageError:
+    """The reason token for a msgspec error (its text is stable across msgspec versions)."""
+    if isinstance(err.__cause__, MessageError):   # raised by a __post_init__ rule
+        return err.__cause__
+    text = str(err)
+    where = f"{schema}: {text}" if schema else text
+    if not isinstance(err, msgspec.ValidationError):
+        return MessageError("malformed", f"not msgpack: {text}")
+    if text.startswith("Object missing required field"):
+        return MessageError("missing_field", where)
+    if text.startswith("Object contains unknown field"):
+        return MessageError("unknown_field", where)
+    if text.startswith("Invalid enum value"):
+        return MessageError("range", where)
+    if text.endswith("- at `$.v`"):
+        return MessageError("version", where)
+    match = _EXPECTED.match(text)
+    if match is None:
+        return MessageError("type", where)
+    kind, rest, path = match.groups()
+    if path is None and kind == "object" and "got" in rest:
+        return MessageError("not_a_map", f"payload is not a map: {text}")
+    if "got" in rest:
+        return MessageError("type", where)
+    if "length" in rest:
+        return MessageError("length", where)
+    if kind == "float" and path is not None and _non_finite_at(payload, path):
+        return MessageError("non_finite", where)
+    return MessageError("range", where)
+
+
+def _non_finite_at(payload: bytes, path: str) -> bool:
+    """Whether the float msgspec refused at `path` ($.name, $.name[i], $.name[...]) is NaN or inf."""
+    match = _PATH.match(path)
+    if match is None:
+        return False
+    value = msgspec.msgpack.decode(payload).get(match.group(1))
+    index = match.group(2)
+    if index is None:
+        values = [value]
+    elif index == "...":
+        values = list(value.values()) if isinstance(value, dict) else []
+    else:
+        values = [value[int(index)]] if isinstance(value, list) and int(index) < len(value) else []
+    return any(isinstance(x, float) and not math.isfinite(x) for x in values)

@@ -81,10 +81,10 @@ def test_malformed_payloads_raise_message_error(payload, reason):
 
 
 def test_cross_field_rules():
-    bad_quat = m.TrackerPose(position=[0, 0, 0], quat=[0, 0, 0, 0.5], lin_vel=[0] * 3, ang_vel=[0] * 3,
-                             frame="w", valid=True, serial="")
+    """Cross-field rules run in __post_init__: on construction, and on decode of foreign bytes."""
     with pytest.raises(MessageError, match="quat"):
-        bad_quat.encode()
+        m.TrackerPose(position=[0, 0, 0], quat=[0, 0, 0, 0.5], lin_vel=[0] * 3, ang_vel=[0] * 3,
+                      frame="w", valid=True, serial="")
     with pytest.raises(MessageError, match="ry-h2"):
         m.HandCommand(hand="ry-h2", target=[0.0] * 15, motor=[]).encode()
     with pytest.raises(MessageError, match="velocity"):
@@ -128,3 +128,126 @@ def test_mutated_fields_are_rejected_or_valid(msg, data):
         return
     # Accepted: it must re-encode (i.e. pass every check) and carry only finite numbers.
     back.encode()
+
+
+def _header_less(msg: m.Message, *names: str) -> bytes:
+    data = msg.to_dict()
+    for name in names:
+        del data[name]
+    return msgpack.packb(data, use_bin_type=True)
+
+
+@pytest.mark.parametrize("name, reason", [("v", "version"), ("seq", "missing_field"), ("src_ns", "missing_field"),
+                                          ("pub_ns", "missing_field"), ("calib_hash", "missing_field")])
+def test_every_field_is_required_on_the_wire(name, reason):
+    """Header fields have constructor defaults, but a payload without one is refused."""
+    with pytest.raises(MessageError) as info:
+        decode(m.GloveJoints, _header_less(JOINTS, name))
+    assert info.value.reason == reason
+
+
+STATUS = m.NodeStatus(node="n", health="ok", counters={}, stats={}, config_hash="", uptime_s=0.0)
+
+
+@pytest.mark.parametrize("msg, changes, reason", [
+    (STATUS, {"uptime_s": math.inf}, "non_finite"),          # a float bounded on one side only
+    (STATUS, {"uptime_s": math.nan}, "non_finite"),
+    (STATUS, {"uptime_s": -1.0}, "range"),
+    (STATUS, {"stats": {"hz": math.nan}}, "non_finite"),     # map values
+    (STATUS, {"stats": {"hz": -math.inf}}, "non_finite"),
+    (STATUS, {"counters": {"x": -1}}, "range"),
+    (STATUS, {"counters": {f"c{i}": 0 for i in range(129)}}, "length"),
+    (STATUS, {"counters": {"x" * 257: 0}}, "length"),
+    (STATUS, {"node": "x" * 257}, "length"),
+    (STATUS, {"health": "fine"}, "range"),
+    (JOINTS, {"seq": 2**64 - 1}, None),                       # seq spans uint64, beyond int64
+    (JOINTS, {"src_ns": 2**63}, "range"),
+    (JOINTS, {"angles": [0.0] * 65}, "length"),
+    (JOINTS, {"angles": [0.0] * 19 + [-math.inf]}, "non_finite"),
+    (JOINTS, {"angles": [0.0] * 19 + [-4.0]}, "range"),
+    (JOINTS, {"calib_hash": b"ab"}, "type"),
+])
+def test_limits_and_reasons(msg, changes, reason):
+    payload = _mutate(msg, **changes)
+    if reason is None:
+        decode(type(msg), payload)
+        return
+    with pytest.raises(MessageError) as info:
+        decode(type(msg), payload)
+    assert info.value.reason == reason
+
+
+def test_too_large_is_refused_before_decoding():
+    with pytest.raises(MessageError) as info:
+        decode(m.GloveJoints, b"\x80" + b"\x00" * 70_000)
+    assert info.value.reason == "too_large"
+
+
+def test_cross_field_rules_on_decode():
+    """Foreign bytes that break a cross-field rule are refused with the rule's reason."""
+    pose = m.TrackerPose(position=[0, 0, 0], quat=[0, 0, 0, 1], lin_vel=[0] * 3, ang_vel=[0] * 3,
+                         frame="w", valid=True, serial="")
+    cases = [
+        (pose, {"quat": [0, 0, 0, 0.5]}, "range"),
+        (m.HandState(hand="ry-h2", position=[0.0] * 6, velocity=[0.0] * 6, status=[0] * 6, pressure=[0] * 6),
+         {"velocity": [0.0] * 5}, "length"),
+        (m.HandCommand(hand="ry-h2", target=[0.0] * 6, motor=[0] * 6), {"target": [0.0] * 15, "motor": []}, "length"),
+        (m.HandCommand(hand="ry-h2", target=[0.0] * 6, motor=[0] * 6), {"motor": [0] * 15}, "length"),
+    ]
+    for msg, changes, reason in cases:
+        with pytest.raises(MessageError) as info:
+            decode(type(msg), _mutate(msg, **changes))
+        assert info.value.reason == reason, changes
+
+
+def test_encode_refuses_what_receivers_refuse():
+    """Producer-side checks: construction does not validate values, encode does (msgspec would pack them)."""
+    cases = [
+        (m.GloveJoints(angles=[0.0] * 20, calib_hash="", seq=2**64), "range"),
+        (m.GloveJoints(angles=[0.0] * 20, calib_hash="", src_ns=-1), "range"),
+        (m.GloveJoints(angles=[0.0] * 19 + [math.inf], calib_hash=""), "non_finite"),
+        (m.GloveJoints(angles=[0.0] * 20, calib_hash=object()), "type"),
+        (m.GloveJoints(angles=[0.0] * 21, calib_hash=""), "length"),
+        (m.HapticsCommand(level=[0] * 5, lra_mode=[255] * 6, lra_gain=[256] * 6, ff_mode=[0] * 5,
+                          ff_tension=[0.0] * 5, force=[0.0] * 5, released=False, reason=""), "range"),
+    ]
+    for msg, reason in cases:
+        with pytest.raises(MessageError) as info:
+            msg.encode()
+        assert info.value.reason == reason, msg
+
+
+def test_numpy_values_encode_as_plain_numbers():
+    np = pytest.importorskip("numpy")
+    msg = m.GloveServo(position=np.zeros(5), target=[np.float64(0.5)] * 5, mode=np.array([1, 1, 2, 0, 1]),
+                       torque=[np.int64(0)] * 5)
+    back = decode(m.GloveServo, msg.encode())
+    assert back.position == [0.0] * 5 and back.mode == [1, 1, 2, 0, 1]
+    assert msg.to_dict()["target"] == [0.5] * 5
+
+
+def test_every_field_is_bounded():
+    """Every float has both bounds (so NaN/inf never pass) and every string, array and map a size limit."""
+    import msgspec
+
+    def walk(t, where):
+        t = getattr(t, "type", t) if isinstance(t, msgspec.inspect.Metadata) else t
+        if isinstance(t, msgspec.inspect.FloatType):
+            assert t.ge is not None and t.le is not None, f"{where}: float without both bounds"
+        elif isinstance(t, msgspec.inspect.StrType):
+            assert t.max_length is not None and t.max_length <= 256, f"{where}: string without a limit"
+        elif isinstance(t, msgspec.inspect.ListType):
+            assert t.max_length is not None and t.max_length <= 64, f"{where}: array without a limit"
+            walk(t.item_type, f"{where}[]")
+        elif isinstance(t, msgspec.inspect.DictType):
+            assert t.max_length is not None and t.max_length <= 128, f"{where}: map without a limit"
+            walk(t.key_type, f"{where} key")
+            walk(t.value_type, f"{where} value")
+        elif isinstance(t, msgspec.inspect.IntType):
+            assert t.ge is not None, f"{where}: int without a lower bound"
+        else:
+            assert isinstance(t, msgspec.inspect.BoolType | msgspec.inspect.LiteralType), f"{where}: {t}"
+
+    for spec in STREAMS:
+        for f in msgspec.inspect.type_info(spec.schema).fields:
+            walk(f.type, f"{spec.schema.SCHEMA}.{f.name}")
