@@ -28,7 +28,9 @@ DOC = Path(__file__).resolve().parent.parent / "keyexprs.md"
 HEADER = ("v", "seq", "src_ns", "pub_ns")
 FLOAT_MAX = sys.float_info.max
 # Fields whose values are also tied by a cross-field rule, so a lone value at a bound may be refused.
-CROSS_FIELD = {("tracker.pose", "quat")}
+CROSS_FIELD = {("tracker.pose", "quat"), ("arm.command", "target_quat"), ("arm.state", "ee_quat"),
+               ("arm.command", "joints"), ("arm.command", "velocity"), ("arm.state", "joints"),
+               ("arm.state", "velocity")}
 CELLS = ("type", "length", "unit", "range", "meaning")
 
 

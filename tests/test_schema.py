@@ -33,6 +33,13 @@ def sample_messages() -> list[m.Message]:
                       frame="robot_base", valid=True, serial="LHR-1234"),
         m.NodeStatus(node="glove/left", health="ok", counters={"crc_errors": 2}, stats={"loop_hz": 200.0},
                      config_hash="ff", uptime_s=1.5),
+        m.ArmCommand(robot="agibot-like", joints=[0.1] * 7, velocity=[0.0] * 7, engaged=True,
+                     target_pos=[0.4, 0.2, 0.9], target_quat=[0, 0, 0, 1], clamped=False),
+        m.ArmState(robot="agibot-like", joints=[0.1] * 7, velocity=[0.0] * 7, ee_pos=[0.4, 0.2, 0.9],
+                   ee_quat=[0, 0, 0, 1], fault=""),
+        m.ClutchState(engaged=False, reason="stale_pose", changed_ns=1_700_000_000_000_000_000),
+        m.LiftCommand(position=0.1),
+        m.LiftState(position=0.1, velocity=0.0),
     ]
 
 
