@@ -26,12 +26,12 @@ import logging
 import signal
 import threading
 import time
-from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import zenoh
 
+from .counters import Counters
 from .errors import ConfigError
 from .heartbeat import Heartbeat, heartbeat_path
 from .messages import HEALTH_STATES, NodeStatus
@@ -80,7 +80,7 @@ class Node:
         self.status_period_s = status_period_s
         self.handle_signals = handle_signals
         self.stop = threading.Event()
-        self.counters: Counter[str] = Counter()
+        self.counters = Counters()          # bumped by loop and callbacks, read by the status thread
         self.drops = DropCounter()
         self.health = "starting"
         self.loop: RateLoop | None = None
@@ -219,7 +219,7 @@ class Node:
 
     # status --------------------------------------------------------------
     def status_message(self) -> NodeStatus:
-        counters = dict(self.counters)
+        counters = self.counters.snapshot()
         counters.update(self.drops.snapshot())
         if self.extra_counters is not None:
             counters.update(self.extra_counters())

@@ -31,11 +31,13 @@ class RateLoop:
         self._jitter_us: deque[float] = deque(maxlen=window)
         self._busy_us: deque[float] = deque(maxlen=window)
         self._periods: deque[float] = deque(maxlen=window)
+        self._lock = threading.Lock()     # stats() runs on the status thread while the loop appends
 
     def wait(self) -> bool:
         """Sleep until the next deadline; return False when stop is set."""
         now = time.perf_counter()
-        self._busy_us.append((now - self._cycle_start) * 1e6)
+        with self._lock:
+            self._busy_us.append((now - self._cycle_start) * 1e6)
         self.cycles += 1
         if now > self._next:
             self.overruns += 1
@@ -45,8 +47,9 @@ class RateLoop:
             if self.stop.wait(self._next - now):
                 return False
         woke = time.perf_counter()
-        self._jitter_us.append((woke - self._next) * 1e6)
-        self._periods.append(woke - self._last_tick)
+        with self._lock:
+            self._jitter_us.append((woke - self._next) * 1e6)
+            self._periods.append(woke - self._last_tick)
         self._last_tick = woke
         self._cycle_start = woke
         self._next += self.period
@@ -55,14 +58,16 @@ class RateLoop:
     def stats(self) -> dict[str, float]:
         """Achieved rate (Hz), wake-up jitter p50/p99 (us), busy time p50/p99 (us)."""
         out: dict[str, float] = {"loop_target_hz": 1.0 / self.period}
-        if self._periods:
-            out["loop_hz"] = 1.0 / float(np.mean(self._periods))
-        if self._jitter_us:
-            j = np.asarray(self._jitter_us)
+        with self._lock:
+            periods, jitter, busy = list(self._periods), list(self._jitter_us), list(self._busy_us)
+        if periods:
+            out["loop_hz"] = 1.0 / float(np.mean(periods))
+        if jitter:
+            j = np.asarray(jitter)
             out["jitter_p50_us"] = float(np.percentile(j, 50))
             out["jitter_p99_us"] = float(np.percentile(j, 99))
-        if self._busy_us:
-            b = np.asarray(self._busy_us)
+        if busy:
+            b = np.asarray(busy)
             out["busy_p50_us"] = float(np.percentile(b, 50))
             out["busy_p99_us"] = float(np.percentile(b, 99))
         return out

@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import logging
 import time
-from collections import Counter, deque
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TypeVar
 
 import serial
 
+from cdf_fabric.counters import Counters
 from cdf_fabric.errors import DeviceError, DeviceTimeout
 
 from .registers import DEFAULT_BAUD, LRA_OFF, READS, SLAVE_ADDRESS, WRITE_MULTIPLE_COUNTS, Reg
@@ -64,7 +65,7 @@ class GloveBoard:
 
     def __init__(self, cfg: BoardConfig):
         self.cfg = cfg
-        self.counters: Counter[str] = Counter()
+        self.counters = Counters()     # read by the status thread
         self.consecutive_failures = 0
         self.recent_frames: deque[tuple[str, bytes]] = deque(maxlen=16)  # dumped on protocol errors
         self._serial: serial.SerialBase | None = None

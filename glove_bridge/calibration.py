@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cdf_fabric import config_check as cc
 from cdf_fabric.errors import ConfigError
 from cdf_fabric.joints import FINGERS, GLOVE_COUPLED_JOINTS, GLOVE_JOINT_INDEX, GLOVE_JOINTS
 
@@ -101,22 +102,30 @@ class GloveCalibration:
 def load_calibration(path: str | Path) -> GloveCalibration:
     """Read a calibration file; ConfigError if it is not one, of another version, or edited."""
     try:
-        data = json.loads(Path(path).read_text())
-    except (OSError, ValueError) as exc:
+        data = json.loads(cc.read_text(path, "glove calibration"))
+    except ValueError as exc:       # ConfigError is a ValueError too: re-raise it unchanged
+        if isinstance(exc, ConfigError):
+            raise
         raise ConfigError(f"cannot read glove calibration {path}: {exc}") from exc
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise ConfigError(f"{path} is not a glove calibration file (format != {FORMAT!r})")
-    if data.get("version") != VERSION:
+    if type(data.get("version")) is not int or data.get("version") != VERSION:
         raise ConfigError(f"{path}: calibration version {data.get('version')!r}, this build reads {VERSION}")
-    try:
-        joints = {n: JointCalibration(**{k: float(v) for k, v in data["joints"][n].items()}) for n in GLOVE_JOINTS}
-    except (KeyError, TypeError) as exc:
-        raise ConfigError(f"{path}: joint table incomplete or malformed ({exc})") from exc
+    table = cc.table(data.get("joints"), f"{path}: joints")
+    joints = {}
+    for n in GLOVE_JOINTS:
+        if n not in table:
+            raise ConfigError(f"{path}: joint table incomplete or malformed (joint {n} missing)")
+        entry = cc.table(table[n], f"{path}: joints.{n}")
+        cc.known_keys(entry, JointCalibration.__dataclass_fields__, f"{path}: joints.{n}")
+        joints[n] = JointCalibration(**{k: cc.number(v, f"{path}: joints.{n}.{k}", finite=False)
+                                        for k, v in entry.items()})
     for name, c in joints.items():
         if not all(math.isfinite(x) for x in (c.scale, c.offset, c.lo, c.hi)) or c.lo >= c.hi:
             raise ConfigError(f"{path}: joint {name} has invalid values {c}")
-    cal = GloveCalibration(side=str(data.get("side", "")), joints=joints, created=str(data.get("created", "")),
-                           notes=str(data.get("notes", "")))
+    cal = GloveCalibration(side=cc.string(data.get("side", ""), f"{path}: side"), joints=joints,
+                           created=cc.string(data.get("created", ""), f"{path}: created"),
+                           notes=cc.string(data.get("notes", ""), f"{path}: notes"))
     if data.get("hash") != cal.hash:
         raise ConfigError(f"{path}: content hash {data.get('hash')!r} does not match {cal.hash!r} "
                           "(file edited by hand or corrupted); recalibrate")

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import time
-from collections import Counter
 from dataclasses import dataclass
 
 import numpy as np
+
+from cdf_fabric.counters import Counters
 
 from .ruiyan import REPLY_ID_OFFSET, Instr, Reply, Status, control_payload, decode_reply_data, simple_payload
 from .transport import HandTransport
@@ -27,7 +28,7 @@ class HandDriver:
         self.motor_ids = motor_ids
         self.transport = transport
         self.cfg = cfg
-        self.counters: Counter[str] = Counter()
+        self.counters = Counters()     # read by the status thread
         self.last: dict[int, Reply] = {}
 
     def _line_time(self, frames: int) -> float:

@@ -212,10 +212,10 @@ def make_transport(cfg: HandBridgeConfig) -> HandTransport | None:
     if not cfg.port:
         raise DeviceError(f"--port is required for {cfg.hand}")
     if cfg.port.startswith("can:"):
-        from .transport import CanTransport
+        from .transport import CanPort, CanTransport
 
-        _, interface, channel = cfg.port.split(":", 2)
-        return CanTransport(interface, channel)
+        can_port = CanPort.parse(cfg.port)
+        return CanTransport(can_port.interface, can_port.channel)
     return SerialTransport(SerialConfig(cfg.port, cfg.baud))
 
 

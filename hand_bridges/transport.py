@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import serial
 
-from cdf_fabric.errors import DeviceError
+from cdf_fabric.errors import ConfigError, DeviceError
 
 from .ruiyan import FrameScanner, frame
 
@@ -118,6 +118,24 @@ class SerialTransport(HandTransport):
     def counters(self) -> dict[str, int]:
         return {"skipped_bytes": self.scanner.skipped, "bad_checksums": self.scanner.bad_checksums,
                 "port_errors": self.port_errors}
+
+
+@dataclass(frozen=True)
+class CanPort:
+    """A `--port can:INTERFACE:CHANNEL` value, e.g. can:socketcan:can0 or can:virtual:bench."""
+
+    interface: str
+    channel: str
+
+    @classmethod
+    def parse(cls, text: str) -> CanPort:
+        """Parse `can:INTERFACE:CHANNEL`; ConfigError naming the expected form otherwise."""
+        prefix, _, rest = text.partition(":")
+        interface, _, channel = rest.partition(":")
+        if prefix != "can" or not interface or not channel:
+            raise ConfigError(f"--port {text!r}: a CAN port is can:INTERFACE:CHANNEL, "
+                              "e.g. can:socketcan:can0 or can:virtual:bench")
+        return cls(interface, channel)
 
 
 class CanTransport(HandTransport):

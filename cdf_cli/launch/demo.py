@@ -13,21 +13,24 @@ from __future__ import annotations
 
 import json
 import os
+import random
 import signal
 import sys
 import tempfile
 import threading
 import time
-from collections import Counter, defaultdict
+from collections import Counter, defaultdict, deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from cdf_fabric.heartbeat import heartbeat_path
+from cdf_fabric.node import NodeIdentity
 from cdf_fabric.pubsub import Subscription
 from cdf_fabric.session import ZenohConfig, open_session
 from cdf_fabric.streams import SIDES
 
-from .supervisor import ChildSpec, Supervisor, cdf_argv
+from .supervisor import ChildSpec, StartupError, Supervisor, cdf_argv
 
 LEVEL_CHARS = ".12F"     # none, waveform 1, waveform 2, force feedback
 
@@ -53,6 +56,32 @@ def _client_endpoint(listen: str) -> str:
     return f"{proto}/{host}:{port}"
 
 
+class LatencySamples:
+    """Bounded latency record: the recent window for the live view, a uniform reservoir for the summary.
+
+    Memory stays fixed however long the demo runs; the summary's median and
+    p99 are over a uniform sample of the whole run (`count` says how many
+    values were seen).
+    """
+
+    def __init__(self, recent: int = 200, reservoir: int = 5000, seed: int = 0):
+        self.recent: deque[float] = deque(maxlen=recent)
+        self.reservoir: list[float] = []
+        self.size = reservoir
+        self.count = 0
+        self._rng = random.Random(seed)
+
+    def add(self, value: float) -> None:
+        self.count += 1
+        self.recent.append(value)
+        if len(self.reservoir) < self.size:
+            self.reservoir.append(value)
+        else:
+            j = self._rng.randrange(self.count)      # Algorithm R: each value kept with p = size / count
+            if j < self.size:
+                self.reservoir[j] = value
+
+
 class Watcher:
     """The demo's own view of the fabric: message counts, haptic levels, latencies, releases."""
 
@@ -64,8 +93,9 @@ class Watcher:
         self.max_level: dict[str, list[int]] = {s: [0] * 5 for s in SIDES}
         self.level_seen: dict[str, set[int]] = {s: set() for s in SIDES}
         self.status: dict[str, object] = {}
-        self.releases: list[str] = []
-        self.latency_ms: dict[str, list[float]] = defaultdict(list)
+        self.releases: deque[str] = deque(maxlen=100)      # the newest; release_count counts all
+        self.release_count = 0
+        self.latency_ms: dict[str, LatencySamples] = defaultdict(LatencySamples)
         self.lock = threading.Lock()
         self.started = time.monotonic()
         self.sub = Subscription(self.session, "**", self._on)
@@ -84,10 +114,11 @@ class Watcher:
                 self.status[msg.node] = msg
             elif schema == "haptics.release":
                 self.releases.append(f"{side}: {msg.reason} ({msg.detail})")
+                self.release_count += 1
             elif schema == "hand.command":
-                self.latency_ms[f"glove->hand {side}"].append((recv_ns - msg.src_ns) / 1e6)
+                self.latency_ms[f"glove->hand {side}"].add((recv_ns - msg.src_ns) / 1e6)
             elif schema == "haptics.command":
-                self.latency_ms[f"hand->haptics {side}"].append((recv_ns - msg.src_ns) / 1e6)
+                self.latency_ms[f"hand->haptics {side}"].add((recv_ns - msg.src_ns) / 1e6)
 
     def live(self, period_s: float, out) -> None:
         with self.lock:
@@ -95,16 +126,17 @@ class Watcher:
             self.window.clear()
             levels = {s: "".join(LEVEL_CHARS[v] for v in self.levels[s]) for s in SIDES}
             drops = sum(getattr(st, "counters", {}).get("drops", 0) for st in self.status.values())
+            lat = {k: (np.median(v.recent) if v.recent else float("nan")) for k, v in self.latency_ms.items()}
+            releases = self.release_count
         def r(key: str) -> str:
             return f"{rates.get(key, 0.0):5.0f}"
         out.write(f"rates Hz  glove L/R {r('glove/left/joints')}/{r('glove/right/joints')}  "
                   f"hand L/R {r('hand/left/command')}/{r('hand/right/command')}  "
                   f"tracker L/R {r('tracker/left/pose')}/{r('tracker/right/pose')}  "
                   f"haptics L/R {r('haptics/left/command')}/{r('haptics/right/command')}\n")
-        lat = {k: (np.median(v[-200:]) if v else float("nan")) for k, v in self.latency_ms.items()}
         lat_text = "  ".join(f"{k} {v:.1f} ms" for k, v in sorted(lat.items()))
         out.write(f"haptics (thumb..pinky: . none, 1/2 waveform, F force)  left [{levels['left']}]  "
-                  f"right [{levels['right']}]  releases {len(self.releases)}  drops {drops}\n")
+                  f"right [{levels['right']}]  releases {releases}  drops {drops}\n")
         out.write(f"latency median  {lat_text}\n\n")
         out.flush()
 
@@ -116,8 +148,13 @@ class Watcher:
 def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, rrd: str | None) -> list[ChildSpec]:
     ns = ["--namespace", cfg.zenoh.namespace] if cfg.zenoh.namespace else []
     zc = ["--connect", connect, *ns]
+    namespace = cfg.zenoh.namespace
+
+    def hb(device: str, side: str = "both"):
+        return heartbeat_path(NodeIdentity(device, side), namespace)
+
     specs = [ChildSpec("router", cdf_argv("router", *[a for ep in listen for a in ("--listen", ep)], *ns),
-                       ready="listening")]
+                       ready="listening", heartbeat=hb("router"))]
     objects = ["--object", "index:0.4", "--object", "middle:0.45"]
     for side in SIDES:
         glove_link, hand_link = os.path.join(tmp, f"glove-{side}"), os.path.join(tmp, f"hand-{side}")
@@ -126,19 +163,23 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
         specs.append(ChildSpec(f"hand-emu-{side}", cdf_argv("emulate", "hand", cfg.hands, "--link", hand_link,
                                                             *objects), ready="ready"))
         specs.append(ChildSpec(f"glove-{side}", cdf_argv("glove", "--side", side, "--port", glove_link, *zc),
-                               ready="running"))
+                               ready="running", heartbeat=hb("glove", side)))
         specs.append(ChildSpec(f"hand-{side}", cdf_argv("hand", cfg.hands, "--side", side, "--port", hand_link, *zc),
-                               ready="running"))
-    specs.append(ChildSpec("tracker", cdf_argv("tracker", "--source", "emulated", *zc), ready="running"))
-    specs.append(ChildSpec("haptics", cdf_argv("haptics", "--side", "both", *zc), ready="running"))
+                               ready="running", heartbeat=hb("hand", side)))
+    specs.append(ChildSpec("tracker", cdf_argv("tracker", "--source", "emulated", *zc), ready="running",
+                           heartbeat=hb("tracker")))
+    specs.append(ChildSpec("haptics", cdf_argv("haptics", "--side", "both", *zc), ready="running",
+                           heartbeat=hb("haptics")))
     if cfg.web:
         specs.append(ChildSpec("monitor", cdf_argv("monitor", "--web", "--port", str(cfg.web_port), *zc),
-                               ready="cdf monitor"))
+                               ready="cdf monitor", heartbeat=hb("monitor")))
     elif rrd:
-        specs.append(ChildSpec("monitor", cdf_argv("monitor", "--save", rrd, *zc), ready="cdf monitor"))
+        specs.append(ChildSpec("monitor", cdf_argv("monitor", "--save", rrd, *zc), ready="cdf monitor",
+                               heartbeat=hb("monitor")))
     if cfg.record:
         specs.append(ChildSpec("recorder", cdf_argv("record", "--out", cfg.record, "--hands", cfg.hands,
-                                                    "--task", "demo: reach, grasp, release", *zc), ready="ready"))
+                                                    "--task", "demo: reach, grasp, release", *zc), ready="ready",
+                               heartbeat=hb("recorder")))
     return specs
 
 
@@ -160,6 +201,7 @@ def run_demo(cfg: DemoConfig, out=sys.stdout) -> int:
     watcher: Watcher | None = None
     started = time.monotonic()
     interrupted = False
+    failed_start = ""
     with tempfile.TemporaryDirectory(prefix="cdf-demo-") as tmp:
         try:
             for spec in build_children(cfg, tmp, listen, connect, rrd):
@@ -178,6 +220,8 @@ def run_demo(cfg: DemoConfig, out=sys.stdout) -> int:
                 watcher.live(cfg.live_period_s, out)
             if recording:
                 _recorder(connect, cfg.zenoh.namespace, "stop")
+        except StartupError as exc:
+            failed_start = str(exc)
         except KeyboardInterrupt:
             interrupted = True
             out.write("\ncdf demo: Ctrl-C, stopping every process\n")
@@ -185,6 +229,10 @@ def run_demo(cfg: DemoConfig, out=sys.stdout) -> int:
             if watcher is not None:
                 watcher.close()
             codes = supervisor.stop()
+    if failed_start:
+        out.write(f"cdf demo: {failed_start}; stopped the others\n")
+        out.flush()
+        return 1
     ran = time.monotonic() - started
     return _summary(cfg, supervisor, watcher, codes, ran, rrd, interrupted, out)
 
@@ -200,27 +248,32 @@ def _recorder(connect: str, namespace: str, action: str) -> bool:
 
 def _summary(cfg, supervisor, watcher, codes, ran, rrd, interrupted, out) -> int:
     restarts = {c.spec.name: c.restarts for c in supervisor.children if c.restarts}
+    given_up = supervisor.given_up()
     failed = {name: code for name, code in codes.items() if code not in (0, None)}
     out.write(f"\n=== cdf demo summary ({ran:.0f} s, {cfg.hands}) ===\n")
     out.write(f"processes: {len(codes)}; exit codes {'all 0' if not failed else failed}; "
               f"restarts {restarts or 'none'}\n")
+    for name, reason in given_up.items():
+        out.write(f"  given up: {name}: {reason}\n")
     summary: dict = {"duration_s": ran, "hands": cfg.hands, "exit_codes": codes, "restarts": restarts,
-                     "rrd": rrd, "dataset": cfg.record}
+                     "given_up": given_up, "events": list(supervisor.events), "rrd": rrd, "dataset": cfg.record}
     if watcher is not None:
         secs = max(time.monotonic() - watcher.started, 1e-3)
         rates = {k: round(v / secs, 1) for k, v in sorted(watcher.counts.items()) if not k.endswith("/status")}
         for key, rate in rates.items():
             out.write(f"  {key:<26} {rate:8.1f} Hz\n")
-        for name, values in sorted(watcher.latency_ms.items()):
-            arr = np.asarray(values)
-            out.write(f"  latency {name:<20} median {np.median(arr):6.2f} ms  p99 {np.percentile(arr, 99):6.2f} ms\n")
+        for name, samples in sorted(watcher.latency_ms.items()):
+            arr = np.asarray(samples.reservoir)
+            out.write(f"  latency {name:<20} median {np.median(arr):6.2f} ms  p99 {np.percentile(arr, 99):6.2f} ms"
+                      f"  ({samples.count} samples)\n")
         for side in SIDES:
             out.write(f"  haptics {side}: levels reached {sorted(watcher.level_seen[side])} "
                       f"(max per finger {watcher.max_level[side]})\n")
-        out.write(f"  release events: {watcher.releases or 'none'}\n")
+        out.write(f"  release events: {watcher.release_count or 'none'}"
+                  f"{' (newest: ' + '; '.join(watcher.releases) + ')' if watcher.releases else ''}\n")
         summary.update(rates=rates, levels_seen={s: sorted(v) for s, v in watcher.level_seen.items()},
-                       releases=watcher.releases,
-                       latency_ms={k: [float(np.median(v)), float(np.percentile(v, 99))]
+                       releases=list(watcher.releases), release_count=watcher.release_count,
+                       latency_ms={k: [float(np.median(v.reservoir)), float(np.percentile(v.reservoir, 99))]
                                    for k, v in watcher.latency_ms.items()})
     if rrd:
         out.write(f"rerun recording: {rrd} (open with `rerun {rrd}`)\n")

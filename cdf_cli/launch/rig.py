@@ -30,13 +30,23 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from cdf_fabric import config_check as cc
 from cdf_fabric.errors import ConfigError
+from cdf_fabric.heartbeat import heartbeat_path
+from cdf_fabric.node import NodeIdentity
 
 from .supervisor import ChildSpec, cdf_argv
 
 KINDS = ("router", "glove", "hand", "haptics", "tracker", "monitor", "record", "emulate-glove", "emulate-hand")
 READY = {"router": "listening", "emulate-glove": "ready", "emulate-hand": "ready", "glove": "running",
          "hand": "running", "haptics": "running", "tracker": "running", "monitor": "cdf monitor", "record": "ready"}
+# The fabric identity (device name) of each kind that runs a node; emulators are not on the fabric.
+DEVICE = {"router": "router", "glove": "glove", "hand": "hand", "haptics": "haptics", "tracker": "tracker",
+          "monitor": "monitor", "record": "recorder"}
+# Which sides a kind accepts, and whether it needs one.
+SIDES = {"glove": (("left", "right"), True), "hand": (("left", "right"), True),
+         "haptics": (("left", "right", "both"), False)}
+OPTIONAL_TEXT = ("port", "hand", "calibration", "source", "link")
 
 
 @dataclass
@@ -62,28 +72,59 @@ class Rig:
 
 
 def load_rig(path: str | Path) -> Rig:
+    """Read and check a rig file; ConfigError (one line naming the place) on anything malformed."""
+    text = cc.read_text(path, "rig file")
     try:
-        data = tomllib.loads(Path(path).read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise ConfigError(f"cannot read rig file {path}: {exc}") from exc
-    hosts = data.get("hosts", {})
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"rig file {path} is not valid TOML: {exc}") from exc
+    return parse_rig(data, str(path))
+
+
+def parse_rig(data: dict, path: str) -> Rig:
+    """Check the content of a rig file (`path` names it in errors)."""
+    cc.known_keys(data, ("rig", "hosts", "nodes"), f"{path}")
+    rig = cc.table(data.get("rig", {}), f"{path}: [rig]")
+    cc.known_keys(rig, ("name", "namespace"), f"{path}: [rig]")
+    hosts: dict[str, dict] = {}
+    for host, raw in cc.table(data.get("hosts", {}), f"{path}: [hosts]").items():
+        where = f"{path}: [hosts.{host}]"
+        h = cc.table(raw, where)
+        cc.known_keys(h, ("connect", "listen"), where)
+        hosts[host] = {k: cc.string_list(v, f"{where} {k}") for k, v in h.items()}
     nodes = []
     names = set()
-    for raw in data.get("nodes", []):
-        try:
-            entry = NodeEntry(**raw)
-        except TypeError as exc:
-            raise ConfigError(f"{path}: node {raw.get('name', '?')}: {exc}") from exc
-        if entry.kind not in KINDS:
-            raise ConfigError(f"{path}: node {entry.name}: kind {entry.kind!r} is not one of {KINDS}")
+    for i, raw in enumerate(cc.table_list(data.get("nodes", []), f"{path}: nodes")):
+        entry = _node_entry(raw, f"{path}: node {raw.get('name', i + 1)!r}" if isinstance(raw.get("name"), str)
+                            else f"{path}: node #{i + 1}")
         if entry.host not in hosts:
             raise ConfigError(f"{path}: node {entry.name} runs on unknown host {entry.host!r} (hosts: {sorted(hosts)})")
         if entry.name in names:
             raise ConfigError(f"{path}: node name {entry.name} used twice")
         names.add(entry.name)
         nodes.append(entry)
-    rig = data.get("rig", {})
-    return Rig(name=rig.get("name", Path(path).stem), namespace=rig.get("namespace", ""), hosts=hosts, nodes=nodes)
+    name = cc.string(rig.get("name", Path(path).stem), f"{path}: [rig] name")
+    namespace = cc.string(rig.get("namespace", ""), f"{path}: [rig] namespace")
+    return Rig(name=name, namespace=namespace, hosts=hosts, nodes=nodes)
+
+
+def _node_entry(raw: dict, where: str) -> NodeEntry:
+    cc.known_keys(raw, NodeEntry.__dataclass_fields__, where)
+    for key in ("name", "kind", "host"):
+        if key not in raw:
+            raise ConfigError(f"{where}: `{key}` is missing")
+    kind = cc.choice(raw["kind"], KINDS, f"{where} kind")
+    entry = NodeEntry(name=cc.string(raw["name"], f"{where} name"), kind=kind,
+                      host=cc.string(raw["host"], f"{where} host"),
+                      args=cc.string_list(raw.get("args", []), f"{where} args"),
+                      **{k: cc.optional_string(raw.get(k), f"{where} {k}") for k in OPTIONAL_TEXT})
+    if "side" in raw:
+        if kind not in SIDES:
+            raise ConfigError(f"{where}: `side` is not used by a {kind} node")
+        entry.side = cc.choice(raw["side"], SIDES[kind][0], f"{where} side")
+    elif kind in SIDES and SIDES[kind][1]:
+        raise ConfigError(f"{where}: a {kind} node needs `side` ({' or '.join(SIDES[kind][0])})")
+    return entry
 
 
 def node_argv(node: NodeEntry, connect: list[str], listen: list[str], namespace: str) -> list[str]:
@@ -137,4 +178,11 @@ def host_children(rig: Rig, host: str, connect: list[str] | None = None, listen:
     nodes = sorted((n for n in rig.nodes if n.host == host), key=lambda n: order.get(n.kind, 2))
     if not nodes:
         raise ConfigError(f"no node of the rig runs on host {host!r}")
-    return [ChildSpec(n.name, node_argv(n, connect, listen, ns), ready=READY[n.kind]) for n in nodes]
+    return [ChildSpec(n.name, node_argv(n, connect, listen, ns), ready=READY[n.kind], heartbeat=node_heartbeat(n, ns))
+            for n in nodes]
+
+
+def node_heartbeat(node: NodeEntry, namespace: str) -> Path | None:
+    """The heartbeat file the node will write (None for emulators, which are not fabric nodes)."""
+    device = DEVICE.get(node.kind)
+    return None if device is None else heartbeat_path(NodeIdentity(device, node.side or "both"), namespace)
