@@ -22,6 +22,8 @@
 Every node of a host connects to that host's `connect` endpoints (the
 router node listens on its host's `listen` endpoints); `--connect` /
 `--listen` / `--namespace` given to `cdf launch` override the file.
+Every value is type-checked (cdf_fabric.config_check): a wrong type, a
+missing `side` on a glove or hand, or an unknown key is one ConfigError line.
 """
 
 from __future__ import annotations
