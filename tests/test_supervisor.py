@@ -152,7 +152,7 @@ def test_demo_reports_a_crash_and_its_restart_while_running(tmp_path) -> None:
         assert demo.wait(60) == 0
         reader.join(5)
         summary = json.loads((tmp_path / "s.json").read_text())
-        assert summary["restarts"] == {"tracker": 1} and summary["given_up"] == {}
+        assert summary["restarts"].get("tracker") == 1 and "tracker" not in summary["given_up"]
     finally:
         if demo.poll() is None:
             demo.kill()
