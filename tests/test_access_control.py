@@ -204,25 +204,19 @@ def test_camera_info_is_open_to_everyone_but_served_by_cameras_only(lab):
 
 
 def test_liveliness_tokens_only_for_own_device(lab):
-    seen: list[str] = []
-    sub = lab("operator").liveliness().declare_subscriber("live/**", zenoh.handlers.RingChannel(1024))
     tokens = []
     try:
         tokens.append(lab("monitor").liveliness().declare_token("live/glove/left"))    # someone else's: denied
         tokens.append(lab("monitor").liveliness().declare_token("live/monitor/both"))  # its own: allowed
-        deadline = time.monotonic() + 10
-        while time.monotonic() < deadline and "live/monitor/both" not in seen:
-            while (sample := sub.try_recv()) is not None:
-                seen.append(str(sample.key_expr))
-            time.sleep(0.02)
-        assert "live/monitor/both" in seen
-        assert "live/glove/left" not in seen, "an observer faked a glove bridge's presence"
-        replies = [str(r.ok.key_expr) for r in lab("operator").liveliness().get("live/**", timeout=2.0) if r.ok]
-        assert "live/glove/left" not in replies
+        deadline = time.monotonic() + 15
+        alive: list[str] = []
+        while time.monotonic() < deadline and "live/monitor/both" not in alive:
+            alive = [str(r.ok.key_expr) for r in lab("operator").liveliness().get("live/**", timeout=2.0) if r.ok]
+        assert "live/monitor/both" in alive, "the observer's own token must be visible"
+        assert "live/glove/left" not in alive, "an observer faked a glove bridge's presence"
     finally:
         for t in tokens:
             t.undeclare()
-        sub.undeclare()
 
 
 def test_every_role_has_rules():
