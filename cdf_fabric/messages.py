@@ -1,5 +1,6 @@
 """Every message that crosses the fabric, as typed msgspec schemas.
 
+Version 2 of every schema added the producer id (`pid`) to the header.
 Units are SI (rad, m, N, A, s); keyexprs.md is generated from these classes
 (`python -m cdf_fabric.contract`) and a test checks the document against
 their behaviour.  Declare a new message as
@@ -29,7 +30,7 @@ ServoAngle = Float(-TWO_PI * 8, TWO_PI * 8)
 Byte = Int(0, 255)
 
 
-class GloveRaw(Message, kw_only=True, tag=1):
+class GloveRaw(Message, kw_only=True, tag=2):
     """The 21 position words of the glove board, exactly as read (0x0001)."""
 
     SCHEMA: ClassVar[str] = "glove.raw"
@@ -37,7 +38,7 @@ class GloveRaw(Message, kw_only=True, tag=1):
                      wire("board words: 5 servo + 16 potentiometer, board order", "count")]
 
 
-class GloveJoints(Message, kw_only=True, tag=1):
+class GloveJoints(Message, kw_only=True, tag=2):
     """20 operator finger joint angles from the kinematic model."""
 
     SCHEMA: ClassVar[str] = "glove.joints"
@@ -45,7 +46,7 @@ class GloveJoints(Message, kw_only=True, tag=1):
     calib_hash: Annotated[Str, wire("content hash of the calibration in use ('' = uncalibrated)")]
 
 
-class GloveServo(Message, kw_only=True, tag=1):
+class GloveServo(Message, kw_only=True, tag=2):
     """The five force-feedback servos: measured angle, commanded target, mode."""
 
     SCHEMA: ClassVar[str] = "glove.servo"
@@ -55,7 +56,7 @@ class GloveServo(Message, kw_only=True, tag=1):
     torque: Annotated[Array(Int(0, 1000), len(SERVOS)), wire("PWM torque word written (0 = torque off)", "pwm")]
 
 
-class HapticsCommand(Message, kw_only=True, tag=1):
+class HapticsCommand(Message, kw_only=True, tag=2):
     """What the glove should do per finger: LRA pattern and cable feedback."""
 
     SCHEMA: ClassVar[str] = "haptics.command"
@@ -72,7 +73,7 @@ class HapticsCommand(Message, kw_only=True, tag=1):
     reason: Annotated[Choice("", *RELEASE_REASONS), wire("release reason, '' when not released")]
 
 
-class HapticsRelease(Message, kw_only=True, tag=1):
+class HapticsRelease(Message, kw_only=True, tag=2):
     """A safety release event (published once per release, and logged)."""
 
     SCHEMA: ClassVar[str] = "haptics.release"
@@ -85,7 +86,7 @@ def _check_hand_count(n: int, hand: str) -> None:
         raise MessageError("length", f"{hand} has {HAND_JOINT_COUNTS[hand]} joints, message has {n}")
 
 
-class HandCommand(Message, kw_only=True, tag=1):
+class HandCommand(Message, kw_only=True, tag=2):
     """Joint targets the hand bridge sent (the recorded action)."""
 
     SCHEMA: ClassVar[str] = "hand.command"
@@ -101,7 +102,7 @@ class HandCommand(Message, kw_only=True, tag=1):
             raise MessageError("length", f"motor has {len(self.motor)} items, target has {len(self.target)}")
 
 
-class HandState(Message, kw_only=True, tag=1):
+class HandState(Message, kw_only=True, tag=2):
     """Measured hand joints, velocities, per-motor status codes and fingertip pressure."""
 
     SCHEMA: ClassVar[str] = "hand.state"
@@ -119,7 +120,7 @@ class HandState(Message, kw_only=True, tag=1):
         _check_hand_count(len(self.position), self.hand)
 
 
-class HandCurrent(Message, kw_only=True, tag=1):
+class HandCurrent(Message, kw_only=True, tag=2):
     """Per-motor current and the fingertip force estimated from it."""
 
     SCHEMA: ClassVar[str] = "hand.current"
@@ -133,7 +134,7 @@ class HandCurrent(Message, kw_only=True, tag=1):
         _check_hand_count(len(self.current), self.hand)
 
 
-class TrackerPose(Message, kw_only=True, tag=1):
+class TrackerPose(Message, kw_only=True, tag=2):
     """A wrist pose from a VIVE tracker, in the frame it names."""
 
     SCHEMA: ClassVar[str] = "tracker.pose"
@@ -152,7 +153,7 @@ class TrackerPose(Message, kw_only=True, tag=1):
             raise MessageError("range", f"quat norm is {norm:.6f}, expected 1 within 1e-3")
 
 
-class NodeStatus(Message, kw_only=True, tag=1):
+class NodeStatus(Message, kw_only=True, tag=2):
     """Health and counters of one node, published at 1 Hz."""
 
     SCHEMA: ClassVar[str] = "node.status"

@@ -201,9 +201,14 @@ class Node:
         self._publishers.append(pub)
         return pub
 
-    def subscribe(self, key_expr: str, handler: Handler, spec: StreamSpec | None = None) -> Subscription:
-        """Subscribe with validation; drops are counted in this node's status."""
-        sub = Subscription(self.zenoh_session(), key_expr, handler, spec=spec, drops=self.drops)
+    def subscribe(self, key_expr: str, handler: Handler, spec: StreamSpec | None = None,
+                  single_producer: bool = False) -> Subscription:
+        """Subscribe with validation; drops are counted in this node's status.
+
+        `single_producer=True` (command streams): only the bound live producer is delivered.
+        """
+        sub = Subscription(self.zenoh_session(), key_expr, handler, spec=spec, drops=self.drops,
+                           single_producer=single_producer)
         self._subscriptions.append(sub)
         return sub
 

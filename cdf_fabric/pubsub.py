@@ -9,6 +9,7 @@ time, for fixed-rate loops that need "the current value, unless stale".
 
 from __future__ import annotations
 
+import itertools
 import threading
 import time
 from collections import Counter
@@ -18,16 +19,26 @@ from dataclasses import dataclass
 import zenoh
 
 from .errors import MessageError
+from .producers import ProducerGate, producer_token_key
 from .schema import Message, decode
 from .streams import StreamSpec, stream_for_key
 
+_PUBLISHER_NUMBERS = itertools.count(1)
+
 
 class Publisher:
-    """Publishes one stream's messages on one key, with the stream's QoS."""
+    """Publishes one stream's messages on one key, with the stream's QoS.
+
+    Its producer id (`pid`: the session id and a per-process number) goes in
+    every header, and it holds the liveliness token producer/<key>/<pid>
+    while it lives, for single-producer consumers (cdf_fabric.producers).
+    """
 
     def __init__(self, session: zenoh.Session, spec: StreamSpec, key: str):
         self.spec = spec
         self.key = key
+        self.pid = f"{session.info.zid()}-{next(_PUBLISHER_NUMBERS)}"
+        self._token = session.liveliness().declare_token(producer_token_key(key, self.pid))
         self._pub = session.declare_publisher(
             key, priority=spec.priority, congestion_control=spec.congestion, express=spec.express)
         self._seq = 0
@@ -40,6 +51,7 @@ class Publisher:
             raise TypeError(f"{self.key} carries {self.spec.schema.__name__}, not {type(msg).__name__}")
         with self._lock:
             msg.seq = self._seq
+            msg.pid = self.pid
             self._seq += 1
             msg.pub_ns = time.time_ns()
             if msg.src_ns == 0:
@@ -50,10 +62,11 @@ class Publisher:
         return msg
 
     def close(self) -> None:
-        try:
-            self._pub.undeclare()
-        except Exception:  # session already closed: nothing left to undeclare
-            pass
+        for declared in (self._pub, self._token):
+            try:
+                declared.undeclare()
+            except Exception:  # session already closed: nothing left to undeclare
+                pass
 
 
 Handler = Callable[[Message, str, int], None]
@@ -100,12 +113,15 @@ class Subscription:
     `spec` fixes the expected schema; without it the schema is looked up per
     key in the stream registry (for wildcard tools such as echo and doctor)
     and keys outside the contract are counted as `unknown_key` drops.
+    With `single_producer=True` (a concrete key) only the bound live producer
+    is delivered; the others are counted (cdf_fabric.producers).
     The handler runs on Zenoh's callback thread: keep it short.
     """
 
     def __init__(self, session: zenoh.Session, key_expr: str, handler: Handler,
                  spec: StreamSpec | None = None, drops: DropCounter | None = None,
-                 on_invalid: Callable[[str, MessageError], None] | None = None):
+                 on_invalid: Callable[[str, MessageError], None] | None = None,
+                 single_producer: bool = False, conflict_hold_s: float = 1.0):
         self.key_expr = key_expr
         self.spec = spec
         self.handler = handler
@@ -113,6 +129,7 @@ class Subscription:
         self.on_invalid = on_invalid
         self.received = 0
         self.delivered = 0
+        self.gate = ProducerGate(session, key_expr, conflict_hold_s) if single_producer else None
         self._sub = session.declare_subscriber(key_expr, self._on_sample)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
@@ -129,6 +146,11 @@ class Subscription:
             if self.on_invalid is not None:
                 self.on_invalid(key, err)
             return
+        if self.gate is not None:
+            refused = self.gate.admit(msg)
+            if refused is not None:
+                self.drops.drop(key, refused, f"producer {msg.pid!r}, bound to {self.gate.bound!r}")
+                return
         self.delivered += 1
         try:
             self.handler(msg, key, recv_ns)
@@ -140,6 +162,8 @@ class Subscription:
             self._sub.undeclare()
         except Exception:  # session already closed
             pass
+        if self.gate is not None:
+            self.gate.close()
 
 
 @dataclass

@@ -18,6 +18,8 @@ Every payload carries the same header:
   src_ns  wall-clock time (ns) of the measurement this message derives from,
           copied unchanged through every hop so latency can be measured end to end
   pub_ns  wall-clock time (ns) at which this hop published it
+  pid     producer id of the publisher, whose liveliness token is
+          producer/<key>/<pid> (see cdf_fabric.producers)
 """
 
 from __future__ import annotations
@@ -99,7 +101,7 @@ class _Version:
 
 
 class Message(msgspec.Struct, kw_only=True, forbid_unknown_fields=True, tag_field="v"):
-    """Base of every wire message; the header (seq, src_ns, pub_ns) is filled by the publisher.
+    """Base of every wire message; the header (seq, src_ns, pub_ns, pid) is filled by the publisher.
 
     Subclass as `class X(Message, kw_only=True, tag=VERSION)` with a
     `SCHEMA: ClassVar[str]` name.
@@ -111,6 +113,7 @@ class Message(msgspec.Struct, kw_only=True, forbid_unknown_fields=True, tag_fiel
     seq: Annotated[Int(0), wire("per-publisher sequence number")] = 0
     src_ns: Annotated[Int(0, INT64_MAX), wire("source sample time (wall clock), carried through hops", "ns")] = 0
     pub_ns: Annotated[Int(0, INT64_MAX), wire("time this hop published (wall clock)", "ns")] = 0
+    pid: Annotated[Str, wire("producer id of the publisher (its token: producer/<key>/<pid>)")] = ""
 
     def __post_init__(self) -> None:
         """Length rules tying arrays together (from the field metadata); subclasses add their own."""
@@ -170,10 +173,11 @@ class _Header(msgspec.Struct):
     seq: Any = msgspec.UNSET
     src_ns: Any = msgspec.UNSET
     pub_ns: Any = msgspec.UNSET
+    pid: Any = msgspec.UNSET
 
 
 _HEADER_DECODER = msgspec.msgpack.Decoder(_Header)
-_HEADER_NAMES = ("seq", "src_ns", "pub_ns")
+_HEADER_NAMES = ("seq", "src_ns", "pub_ns", "pid")
 
 
 def decode(cls: type[Message], payload: bytes) -> Message:

@@ -92,7 +92,7 @@ class GloveBridge:
         self.pub_raw = node.publisher(GLOVE_RAW)
         self.pub_joints = node.publisher(GLOVE_JOINTS)
         self.pub_servo = node.publisher(GLOVE_SERVO)
-        node.subscribe(HAPTICS_COMMAND.key(cfg.side), self.haptics, spec=HAPTICS_COMMAND)
+        node.subscribe(HAPTICS_COMMAND.key(cfg.side), self.haptics, spec=HAPTICS_COMMAND, single_producer=True)
         self.servo_zero_raw: np.ndarray | None = None
         self.lock_ticks = np.zeros(5)
         self.modes = [FF_OFF] * 5

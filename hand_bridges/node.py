@@ -77,7 +77,7 @@ class HandBridge:
         self.retarget = load_retargeter(self.model, cfg.side, cfg.retarget_file)
         self.smoother = TargetSmoother(len(self.model.joints), cfg.smoothing)
         self.glove = Latest()
-        node.subscribe(GLOVE_JOINTS.key(cfg.side), self.glove, spec=GLOVE_JOINTS)
+        node.subscribe(GLOVE_JOINTS.key(cfg.side), self.glove, spec=GLOVE_JOINTS, single_producer=True)
         self.pub_command = node.publisher(HAND_COMMAND)
         self.pub_state = node.publisher(HAND_STATE)
         self.pub_current = node.publisher(HAND_CURRENT)

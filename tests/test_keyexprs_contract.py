@@ -25,7 +25,7 @@ from cdf_fabric.streams import STREAMS
 from .test_schema import sample_messages
 
 DOC = Path(__file__).resolve().parent.parent / "keyexprs.md"
-HEADER = ("v", "seq", "src_ns", "pub_ns")
+HEADER = ("v", "seq", "src_ns", "pub_ns", "pid")
 FLOAT_MAX = sys.float_info.max
 # Fields whose values are also tied by a cross-field rule, so a lone value at a bound may be refused.
 CROSS_FIELD = {("tracker.pose", "quat")}

@@ -20,6 +20,7 @@ def main() -> int:
     parser = argparse.ArgumentParser()
     parser.add_argument("--side", default="left")
     parser.add_argument("--hz", type=float, default=100.0)
+    parser.add_argument("--value", type=float, default=None, help="every angle at this value (default: moving)")
     add_zenoh_args(parser)
     args = parser.parse_args()
     with Node(NodeIdentity("talker", args.side), zenoh_config_from_args(args)) as node:
@@ -28,7 +29,8 @@ def main() -> int:
 
         def step() -> None:
             phase = time.monotonic() - t0
-            pub.put(GloveJoints(angles=[0.5 * math.sin(phase + i) for i in range(20)], calib_hash=""))
+            angles = [0.5 * math.sin(phase + i) for i in range(20)] if args.value is None else [args.value] * 20
+            pub.put(GloveJoints(angles=angles, calib_hash=""))
 
         print("talker ready", flush=True)
         node.run_loop(args.hz, step)
