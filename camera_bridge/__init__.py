@@ -1,0 +1,1 @@
+"""Camera bridge: RealSense / UVC / emulated cameras -> camera/{name}/color, depth and info."""
