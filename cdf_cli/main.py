@@ -9,6 +9,7 @@ import sys
 from cdf_fabric.errors import FabricError
 
 from . import (
+    camera_commands,
     demo_commands,
     emulate_commands,
     fabric_commands,
@@ -36,6 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     hand_commands.register_nodes(sub)
     haptics_commands.register(sub)
     tracker_commands.register_nodes(sub)
+    camera_commands.register(sub)
     record_commands.register(sub)
     monitor_commands.register(sub)
     demo_commands.register(sub)

@@ -1,0 +1,217 @@
+"""The recorder's cameras: one video feature per camera, one video frame per parquet row.
+
+For each camera NAME the dataset gets `observation.images.NAME` (dtype video,
+LeRobot v3 layout: `videos/observation.images.NAME/chunk-CCC/file-FFF.mp4`,
+one file per episode, `from_timestamp` 0) and three float columns in
+`observation.cameras`: `NAME.frame_index` (the camera's own frame counter),
+`NAME.capture_t` (the frame's host capture time, seconds after the episode's
+first slot, wall clock) and `NAME.age` (sample time minus capture time, s;
+-1 while no frame has arrived).  At each row the newest frame is handed to
+that camera's `VideoEncoder` (encoded on its own thread); a row with no new
+frame repeats the previous one, so the video always has exactly one frame
+per row and frame k is at k / fps, the row's `timestamp`.
+
+QA per episode and camera (in meta/cdf_episodes.json): rows, new frames,
+`repeated` (no new frame for the row), `missing` (rows before the first
+frame), `late` (the frame used was older than 1.5 periods), `gaps` (frames
+the camera or the link lost, from the frame counter) and the encoder's counts.
+
+Depth (optional) is kept losslessly beside the episode, as received (16-bit
+PNG): `cdf_depth/NAME/episode-EEEEEE.parquet`, one row per new depth frame:
+`frame_index` (the dataset row it belongs to), `camera_frame_index`,
+`capture_ns`, `png`.  LeRobot ignores the folder.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from cdf_fabric.node import Node
+from cdf_fabric.pubsub import Latest
+from cdf_fabric.streams import CAMERA_COLOR, CAMERA_DEPTH
+
+from .video import VideoEncoder, video_info
+
+log = logging.getLogger(__name__)
+CHUNKS_SIZE = 1000
+VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
+DEPTH_DIR = "cdf_depth"
+CAMERA_FEATURE = "observation.cameras"
+CAMERA_FIELDS = ("frame_index", "capture_t", "age")
+
+
+def image_key(name: str) -> str:
+    return f"observation.images.{name}"
+
+
+def video_feature(width: int, height: int, fps: int, codec: str) -> dict:
+    """A video feature as LeRobot's info.json holds it."""
+    return {"dtype": "video", "shape": [height, width, 3], "names": ["height", "width", "channels"],
+            "info": video_info(width, height, fps, codec)}
+
+
+@dataclass
+class CameraQA:
+    rows: int = 0
+    new: int = 0
+    repeated: int = 0
+    missing: int = 0
+    late: int = 0
+    gaps: int = 0
+    encoder: dict = field(default_factory=dict)
+
+
+@dataclass
+class _Running:
+    encoder: VideoEncoder
+    file_index: int
+    qa: CameraQA = field(default_factory=CameraQA)
+    last_seq: int | None = None
+    last_frame_index: int | None = None
+    depth: list[tuple[int, int, int, bytes]] = field(default_factory=list)
+
+
+class EpisodeCameras:
+    """Latest frames of the recorded cameras and the videos of the running episode."""
+
+    def __init__(self, node: Node, names: list[str], fps: int, root: str | Path, codec: str = "h264",
+                 depth: bool = False, sizes: dict[str, tuple[int, int]] | None = None):
+        self.names, self.fps, self.root, self.codec, self.depth = list(names), int(fps), Path(root), codec, depth
+        self.color = {n: Latest() for n in self.names}
+        self.depth_cells = {n: Latest() for n in self.names} if depth else {}
+        for n in self.names:
+            node.subscribe(CAMERA_COLOR.key(n), self.color[n], spec=CAMERA_COLOR)
+            if depth:
+                node.subscribe(CAMERA_DEPTH.key(n), self.depth_cells[n], spec=CAMERA_DEPTH)
+        self.sizes: dict[str, tuple[int, int]] = dict(sizes or {})
+        self.next_file: dict[str, int] = {n: 0 for n in self.names}
+        self.running: dict[str, _Running] = {}
+        self.t0_ns = 0
+        self.lock = threading.Lock()
+
+    # schema ---------------------------------------------------------------------------
+    def row_names(self) -> tuple[str, ...]:
+        return tuple(f"{n}.{f}" for n in self.names for f in CAMERA_FIELDS)
+
+    def missing_sizes(self) -> list[str]:
+        """Cameras whose image size is still unknown (no frame seen yet)."""
+        for n in self.names:
+            value = self.color[n].get()
+            if n not in self.sizes and value is not None:
+                self.sizes[n] = (value.msg.width, value.msg.height)
+        return [n for n in self.names if n not in self.sizes]
+
+    def video_features(self) -> dict[str, dict]:
+        """info.json entries of the video features (every size must be known)."""
+        return {image_key(n): video_feature(*self.sizes[n], self.fps, self.codec) for n in self.names}
+
+    def resume(self, episodes: list[dict]) -> None:
+        """Continue file numbering after the episodes already in the dataset."""
+        for n in self.names:
+            col = f"videos/{image_key(n)}/file_index"
+            chunk = f"videos/{image_key(n)}/chunk_index"
+            used = [e[chunk] * CHUNKS_SIZE + e[col] for e in episodes if e.get(col) is not None]
+            self.next_file[n] = max(used, default=-1) + 1
+
+    # an episode -------------------------------------------------------------------------
+    def begin(self, t0_ns: int) -> None:
+        """Open one encoder per camera for a new episode whose first slot is at wall time t0_ns."""
+        if self.missing_sizes():
+            raise RuntimeError(f"cameras not seen yet: {', '.join(self.missing_sizes())}")
+        with self.lock:
+            self.t0_ns = t0_ns
+            for n in self.names:
+                index = self.next_file[n]
+                self.next_file[n] += 1
+                w, h = self.sizes[n]
+                path = self.root / self._video_path(n, index)
+                self.running[n] = _Running(VideoEncoder(path, w, h, self.fps, codec=self.codec), index)
+
+    def _video_path(self, name: str, index: int) -> str:
+        return VIDEO_PATH.format(video_key=image_key(name), chunk_index=index // CHUNKS_SIZE,
+                                 file_index=index % CHUNKS_SIZE)
+
+    def sample(self, row: int, now_ns: int) -> np.ndarray:
+        """One row: hand each camera's newest frame to its encoder; the row's camera columns."""
+        values = []
+        late_s = 1.5 / self.fps
+        with self.lock:
+            for n in self.names:
+                run = self.running[n]
+                run.qa.rows += 1
+                value = self.color[n].get()
+                if value is None:
+                    run.qa.missing += 1
+                    run.encoder.submit(None)
+                    values += [-1.0, -1.0, -1.0]
+                    continue
+                msg = value.msg
+                if msg.seq != run.last_seq:
+                    run.encoder.submit(msg.data)
+                    run.qa.new += 1
+                    if run.last_frame_index is not None and msg.frame_index > run.last_frame_index + 1:
+                        run.qa.gaps += msg.frame_index - run.last_frame_index - 1
+                    run.last_seq, run.last_frame_index = msg.seq, msg.frame_index
+                else:
+                    run.encoder.submit(None)
+                    run.qa.repeated += 1
+                age = (now_ns - msg.src_ns) / 1e9
+                if age > late_s:
+                    run.qa.late += 1
+                values += [float(msg.frame_index), (msg.src_ns - self.t0_ns) / 1e9, age]
+                if self.depth:
+                    d = self.depth_cells[n].get()
+                    if d is not None and (not run.depth or run.depth[-1][1] != d.msg.frame_index):
+                        run.depth.append((row, d.msg.frame_index, d.msg.src_ns, d.msg.data))
+        return np.asarray(values, dtype=np.float64)
+
+    def end(self, episode: int, rows: int) -> tuple[dict, dict]:
+        """Finish the episode's videos: (episode metadata columns, QA). Blocks until encoded."""
+        with self.lock:
+            running, self.running = self.running, {}
+        meta, qa = {}, {}
+        t_start = time.monotonic()
+        for n, run in running.items():
+            stats = run.encoder.close()
+            if stats.frames != rows:        # cannot happen: one submit per row; guard the alignment anyway
+                raise RuntimeError(f"camera {n}: {stats.frames} video frames for {rows} rows")
+            run.qa.encoder = {"frames": stats.frames, "bad_images": stats.bad_images, "overflow": stats.overflow,
+                              "cpu_s": round(stats.cpu_s, 3), "max_queue": stats.max_queue}
+            key = image_key(n)
+            meta[f"videos/{key}/chunk_index"] = run.file_index // CHUNKS_SIZE
+            meta[f"videos/{key}/file_index"] = run.file_index % CHUNKS_SIZE
+            meta[f"videos/{key}/from_timestamp"] = 0.0
+            meta[f"videos/{key}/to_timestamp"] = rows / self.fps
+            qa[n] = vars(run.qa)
+            if run.depth:
+                self._write_depth(n, episode, run.depth)
+        if running:
+            log.info("episode %d: videos finished %.2f s after the last row", episode, time.monotonic() - t_start)
+        return meta, qa
+
+    def abort(self) -> None:
+        with self.lock:
+            running, self.running = self.running, {}
+        for run in running.values():
+            run.encoder.abort()
+
+    def _write_depth(self, name: str, episode: int, rows: list[tuple[int, int, int, bytes]]) -> None:
+        path = self.root / DEPTH_DIR / name / f"episode-{episode:06d}.parquet"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        table = pa.table({"frame_index": pa.array([r[0] for r in rows], pa.int64()),
+                          "camera_frame_index": pa.array([r[1] for r in rows], pa.int64()),
+                          "capture_ns": pa.array([r[2] for r in rows], pa.int64()),
+                          "png": pa.array([r[3] for r in rows], pa.binary())},
+                         metadata={"cdf": json.dumps({"encoding": "png16", "camera": name})})
+        tmp = path.with_name(path.name + ".tmp")
+        pq.write_table(table, tmp)
+        tmp.replace(path)
