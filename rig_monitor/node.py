@@ -27,6 +27,7 @@ from cdf_fabric.schema import decode
 from cdf_fabric.session import ZenohConfig
 from cdf_fabric.streams import stream_for_key
 
+from . import images
 from .rerun_log import RigLogger, blueprint
 
 log = logging.getLogger(__name__)
@@ -101,7 +102,7 @@ def run_monitor(cfg: MonitorConfig, zenoh_cfg: ZenohConfig) -> int:
         now = time.time_ns()
         if key.endswith(NOT_DRAWN):
             return                 # counted for the rate; nothing of it is drawn
-        if key.endswith(("/status", "/release")) or now - last_taken.get(key, 0) >= period_ns:
+        if key.endswith(("/status", "/release")) or now - last_taken.get(key, 0) >= images.period_ns(key, period_ns):
             last_taken[key] = now
             queue.put((key, sample.payload.to_bytes(), now))
 

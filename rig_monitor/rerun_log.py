@@ -8,6 +8,7 @@ Layout (per side S):
   world/S/operator      3D skeleton of the operator's hand (glove kinematics)
   world/S/robot         the commanded robot hand on the same skeleton, 15 cm beside it
   world/S/wrist         tracker pose (Transform3D)
+  cameras/NAME/color    camera images (EncodedImage, 5 Hz), cameras/NAME/depth (DepthImage, 2 Hz); see images.py
   log/status, log/releases   text logs
   stats/rate/KEY, stats/latency_ms/KEY   per-stream rate and end-to-end latency (from src_ns)
 """
@@ -23,6 +24,7 @@ from cdf_fabric import messages as m
 from cdf_fabric.hand_skeleton import finger_polylines
 from cdf_fabric.joints import FINGERS, GLOVE_JOINTS, hand_joint_names
 
+from .images import camera_views, log_image
 from .robot_pose import glove_like
 
 THRESHOLDS_N = (0.1, 0.5, 1.0)
@@ -93,6 +95,8 @@ class RigLogger:
             rr.log(f"world/{side}/wrist", rr.Transform3D(translation=msg.position,
                                                          quaternion=rr.Quaternion(xyzw=msg.quat)))
             rr.log(f"{side}/tracker/valid", rr.Scalars([1.0 if msg.valid else 0.0]))
+        elif isinstance(msg, m.CameraImage):
+            log_image(side, parts[2], msg)
         elif isinstance(msg, m.NodeStatus):
             level = "INFO" if msg.health == "ok" else "WARN"
             drops = msg.counters.get("drops", 0)
@@ -121,6 +125,7 @@ def blueprint():
                          rrb.TimeSeriesView(origin=f"{side}/hand", name=f"{side} hand")),
             rrb.Vertical(rrb.TimeSeriesView(origin=f"{side}/haptics", name=f"{side} haptics"),
                          rrb.Spatial3DView(origin=f"world/{side}", name=f"{side} operator hand")),
+            rrb.Vertical(*camera_views(side)),
             name=side)
 
     return rrb.Blueprint(rrb.Tabs(side_tab("left"), side_tab("right"),

@@ -80,3 +80,24 @@ def test_missing_extra_is_named(procs, router):
     proc = procs.cdf("camera", "--name", "head", "--source", "realsense", "--connect", router)
     _, err = proc.communicate(timeout=30)
     assert proc.returncode != 0 and "cdf-teleop[realsense]" in err
+
+
+def test_monitor_logs_images_decimated(procs, router, tmp_path):
+    from rerun.chunk import RrdReader
+
+    from rig_monitor.images import DEPTH_HZ, IMAGE_HZ
+
+    cam = procs.cdf("camera", "--name", "left_wrist", "--source", "emulated", "--width", "160", "--height", "120",
+                    "--depth", "--connect", router)
+    wait_for_line(cam, "-> camera/left_wrist/color", timeout=15)
+    rrd = tmp_path / "rig.rrd"
+    monitor = procs.cdf("monitor", "--save", str(rrd), "--duration", "3", "--connect", router)
+    _, err = monitor.communicate(timeout=60)
+    assert monitor.returncode == 0, err
+    rows = {}
+    for chunk in RrdReader(rrd).stream().collect().stream():
+        if not chunk.is_static:
+            rows[chunk.entity_path] = rows.get(chunk.entity_path, 0) + chunk.num_rows
+    color, depth = rows.get("/cameras/left_wrist/color", 0), rows.get("/cameras/left_wrist/depth", 0)
+    assert color >= 2 and depth >= 1, rows
+    assert color <= 3 * IMAGE_HZ + 2 and depth <= 3 * DEPTH_HZ + 2, "images must be decimated, not logged at 30 Hz"
