@@ -12,8 +12,19 @@ def _demo(args: argparse.Namespace) -> int:
 
     zcfg = zenoh_config_from_args(args)
     cfg = DemoConfig(duration_s=args.duration, hands=args.hands, web=args.web, web_port=args.port, save=args.save,
-                     record=args.record, summary_path=args.summary, zenoh=zcfg)
+                     record=args.record, summary_path=args.summary, zenoh=zcfg, cameras=args.cameras == "on",
+                     camera_size=args.camera_size)
     return run_demo(cfg)
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(x) for x in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not WxH (e.g. 640x480)") from None
+    if w < 64 or h < 48 or w % 2 or h % 2:
+        raise argparse.ArgumentTypeError(f"{text}: width >= 64, height >= 48, both even")
+    return w, h
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -26,5 +37,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--port", type=int, default=9090, help="web viewer port with --web (default 9090)")
     p.add_argument("--record", default=None, metavar="DIR", help="also record a LeRobot v3.0 episode to DIR")
     p.add_argument("--summary", default=None, metavar="FILE.json", help="write the end summary as JSON")
+    p.add_argument("--cameras", choices=("on", "off"), default="on",
+                   help="three emulated cameras head, left_wrist, right_wrist (default on)")
+    p.add_argument("--camera-size", type=_size, default=(320, 240), metavar="WxH",
+                   help="emulated camera size (default 320x240)")
     add_zenoh_args(p, default_mode="router")
     p.set_defaults(func=_demo)

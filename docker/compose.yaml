@@ -92,6 +92,18 @@ services:
       timeout: 8s
       retries: 3
       start_period: 10s
+  cameras:
+    <<: *node
+    command: ["launch", "/app/rigs/compose.toml", "--host", "cameras"]
+    depends_on:
+      router:
+        condition: service_healthy
+    healthcheck:
+      test: ["CMD", "cdf", "doctor", "--connect", "tcp/router:7447", "--duration", "2", "--expect", "camera/head"]
+      interval: 10s
+      timeout: 8s
+      retries: 3
+      start_period: 10s
   monitor:
     <<: *node
     command: ["launch", "/app/rigs/compose.toml", "--host", "monitor"]

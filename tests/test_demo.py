@@ -21,7 +21,7 @@ def test_demo_runs_the_whole_rig(tmp_path):
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     summary = json.loads(summary_file.read_text())
     assert all(code == 0 for code in summary["exit_codes"].values()), summary["exit_codes"]
-    assert len(summary["exit_codes"]) == 13 and not summary["restarts"]   # 12 rig processes + recorder
+    assert len(summary["exit_codes"]) == 16 and not summary["restarts"]   # 12 rig processes, 3 cameras, recorder
     rates = summary["rates"]
     for side in ("left", "right"):
         assert rates[f"glove/{side}/joints"] > 100
@@ -29,6 +29,8 @@ def test_demo_runs_the_whole_rig(tmp_path):
         assert rates[f"tracker/{side}/pose"] > 60
         assert rates[f"haptics/{side}/command"] >= 45
         assert {1, 2, 3} <= set(summary["levels_seen"][side]), f"{side} haptics: {summary['levels_seen'][side]}"
+    for name in ("head", "left_wrist", "right_wrist"):
+        assert rates[f"camera/{name}/color"] > 10
     rows: Counter[str] = Counter()
     for chunk in RrdReader(rrd).stream().collect().stream():
         if not chunk.is_static:

@@ -43,6 +43,12 @@ class DemoConfig:
     summary_path: str | None = None
     zenoh: ZenohConfig = field(default_factory=lambda: ZenohConfig(mode="router"))
     live_period_s: float = 2.0
+    cameras: bool = True
+    camera_size: tuple[int, int] = (320, 240)
+
+
+# the paper's cameras: a RealSense D455 on the head, a D405 on each wrist (emulated here)
+DEMO_CAMERAS = ("head", "left_wrist", "right_wrist")
 
 
 def _client_endpoint(listen: str) -> str:
@@ -131,6 +137,12 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
                                ready="running"))
     specs.append(ChildSpec("tracker", cdf_argv("tracker", "--source", "emulated", *zc), ready="running"))
     specs.append(ChildSpec("haptics", cdf_argv("haptics", "--side", "both", *zc), ready="running"))
+    if cfg.cameras:
+        w, h = cfg.camera_size
+        for name in DEMO_CAMERAS:
+            specs.append(ChildSpec(f"camera-{name}", cdf_argv("camera", "--name", name, "--source", "emulated",
+                                                              "--width", str(w), "--height", str(h), *zc),
+                                   ready=f"-> camera/{name}/color"))
     if cfg.web:
         specs.append(ChildSpec("monitor", cdf_argv("monitor", "--web", "--port", str(cfg.web_port), *zc),
                                ready="cdf monitor"))

@@ -11,7 +11,7 @@
 
     [[nodes]]
     name = "glove-left"              # unique
-    kind = "glove"                   # router | glove | hand | haptics | tracker | monitor | record
+    kind = "glove"                   # router | glove | hand | haptics | tracker | camera | monitor | record
                                      # | emulate-glove | emulate-hand
     host = "laptop"
     side = "left"
@@ -34,9 +34,10 @@ from cdf_fabric.errors import ConfigError
 
 from .supervisor import ChildSpec, cdf_argv
 
-KINDS = ("router", "glove", "hand", "haptics", "tracker", "monitor", "record", "emulate-glove", "emulate-hand")
+KINDS = ("router", "glove", "hand", "haptics", "tracker", "camera", "monitor", "record", "emulate-glove",
+         "emulate-hand")
 READY = {"router": "listening", "emulate-glove": "ready", "emulate-hand": "ready", "glove": "running",
-         "hand": "running", "haptics": "running", "tracker": "running", "monitor": "cdf monitor", "record": "ready"}
+         "hand": "running", "haptics": "running", "tracker": "running", "camera": "-> camera/", "monitor": "cdf monitor", "record": "ready"}
 
 
 @dataclass
@@ -110,6 +111,8 @@ def node_argv(node: NodeEntry, connect: list[str], listen: list[str], namespace:
         args = ["haptics", *side, *zc]
     elif k == "tracker":
         args = ["tracker", "--source", node.source or "emulated", *zc]
+    elif k == "camera":     # the camera's name is the node's `side` slot: camera/<side>/color
+        args = ["camera", "--name", _need(node, "side"), "--source", node.source or "emulated", *zc]
     elif k == "monitor":
         args = ["monitor", *zc]
     else:  # record
