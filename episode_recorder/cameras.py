@@ -6,15 +6,22 @@ one file per episode, `from_timestamp` 0) and three float columns in
 `observation.cameras`: `NAME.frame_index` (the camera's own frame counter),
 `NAME.capture_t` (the frame's host capture time, seconds after the episode's
 first slot, wall clock) and `NAME.age` (sample time minus capture time, s;
--1 while no frame has arrived).  At each row the newest frame is handed to
-that camera's `VideoEncoder` (encoded on its own thread); a row with no new
-frame repeats the previous one, so the video always has exactly one frame
-per row and frame k is at k / fps, the row's `timestamp`.
+-1 while no frame has arrived).  Every row hands one frame to that camera's
+`VideoEncoder` (encoded on its own thread), so the video has exactly one
+frame per row and frame k is at k / fps, the row's `timestamp`.
 
-QA per episode and camera (in meta/cdf_episodes.json): rows, new frames,
-`repeated` (no new frame for the row), `missing` (rows before the first
-frame), `late` (the frame used was older than 1.5 periods), `gaps` (frames
-the camera or the link lost, from the frame counter) and the encoder's counts.
+Which frame: frames are queued as they arrive and each row takes the next
+one in order (a jitter buffer of JITTER_FRAMES): a camera at the recording
+rate has every frame in the video exactly once, in order, even though its
+clock and the recorder's drift against each other.  With no new frame the
+row repeats the previous one; when more than JITTER_FRAMES wait (a camera
+faster than the recording rate) the oldest are skipped.
+
+QA per episode and camera (in meta/cdf_episodes.json): rows, `received`,
+`lost` (frame-counter gaps on arrival: lost by the camera or the link),
+`skipped`, `repeated`, `missing` (rows before the first frame), `late` (the
+frame used was older than 1.5 periods), capture -> recorder latency (median
+and p99, ms) and the encoder's counts.
 
 Depth (optional) is kept losslessly beside the episode, as received (16-bit
 PNG): `cdf_depth/NAME/episode-EEEEEE.parquet`, one row per new depth frame:
@@ -28,6 +35,7 @@ import json
 import logging
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -47,6 +55,50 @@ VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.m
 DEPTH_DIR = "cdf_depth"
 CAMERA_FEATURE = "observation.cameras"
 CAMERA_FIELDS = ("frame_index", "capture_t", "age")
+JITTER_FRAMES = 2
+
+
+class FrameQueue:
+    """Subscription handler: color frames in arrival order, with loss and latency counts."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.frames: deque = deque()
+        self.last_index: int | None = None
+        self.received = 0
+        self.lost = 0
+        self.latency_ms: list[float] = []
+        self.size: tuple[int, int] | None = None
+
+    def __call__(self, msg, key: str, recv_ns: int) -> None:
+        with self.lock:
+            if self.last_index is not None and msg.frame_index > self.last_index + 1:
+                self.lost += msg.frame_index - self.last_index - 1
+            self.last_index = msg.frame_index
+            self.received += 1
+            self.size = (msg.width, msg.height)
+            self.frames.append(msg)
+            if len(self.frames) > 64:          # nobody is taking frames (no episode): keep the newest only
+                self.frames.popleft()
+            if len(self.latency_ms) < 100_000:
+                self.latency_ms.append((recv_ns - msg.src_ns) / 1e6)
+
+    def reset(self) -> None:
+        """At an episode start: keep only the newest frame, zero the counts."""
+        with self.lock:
+            while len(self.frames) > 1:
+                self.frames.popleft()
+            self.received = self.lost = 0
+            self.latency_ms = []
+
+    def take(self) -> tuple[object | None, int]:
+        """The next frame for a row (None: nothing new) and how many were skipped to get it."""
+        with self.lock:
+            skipped = 0
+            while len(self.frames) > JITTER_FRAMES:
+                self.frames.popleft()
+                skipped += 1
+            return (self.frames.popleft() if self.frames else None), skipped
 
 
 def image_key(name: str) -> str:
@@ -62,11 +114,13 @@ def video_feature(width: int, height: int, fps: int, codec: str) -> dict:
 @dataclass
 class CameraQA:
     rows: int = 0
-    new: int = 0
+    received: int = 0
+    lost: int = 0
+    skipped: int = 0
     repeated: int = 0
     missing: int = 0
     late: int = 0
-    gaps: int = 0
+    latency_ms: dict = field(default_factory=dict)
     encoder: dict = field(default_factory=dict)
 
 
@@ -75,8 +129,7 @@ class _Running:
     encoder: VideoEncoder
     file_index: int
     qa: CameraQA = field(default_factory=CameraQA)
-    last_seq: int | None = None
-    last_frame_index: int | None = None
+    last: object | None = None
     depth: list[tuple[int, int, int, bytes]] = field(default_factory=list)
 
 
@@ -86,7 +139,7 @@ class EpisodeCameras:
     def __init__(self, node: Node, names: list[str], fps: int, root: str | Path, codec: str = "h264",
                  depth: bool = False, sizes: dict[str, tuple[int, int]] | None = None):
         self.names, self.fps, self.root, self.codec, self.depth = list(names), int(fps), Path(root), codec, depth
-        self.color = {n: Latest() for n in self.names}
+        self.color = {n: FrameQueue() for n in self.names}
         self.depth_cells = {n: Latest() for n in self.names} if depth else {}
         for n in self.names:
             node.subscribe(CAMERA_COLOR.key(n), self.color[n], spec=CAMERA_COLOR)
@@ -105,9 +158,8 @@ class EpisodeCameras:
     def missing_sizes(self) -> list[str]:
         """Cameras whose image size is still unknown (no frame seen yet)."""
         for n in self.names:
-            value = self.color[n].get()
-            if n not in self.sizes and value is not None:
-                self.sizes[n] = (value.msg.width, value.msg.height)
+            if n not in self.sizes and self.color[n].size is not None:
+                self.sizes[n] = self.color[n].size
         return [n for n in self.names if n not in self.sizes]
 
     def video_features(self) -> dict[str, dict]:
@@ -134,6 +186,7 @@ class EpisodeCameras:
                 self.next_file[n] += 1
                 w, h = self.sizes[n]
                 path = self.root / self._video_path(n, index)
+                self.color[n].reset()
                 self.running[n] = _Running(VideoEncoder(path, w, h, self.fps, codec=self.codec), index)
 
     def _video_path(self, name: str, index: int) -> str:
@@ -141,32 +194,30 @@ class EpisodeCameras:
                                  file_index=index % CHUNKS_SIZE)
 
     def sample(self, row: int, now_ns: int) -> np.ndarray:
-        """One row: hand each camera's newest frame to its encoder; the row's camera columns."""
+        """One row: hand each camera's next frame to its encoder; the row's camera columns."""
         values = []
         late_s = 1.5 / self.fps
         with self.lock:
             for n in self.names:
                 run = self.running[n]
                 run.qa.rows += 1
-                value = self.color[n].get()
-                if value is None:
-                    run.qa.missing += 1
-                    run.encoder.submit(None)
-                    values += [-1.0, -1.0, -1.0]
-                    continue
-                msg = value.msg
-                if msg.seq != run.last_seq:
+                msg, skipped = self.color[n].take()
+                run.qa.skipped += skipped
+                if msg is not None:
                     run.encoder.submit(msg.data)
-                    run.qa.new += 1
-                    if run.last_frame_index is not None and msg.frame_index > run.last_frame_index + 1:
-                        run.qa.gaps += msg.frame_index - run.last_frame_index - 1
-                    run.last_seq, run.last_frame_index = msg.seq, msg.frame_index
+                    run.last = msg
                 else:
                     run.encoder.submit(None)
-                    run.qa.repeated += 1
+                    if run.last is None:
+                        run.qa.missing += 1
+                    else:
+                        run.qa.repeated += 1
+                msg = run.last
+                if msg is None:
+                    values += [-1.0, -1.0, -1.0]
+                    continue
                 age = (now_ns - msg.src_ns) / 1e9
-                if age > late_s:
-                    run.qa.late += 1
+                run.qa.late += age > late_s
                 values += [float(msg.frame_index), (msg.src_ns - self.t0_ns) / 1e9, age]
                 if self.depth:
                     d = self.depth_cells[n].get()
@@ -191,6 +242,11 @@ class EpisodeCameras:
             meta[f"videos/{key}/file_index"] = run.file_index % CHUNKS_SIZE
             meta[f"videos/{key}/from_timestamp"] = 0.0
             meta[f"videos/{key}/to_timestamp"] = rows / self.fps
+            q = self.color[n]
+            with q.lock:
+                run.qa.received, run.qa.lost = q.received, q.lost
+                lat = np.asarray(q.latency_ms) if q.latency_ms else np.zeros(1)
+            run.qa.latency_ms = {"median": round(float(np.median(lat)), 2), "p99": round(float(np.percentile(lat, 99)), 2)}
             qa[n] = vars(run.qa)
             if run.depth:
                 self._write_depth(n, episode, run.depth)

@@ -1,0 +1,127 @@
+"""Cameras with the full rig: drops, CPU, image latency, and what cameras cost the control path.
+
+    python bench/cameras.py [--seconds 60] [--repeats 3] [--size 640x480]
+
+Runs `cdf demo` (the whole emulated bimanual rig) in interleaved blocks:
+cameras on (three emulated cameras at --size, 30 Hz, recorded to video by
+`--record`) and cameras off (the same rig, no camera, nothing recorded),
+--repeats times each, --seconds per block.  Per cameras-on block it reports,
+per camera, frames lost before the recorder and frames skipped or repeated
+by it (from the episode's QA, target 0), the camera bridge's CPU (psutil,
+% of one core), the recorder's encoder CPU, and capture -> recorder image
+latency (median, p99 over every frame).  For every block it reads the demo's
+glove sample -> hand command latency (median, p99, over every hand command
+of the run, both sides) and prints the p99 ratio on / off per repeat
+(target <= 1.1) with its spread.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+import numpy as np
+import psutil
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, REPO)
+from rig import free_port  # noqa: E402
+
+CAMERAS = ("head", "left_wrist", "right_wrist")
+
+
+def run_block(seconds: float, cameras: bool, size: str, tmp: str) -> dict:
+    """One `cdf demo` run; returns its summary, per-process CPU and (cameras on) the episode QA."""
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    summary_file = os.path.join(tmp, f"summary-{time.monotonic_ns()}.json")
+    dataset = os.path.join(tmp, f"ds-{time.monotonic_ns()}")
+    argv = [sys.executable, "-m", "cdf_cli", "demo", "--duration", str(seconds), "--listen", ep,
+            "--save", os.path.join(tmp, "demo.rrd"), "--summary", summary_file]
+    argv += ["--camera-size", size, "--record", dataset] if cameras else ["--cameras", "off"]
+    demo = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=REPO)
+    cpu: dict[str, tuple[float, float]] = {}          # name -> (cpu seconds, wall seconds)
+    seen: dict[int, tuple[str, psutil.Process, float]] = {}
+    stop = threading.Event()
+
+    def sample() -> None:
+        parent = psutil.Process(demo.pid)
+        while not stop.wait(1.0):
+            try:
+                for p in parent.children(recursive=True):
+                    if p.pid not in seen:
+                        cmd = p.cmdline()
+                        name = " ".join(cmd[3:6]) if len(cmd) > 3 else str(p.pid)
+                        seen[p.pid] = (name, p, time.monotonic())
+                for _, (name, p, t0) in list(seen.items()):
+                    try:
+                        t = p.cpu_times()
+                        cpu[name] = (t.user + t.system, time.monotonic() - t0)
+                    except psutil.Error:
+                        pass
+            except psutil.Error:
+                return
+
+    thread = threading.Thread(target=sample, daemon=True)
+    thread.start()
+    demo.wait(timeout=seconds + 180)
+    stop.set()
+    thread.join()
+    out = {"summary": json.loads(open(summary_file).read()), "cpu": cpu, "qa": None}
+    if cameras:
+        sidecar = os.path.join(dataset, "meta", "cdf_episodes.json")
+        if os.path.exists(sidecar):
+            out["qa"] = json.loads(open(sidecar).read())[-1].get("cameras")
+    return out
+
+
+def glove_hand_ms(summary: dict) -> tuple[float, float]:
+    """(median, p99) glove sample -> hand command, the worse side."""
+    lat = summary.get("latency_ms", {})
+    pairs = [lat[k] for k in lat if k.startswith("glove->hand")]
+    return (max(p[0] for p in pairs), max(p[1] for p in pairs)) if pairs else (float("nan"), float("nan"))
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--size", default="640x480")
+    args = ap.parse_args()
+    ratios, rows = [], []
+    with tempfile.TemporaryDirectory(prefix="cdf-bench-cameras-") as tmp:
+        for rep in range(args.repeats):
+            on = run_block(args.seconds, True, args.size, tmp)
+            off = run_block(args.seconds, False, args.size, tmp)
+            (m_on, p_on), (m_off, p_off) = glove_hand_ms(on["summary"]), glove_hand_ms(off["summary"])
+            ratios.append(p_on / p_off)
+            rows.append((rep, m_on, p_on, m_off, p_off))
+            print(f"repeat {rep + 1}: glove -> hand median/p99 cameras on {m_on:.2f}/{p_on:.2f} ms, "
+                  f"off {m_off:.2f}/{p_off:.2f} ms, p99 ratio {p_on / p_off:.3f}", flush=True)
+            rates = on["summary"].get("rates", {})
+            for name in CAMERAS:
+                q = (on["qa"] or {}).get(name, {})
+                cam_cpu = next((c / w for k, (c, w) in on["cpu"].items() if f"--name {name}" in k), float("nan"))
+                print(f"  {name:<12} {rates.get(f'camera/{name}/color', 0):5.1f} Hz  rows {q.get('rows', 0)} "
+                      f"received {q.get('received', 0)} lost {q.get('lost', '?')} skipped {q.get('skipped', '?')} "
+                      f"repeated {q.get('repeated', '?')} missing {q.get('missing', '?')}  "
+                      f"capture->recorder median {q.get('latency_ms', {}).get('median', float('nan'))} ms "
+                      f"p99 {q.get('latency_ms', {}).get('p99', float('nan'))} ms  "
+                      f"bridge CPU {100 * cam_cpu:.1f} %  encoder CPU "
+                      f"{100 * q.get('encoder', {}).get('cpu_s', float('nan')) / max(args.seconds, 1):.1f} %",
+                      flush=True)
+            rec = next(((c / w) for k, (c, w) in on["cpu"].items() if k.startswith("record")), float("nan"))
+            print(f"  recorder process CPU (sampling + 3 encoders + writing) {100 * rec:.1f} %", flush=True)
+    r = np.asarray(ratios)
+    print(f"\nglove -> hand p99 ratio cameras on / off over {len(r)} interleaved repeats: median {np.median(r):.3f}, "
+          f"min {r.min():.3f}, max {r.max():.3f} (target <= 1.1)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
