@@ -24,7 +24,8 @@ frame used was older than 1.5 periods), capture -> recorder latency (median
 and p99, ms) and the encoder's counts.
 
 Depth (optional) is kept losslessly beside the episode, as received (16-bit
-PNG): `cdf_depth/NAME/episode-EEEEEE.parquet`, one row per new depth frame:
+PNG): `cdf_depth/NAME/chunk-CCC/file-FFF.parquet` (the numbers of the
+episode's color video file), one row per new depth frame:
 `frame_index` (the dataset row it belongs to), `camera_frame_index`,
 `capture_ns`, `png`.  LeRobot ignores the folder.
 """
@@ -225,7 +226,7 @@ class EpisodeCameras:
                         run.depth.append((row, d.msg.frame_index, d.msg.src_ns, d.msg.data))
         return np.asarray(values, dtype=np.float64)
 
-    def end(self, episode: int, rows: int) -> tuple[dict, dict]:
+    def end(self, rows: int) -> tuple[dict, dict]:
         """Finish the episode's videos: (episode metadata columns, QA). Blocks until encoded."""
         with self.lock:
             running, self.running = self.running, {}
@@ -242,6 +243,8 @@ class EpisodeCameras:
             meta[f"videos/{key}/file_index"] = run.file_index % CHUNKS_SIZE
             meta[f"videos/{key}/from_timestamp"] = 0.0
             meta[f"videos/{key}/to_timestamp"] = rows / self.fps
+            for k, v in (stats.image_stats or {}).items():
+                meta[f"stats/{key}/{k}"] = v
             q = self.color[n]
             with q.lock:
                 run.qa.received, run.qa.lost = q.received, q.lost
@@ -249,9 +252,9 @@ class EpisodeCameras:
             run.qa.latency_ms = {"median": round(float(np.median(lat)), 2), "p99": round(float(np.percentile(lat, 99)), 2)}
             qa[n] = vars(run.qa)
             if run.depth:
-                self._write_depth(n, episode, run.depth)
+                self._write_depth(n, run.file_index, run.depth)
         if running:
-            log.info("episode %d: videos finished %.2f s after the last row", episode, time.monotonic() - t_start)
+            log.info("episode videos finished %.2f s after the last row", time.monotonic() - t_start)
         return meta, qa
 
     def abort(self) -> None:
@@ -260,8 +263,8 @@ class EpisodeCameras:
         for run in running.values():
             run.encoder.abort()
 
-    def _write_depth(self, name: str, episode: int, rows: list[tuple[int, int, int, bytes]]) -> None:
-        path = self.root / DEPTH_DIR / name / f"episode-{episode:06d}.parquet"
+    def _write_depth(self, name: str, index: int, rows: list[tuple[int, int, int, bytes]]) -> None:
+        path = self.root / DEPTH_DIR / name / f"chunk-{index // CHUNKS_SIZE:03d}" / f"file-{index % CHUNKS_SIZE:03d}.parquet"
         path.parent.mkdir(parents=True, exist_ok=True)
         table = pa.table({"frame_index": pa.array([r[0] for r in rows], pa.int64()),
                           "camera_frame_index": pa.array([r[1] for r in rows], pa.int64()),

@@ -13,7 +13,9 @@ rows whatever happens:
   queued as repeats (counted in `overflow`) instead of growing memory.
 
 JPEGs are decoded with FFmpeg's MJPEG decoder straight to YUV, so the colour
-data never goes through RGB on the way to the yuv420p video.
+data never goes through RGB on the way to the yuv420p video.  Every
+`stats_every`-th new image is also sampled (every 4th pixel, RGB in [0, 1])
+for the feature's per-channel stats, as LeRobot keeps them for images.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ CODECS: dict[str, tuple[str, str, dict[str, str]]] = {
 }
 PIX_FMT = "yuv420p"
 _REPEAT = b""          # queue marker: repeat the previous frame
+QUANTILES = (("q01", 0.01), ("q10", 0.10), ("q50", 0.50), ("q90", 0.90), ("q99", 0.99))
 
 
 @dataclass
@@ -50,6 +53,7 @@ class VideoStats:
     overflow: int = 0          # frames turned into repeats because the encoder was behind
     cpu_s: float = 0.0         # encoder thread CPU time (decode + convert + encode + mux)
     max_queue: int = 0         # deepest queue seen (frames)
+    image_stats: dict | None = None   # per-channel min, max, mean, std, count, q01..q99 (shape [3, 1, 1])
 
 
 class VideoEncoder:
@@ -57,7 +61,7 @@ class VideoEncoder:
 
     def __init__(self, path: str | Path, width: int, height: int, fps: int, codec: str = "h264",
                  crf: int | None = None, preset: str | None = None, gop: int | None = None,
-                 max_queue_bytes: int = 64 * 1024 * 1024):
+                 max_queue_bytes: int = 64 * 1024 * 1024, stats_every: int = 10):
         if codec not in CODECS:
             raise ValueError(f"video codec must be one of {tuple(CODECS)}, got {codec!r}")
         if width % 2 or height % 2:
@@ -72,6 +76,8 @@ class VideoEncoder:
             options["preset"] = str(preset)
         options["g"] = str(gop or max(1, self.fps // 2))
         self.stats = VideoStats()
+        self.stats_every = stats_every
+        self._samples: list[np.ndarray] = []
         self.max_queue_bytes = max_queue_bytes
         self._queue: deque[bytes | None] = deque()
         self._queued_bytes = 0
@@ -154,6 +160,7 @@ class VideoEncoder:
             for packet in self._stream.encode(None):
                 self._container.mux(packet)
             self._container.close()
+            self.stats.image_stats = _image_stats(self._samples)
         except BaseException as exc:  # reported by close(); the sampling thread must not die with us
             self._error = exc
             try:
@@ -173,6 +180,8 @@ class VideoEncoder:
             return None
         self.stats.decoded += 1
         frame = frames[-1]
+        if self.stats_every and (self.stats.decoded - 1) % self.stats_every == 0:
+            self._samples.append(frame.to_ndarray(format="rgb24")[::4, ::4].reshape(-1, 3))
         if frame.width != self.width or frame.height != self.height:
             return frame.reformat(width=self.width, height=self.height, format=PIX_FMT)
         return frame.reformat(format=PIX_FMT)
@@ -180,6 +189,22 @@ class VideoEncoder:
     def _grey(self) -> av.VideoFrame:
         planes = np.full((self.height * 3 // 2, self.width), 128, np.uint8)
         return av.VideoFrame.from_ndarray(planes, format=PIX_FMT)
+
+
+def _image_stats(samples: list[np.ndarray]) -> dict | None:
+    """LeRobot image stats (values in [0, 1], per channel, shaped [3, 1, 1]) of the sampled pixels."""
+    if not samples:
+        return None
+    px = np.concatenate(samples).astype(np.float32) / 255.0
+
+    def shaped(v: np.ndarray) -> list:
+        return [[[float(x)]] for x in v]
+
+    out = {"min": shaped(px.min(axis=0)), "max": shaped(px.max(axis=0)), "mean": shaped(px.mean(axis=0)),
+           "std": shaped(px.std(axis=0)), "count": [len(samples)]}
+    for name, q in QUANTILES:
+        out[name] = shaped(np.quantile(px, q, axis=0))
+    return out
 
 
 def video_info(width: int, height: int, fps: int, codec: str) -> dict:

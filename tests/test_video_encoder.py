@@ -38,6 +38,9 @@ def test_round_trip_keeps_every_index_in_order(tmp_path, codec):
     assert stamps[0] is None                          # grey frame before the first image
     want = [frames[i] for i in range(20)] + [frames[19]] + [frames[i] for i in range(20, 40)]
     assert [(s.index, s.t_ns) for s in stamps[1:]] == [(f.index, f.src_ns) for f in want]
+    img = stats.image_stats
+    assert img["count"] == [4] and len(img["mean"]) == 3 and img["mean"][0][0][0] > 0.05   # 40 images, every 10th
+    assert all(0.0 <= img["min"][c][0][0] <= img["q50"][c][0][0] <= img["max"][c][0][0] <= 1.0 for c in range(3))
 
 
 def test_corrupt_jpeg_is_a_counted_repeat_and_overflow_keeps_alignment(tmp_path):
