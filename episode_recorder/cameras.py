@@ -44,9 +44,12 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from cdf_fabric.errors import ConfigError, MessageError
+from cdf_fabric.messages import CameraInfo
 from cdf_fabric.node import Node
 from cdf_fabric.pubsub import Latest
-from cdf_fabric.streams import CAMERA_COLOR, CAMERA_DEPTH
+from cdf_fabric.schema import decode
+from cdf_fabric.streams import CAMERA_COLOR, CAMERA_DEPTH, CAMERA_INFO
 
 from .video import VideoEncoder, video_info
 
@@ -162,6 +165,28 @@ class EpisodeCameras:
             if n not in self.sizes and self.color[n].size is not None:
                 self.sizes[n] = self.color[n].size
         return [n for n in self.names if n not in self.sizes]
+
+    def query_sizes(self, node: Node, timeout_s: float = 15.0) -> None:
+        """Learn each camera's image size (camera/NAME/info, or its first frame); ConfigError if one never answers."""
+        deadline = time.monotonic() + timeout_s
+        session = node.zenoh_session()
+        while self.missing_sizes() and time.monotonic() < deadline and not node.stop.is_set():
+            for n in self.missing_sizes():
+                for reply in session.get(CAMERA_INFO.key(n), timeout=1.0):
+                    if reply.ok is None:
+                        continue
+                    try:
+                        info = decode(CameraInfo, reply.ok.payload.to_bytes())
+                    except MessageError as err:
+                        node.drops.drop(CAMERA_INFO.key(n), err.reason, str(err))
+                        continue
+                    self.sizes[n] = (info.width, info.height)
+            if self.missing_sizes():
+                node.stop.wait(0.2)
+        if self.missing_sizes():
+            raise ConfigError(f"camera(s) {', '.join(self.missing_sizes())} did not answer on camera/NAME/info "
+                              f"within {timeout_s:g} s: start `cdf camera --name NAME` first, or drop them "
+                              "from --cameras")
 
     def video_features(self) -> dict[str, dict]:
         """info.json entries of the video features (every size must be known)."""
