@@ -51,11 +51,11 @@ from cdf_fabric.pubsub import Latest
 from cdf_fabric.schema import decode
 from cdf_fabric.streams import CAMERA_COLOR, CAMERA_DEPTH, CAMERA_INFO
 
+from .lerobot_writer import VIDEO_PATH, Feature
 from .video import VideoEncoder, video_info
 
 log = logging.getLogger(__name__)
 CHUNKS_SIZE = 1000
-VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
 DEPTH_DIR = "cdf_depth"
 CAMERA_FEATURE = "observation.cameras"
 CAMERA_FIELDS = ("frame_index", "capture_t", "age")
@@ -109,10 +109,14 @@ def image_key(name: str) -> str:
     return f"observation.images.{name}"
 
 
-def video_feature(width: int, height: int, fps: int, codec: str) -> dict:
-    """A video feature as LeRobot's info.json holds it."""
-    return {"dtype": "video", "shape": [height, width, 3], "names": ["height", "width", "channels"],
-            "info": video_info(width, height, fps, codec)}
+def camera_features(cams: EpisodeCameras) -> list[Feature]:
+    """The dataset features of the cameras: their row columns and one video feature each."""
+    out = [Feature(CAMERA_FEATURE, cams.row_names())]
+    for n in cams.names:
+        w, h = cams.sizes[n]
+        out.append(Feature(image_key(n), ("height", "width", "channels"), "video", (h, w, 3),
+                           video_info(w, h, cams.fps, cams.codec)))
+    return out
 
 
 @dataclass
@@ -187,10 +191,6 @@ class EpisodeCameras:
             raise ConfigError(f"camera(s) {', '.join(self.missing_sizes())} did not answer on camera/NAME/info "
                               f"within {timeout_s:g} s: start `cdf camera --name NAME` first, or drop them "
                               "from --cameras")
-
-    def video_features(self) -> dict[str, dict]:
-        """info.json entries of the video features (every size must be known)."""
-        return {image_key(n): video_feature(*self.sizes[n], self.fps, self.codec) for n in self.names}
 
     def resume(self, episodes: list[dict]) -> None:
         """Continue file numbering after the episodes already in the dataset."""
