@@ -1,0 +1,69 @@
+"""Cameras in episodes: burned-in indices survive the MP4 round trip, aligned with the parquet rows; an unplug."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from camera_bridge.burnin import read_stamp
+from episode_recorder.video import read_video
+
+from .conftest import wait_for_line
+
+
+def _column(table, feature: str, names: list[str], name: str) -> np.ndarray:
+    values = np.asarray(table.column(feature).to_pylist())
+    return values[:, names.index(name)]
+
+
+def test_recorded_videos_align_with_rows_and_survive_an_unplug(procs, router, tmp_path):
+    cams = [procs.cdf("camera", "--name", "head", "--source", "emulated", "--width", "320", "--height", "240",
+                      "--connect", router),
+            procs.cdf("camera", "--name", "left_wrist", "--source", "emulated", "--width", "320", "--height", "240",
+                      "--unplug-at", "2.5", "--unplug-for", "1.0", "--connect", router)]
+    for cam in cams:
+        wait_for_line(cam, "-> camera/", timeout=15)
+    out = tmp_path / "ds"
+    rec = procs.cdf("record", "--out", str(out), "--duration", "5", "--cameras", "head,left_wrist",
+                    "--connect", router)
+    stdout, stderr = rec.communicate(timeout=90)
+    assert rec.returncode == 0, stdout + stderr
+    info = json.loads((out / "meta" / "info.json").read_text())
+    assert info["video_path"] == "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
+    feat = info["features"]["observation.images.head"]
+    assert feat["dtype"] == "video" and feat["shape"] == [240, 320, 3]
+    assert feat["info"]["video.codec"] == "h264" and feat["info"]["video.pix_fmt"] == "yuv420p"
+    episodes = pq.read_table(out / "meta" / "episodes" / "chunk-000" / "file-000.parquet").to_pylist()
+    table = pq.read_table(out / "data" / "chunk-000" / "file-000.parquet")
+    rows = table.num_rows
+    names = info["features"]["observation.cameras"]["names"]
+    qa = json.loads((out / "meta" / "cdf_episodes.json").read_text())[0]["cameras"]
+    timestamps = np.asarray(table.column("timestamp").to_pylist())
+    for cam in ("head", "left_wrist"):
+        key = f"observation.images.{cam}"
+        ep = episodes[0]
+        assert ep[f"videos/{key}/from_timestamp"] == 0.0
+        assert abs(ep[f"videos/{key}/to_timestamp"] - rows / info["fps"]) < 1e-6
+        path = out / info["video_path"].format(video_key=key, chunk_index=ep[f"videos/{key}/chunk_index"],
+                                               file_index=ep[f"videos/{key}/file_index"])
+        video = read_video(path)
+        assert len(video) == rows, f"{cam}: {len(video)} video frames for {rows} rows"
+        assert np.allclose([t for t, _ in video], timestamps, atol=1e-4), "frame k is at row k's timestamp"
+        stamps = [read_stamp(img) for _, img in video]
+        assert all(s is not None for s in stamps), f"{cam}: unreadable stamp in the video"
+        got = [s.index for s in stamps]
+        assert got == _column(table, "observation.cameras", names, f"{cam}.frame_index").astype(int).tolist()
+        assert all(b >= a for a, b in zip(got, got[1:], strict=False)), f"{cam}: frames out of order"
+        repeats = sum(b == a for a, b in zip(got, got[1:], strict=False))
+        jumps = sum(b - a - 1 for a, b in zip(got, got[1:], strict=False) if b > a + 1)
+        q = qa[cam]
+        assert q["rows"] == rows and q["missing"] == 0
+        assert repeats == q["repeated"], (cam, repeats, q)
+        assert jumps == q["lost"] + q["skipped"], (cam, jumps, q)
+        capture = _column(table, "observation.cameras", names, f"{cam}.capture_t")
+        assert np.all(np.diff(capture) >= 0)
+    # the unplugged second: the wrist camera's rows repeat its last frame, then it comes back
+    assert qa["left_wrist"]["repeated"] >= 15 and qa["left_wrist"]["lost"] >= 15, qa["left_wrist"]
+    assert qa["head"]["repeated"] < qa["left_wrist"]["repeated"]
