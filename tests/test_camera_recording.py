@@ -22,7 +22,7 @@ def test_recorded_videos_align_with_rows_and_survive_an_unplug(procs, router, tm
     cams = [procs.cdf("camera", "--name", "head", "--source", "emulated", "--width", "320", "--height", "240",
                       "--connect", router),
             procs.cdf("camera", "--name", "left_wrist", "--source", "emulated", "--width", "320", "--height", "240",
-                      "--unplug-at", "2.5", "--unplug-for", "1.0", "--connect", router)]
+                      "--unplug-at", "1.0", "--unplug-for", "1.0", "--unplug-every", "3.0", "--connect", router)]
     for cam in cams:
         wait_for_line(cam, "-> camera/", timeout=15)
     out = tmp_path / "ds"
@@ -64,6 +64,7 @@ def test_recorded_videos_align_with_rows_and_survive_an_unplug(procs, router, tm
         assert jumps == q["lost"] + q["skipped"], (cam, jumps, q)
         capture = _column(table, "observation.cameras", names, f"{cam}.capture_t")
         assert np.all(np.diff(capture) >= 0)
-    # the unplugged second: the wrist camera's rows repeat its last frame, then it comes back
+    # every 3 s the wrist camera is gone for 1 s (a 5 s episode holds one such second at least): its rows
+    # repeat its last frame, then it comes back
     assert qa["left_wrist"]["repeated"] >= 15 and qa["left_wrist"]["lost"] >= 15, qa["left_wrist"]
     assert qa["head"]["repeated"] < qa["left_wrist"]["repeated"]
