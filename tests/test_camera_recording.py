@@ -68,3 +68,31 @@ def test_recorded_videos_align_with_rows_and_survive_an_unplug(procs, router, tm
     # repeat its last frame, then it comes back
     assert qa["left_wrist"]["repeated"] >= 15 and qa["left_wrist"]["lost"] >= 15, qa["left_wrist"]
     assert qa["head"]["repeated"] < qa["left_wrist"]["repeated"]
+
+
+def test_replay_republishes_the_recorded_images(procs, router, tmp_path, zsession):
+    from cdf_fabric.imagecodec import decode_jpeg
+    from cdf_fabric.streams import CAMERA_COLOR
+
+    from .test_glove_bridge_e2e import Collector
+
+    cam = procs.cdf("camera", "--name", "head", "--source", "emulated", "--width", "320", "--height", "240",
+                    "--connect", router)
+    wait_for_line(cam, "-> camera/", timeout=15)
+    out = tmp_path / "ds"
+    rec = procs.cdf("record", "--out", str(out), "--duration", "1.5", "--cameras", "head", "--connect", router)
+    stdout, stderr = rec.communicate(timeout=90)
+    assert rec.returncode == 0, stdout + stderr
+    cam.terminate()
+    cam.wait(20)
+    table = pq.read_table(out / "data" / "chunk-000" / "file-000.parquet")
+    info = json.loads((out / "meta" / "info.json").read_text())
+    recorded = _column(table, "observation.cameras", info["features"]["observation.cameras"]["names"],
+                       "head.frame_index").astype(int).tolist()
+    images = Collector(zsession(router), "camera/head/color", CAMERA_COLOR)
+    replay = procs.cdf("replay", str(out), "--connect", router)
+    stdout, stderr = replay.communicate(timeout=60)
+    assert replay.returncode == 0, stdout + stderr
+    got = images.wait(len(recorded), timeout=10)
+    assert [m.frame_index for m in got] == list(range(len(recorded)))
+    assert [read_stamp(decode_jpeg(m.data)).index for m in got] == recorded
