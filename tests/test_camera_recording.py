@@ -96,3 +96,47 @@ def test_replay_republishes_the_recorded_images(procs, router, tmp_path, zsessio
     got = images.wait(len(recorded), timeout=10)
     assert [m.frame_index for m in got] == list(range(len(recorded)))
     assert [read_stamp(decode_jpeg(m.data)).index for m in got] == recorded
+
+
+def test_lerobot_own_loader_decodes_our_video_features(procs, router, tmp_path):
+    """LeRobot's LeRobotDataset (PyAV video backend) on a recorded episode with a camera, when
+    CDF_LEROBOT_PYTHON names a Python that has it (scripts/check_lerobot.sh sets one up)."""
+    import os
+    import subprocess
+
+    import pytest
+
+    python = os.environ.get("CDF_LEROBOT_PYTHON")
+    if not python:
+        pytest.skip("set CDF_LEROBOT_PYTHON to a Python with lerobot-dataset (scripts/check_lerobot.sh)")
+    backend = os.environ.get("CDF_LEROBOT_VIDEO_BACKEND", "pyav")
+    cam = procs.cdf("camera", "--name", "head", "--source", "emulated", "--width", "320", "--height", "240",
+                    "--connect", router)
+    wait_for_line(cam, "-> camera/", timeout=15)
+    out = tmp_path / "ds"
+    for seconds in ("2", "1.5"):                    # two episodes: the second's frames come from its own file
+        rec = procs.cdf("record", "--out", str(out), "--duration", seconds, "--cameras", "head", "--connect", router)
+        stdout, stderr = rec.communicate(timeout=90)
+        assert rec.returncode == 0, stdout + stderr
+    code = ("import sys, numpy as np\n"
+            "from ledataset.datasets.lerobot_dataset import LeRobotDataset as D\n"
+            f"d = D('local/cdf', root={str(out)!r}, video_backend={backend!r})\n"
+            "picks = [0, 7, len(d) - 20, len(d) - 1]\n"
+            "imgs = [d[i]['observation.images.head'] for i in picks]\n"
+            "print(len(d), d.meta.total_episodes, tuple(imgs[0].shape), str(imgs[0].dtype))\n"
+            f"np.save({str(tmp_path / 'frames.npy')!r}, np.stack([(i.numpy() * 255).round().astype(np.uint8) "
+            "for i in imgs]))\n"
+            f"np.save({str(tmp_path / 'picks.npy')!r}, np.asarray(picks))\n")
+    run = subprocess.run([python, "-c", code], capture_output=True, text=True, timeout=600,
+                         env={**os.environ, "HF_HUB_OFFLINE": "1"})
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert "(3, 240, 320) torch.float32" in run.stdout, run.stdout
+    table = pq.read_table(out / "data" / "chunk-000" / "file-000.parquet")
+    info = json.loads((out / "meta" / "info.json").read_text())
+    want = _column(table, "observation.cameras", info["features"]["observation.cameras"]["names"],
+                   "head.frame_index").astype(int)
+    assert run.stdout.split()[:2] == [str(table.num_rows), "2"], run.stdout
+    frames, picks = np.load(tmp_path / "frames.npy"), np.load(tmp_path / "picks.npy")
+    for img, row in zip(frames, picks, strict=True):
+        stamp = read_stamp(img.transpose(1, 2, 0))
+        assert stamp is not None and stamp.index == want[row], (row, stamp, want[row])
