@@ -149,7 +149,7 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
     elif rrd:
         specs.append(ChildSpec("monitor", cdf_argv("monitor", "--save", rrd, *zc), ready="cdf monitor"))
     if cfg.record:
-        cams = ["--cameras", ",".join(DEMO_CAMERAS)] if cfg.cameras else []
+        cams: list[str] = []        # the recorder records the cameras once it has video features
         specs.append(ChildSpec("recorder", cdf_argv("record", "--out", cfg.record, "--hands", cfg.hands,
                                                     "--task", "demo: reach, grasp, release", *cams, *zc),
                                ready="ready"))
