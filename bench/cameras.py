@@ -2,17 +2,17 @@
 
     python bench/cameras.py [--seconds 60] [--repeats 3] [--size 640x480]
 
-Runs `cdf demo` (the whole emulated bimanual rig) in interleaved blocks:
-cameras on (three emulated cameras at --size, 30 Hz, recorded to video by
-`--record`) and cameras off (the same rig, no camera, nothing recorded),
---repeats times each, --seconds per block.  Per cameras-on block it reports,
-per camera, frames lost before the recorder and frames skipped or repeated
-by it (from the episode's QA, target 0), the camera bridge's CPU (psutil,
-% of one core), the recorder's encoder CPU, and capture -> recorder image
-latency (median, p99 over every frame).  For every block it reads the demo's
-glove sample -> hand command latency (median, p99, over every hand command
-of the run, both sides) and prints the p99 ratio on / off per repeat
-(target <= 1.1) with its spread.
+Runs `cdf demo` (the whole emulated bimanual rig, recording) in interleaved
+blocks: cameras on (three emulated cameras at --size, 30 Hz, recorded to
+video) and cameras off (the same rig and recorder, no camera), --repeats
+times each, --seconds per block.  Per cameras-on block it reports, per
+camera, frames lost before the recorder and frames skipped or repeated by it
+(from the episode's QA, target 0), the camera bridge's CPU (psutil, % of one
+core), the encoder thread's CPU, and capture -> recorder image latency
+(median, p99 over every frame).  For every block it reads the demo's glove
+sample -> hand command latency (median, p99, over every hand command of the
+run, the worse side) and prints the p99 ratio on / off per repeat (target
+<= 1.1) with its spread.
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ def run_block(seconds: float, cameras: bool, size: str, tmp: str) -> dict:
     dataset = os.path.join(tmp, f"ds-{time.monotonic_ns()}")
     argv = [sys.executable, "-m", "cdf_cli", "demo", "--duration", str(seconds), "--listen", ep,
             "--save", os.path.join(tmp, "demo.rrd"), "--summary", summary_file]
-    argv += ["--camera-size", size, "--record", dataset] if cameras else ["--cameras", "off"]
+    argv += ["--record", dataset] + (["--camera-size", size] if cameras else ["--cameras", "off"])
     demo = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=REPO)
     cpu: dict[str, tuple[float, float]] = {}          # name -> (cpu seconds, wall seconds)
     seen: dict[int, tuple[str, psutil.Process, float]] = {}

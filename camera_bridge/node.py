@@ -3,7 +3,8 @@
 The loop runs on the camera's own clock: `read()` blocks until the next
 frame, which is encoded and published at once (a frame is never queued, so
 a slow link drops old frames rather than delaying new ones; the streams'
-QoS is the lowest of the contract, drop on congestion).  An unplugged
+QoS is the lowest of the contract, drop on congestion), and the process runs
+at a lower CPU priority (`nice`, default 10) for the same reason.  An unplugged
 camera is reported (health degraded, `unplugged` counter, a log line) and
 reopened every `retry_s` until it is back; the node never exits for it.
 """
@@ -11,6 +12,7 @@ reopened every `retry_s` until it is back; the node never exits for it.
 from __future__ import annotations
 
 import logging
+import os
 import time
 from dataclasses import dataclass, field
 
@@ -40,6 +42,7 @@ class CameraConfig:
     depth: bool = False
     jpeg_quality: int = 85
     retry_s: float = 1.0
+    nice: int = 10              # images yield the CPU to the control path, as they yield the network
     source_options: dict = field(default_factory=dict)
 
 
@@ -149,6 +152,8 @@ class CameraBridge:
 
 def run_camera(cfg: CameraConfig, zenoh_cfg: ZenohConfig) -> int:
     """Run one camera node until SIGINT / SIGTERM."""
+    if cfg.nice:
+        os.nice(cfg.nice)
     source = make_source(cfg.source, cfg.width, cfg.height, cfg.fps, cfg.depth, serial=cfg.serial,
                          device=cfg.device, **cfg.source_options)
     digest = config_hash({k: v for k, v in vars(cfg).items()})

@@ -15,7 +15,7 @@ def _camera(args: argparse.Namespace) -> int:
         options = {"unplug_at_s": args.unplug_at, "unplug_for_s": args.unplug_for, "unplug_every_s": args.unplug_every}
     cfg = CameraConfig(name=args.name, source=args.source, serial=args.serial or "", device=args.device or "",
                        width=args.width, height=args.height, fps=args.fps, depth=args.depth,
-                       jpeg_quality=args.jpeg_quality, source_options=options)
+                       jpeg_quality=args.jpeg_quality, nice=args.nice, source_options=options)
     return run_camera(cfg, zenoh_config_from_args(args))
 
 
@@ -31,6 +31,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--depth", action="store_true", help="also publish depth aligned to color (realsense, emulated)")
     p.add_argument("--jpeg-quality", type=int, default=85, choices=range(1, 101), metavar="1..100",
                    help="JPEG quality of camera/{name}/color (default 85)")
+    p.add_argument("--nice", type=int, default=10, choices=range(0, 20), metavar="0..19",
+                   help="lower CPU priority of the bridge (default 10: images yield to the control path)")
     p.add_argument("--unplug-at", type=float, default=None, metavar="S",
                    help="emulated: unplug the camera S seconds after start (fault injection)")
     p.add_argument("--unplug-for", type=float, default=1.0, metavar="S", help="emulated: stay unplugged S seconds")

@@ -12,6 +12,9 @@ rows whatever happens:
 - if the encoder falls behind by more than `max_queue_bytes`, new frames are
   queued as repeats (counted in `overflow`) instead of growing memory.
 
+The encoder thread runs `nice` steps below the recorder (Linux threads have
+their own priority), so on a loaded machine it is the encoder that waits.
+
 JPEGs are decoded with FFmpeg's MJPEG decoder straight to YUV, so the colour
 data never goes through RGB on the way to the yuv420p video.  Every
 `stats_every`-th new image is also sampled (every 4th pixel, RGB in [0, 1])
@@ -61,7 +64,7 @@ class VideoEncoder:
 
     def __init__(self, path: str | Path, width: int, height: int, fps: int, codec: str = "h264",
                  crf: int | None = None, preset: str | None = None, gop: int | None = None,
-                 max_queue_bytes: int = 64 * 1024 * 1024, stats_every: int = 10):
+                 max_queue_bytes: int = 64 * 1024 * 1024, stats_every: int = 10, nice: int = 10):
         if codec not in CODECS:
             raise ValueError(f"video codec must be one of {tuple(CODECS)}, got {codec!r}")
         if width % 2 or height % 2:
@@ -77,6 +80,7 @@ class VideoEncoder:
         options["g"] = str(gop or max(1, self.fps // 2))
         self.stats = VideoStats()
         self.stats_every = stats_every
+        self.nice = nice
         self._samples: list[np.ndarray] = []
         self.max_queue_bytes = max_queue_bytes
         self._queue: deque[bytes | None] = deque()
@@ -143,6 +147,7 @@ class VideoEncoder:
             return item
 
     def _run(self) -> None:
+        _lower_priority(self.nice)
         cpu0 = time.thread_time()
         last: av.VideoFrame | None = None
         try:
@@ -189,6 +194,17 @@ class VideoEncoder:
     def _grey(self) -> av.VideoFrame:
         planes = np.full((self.height * 3 // 2, self.width), 128, np.uint8)
         return av.VideoFrame.from_ndarray(planes, format=PIX_FMT)
+
+
+def _lower_priority(nice: int) -> None:
+    """Give this thread (only) a lower CPU priority: on a loaded machine the control path wins, the encoder queues."""
+    if nice <= 0:
+        return
+    try:
+        tid = threading.get_native_id()
+        os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + nice))
+    except (AttributeError, OSError):  # not Linux, or not allowed: run at the recorder's priority
+        pass
 
 
 def _image_stats(samples: list[np.ndarray]) -> dict | None:
