@@ -52,6 +52,9 @@ def test_camera_node_publishes_stamped_frames_and_survives_an_unplug(procs, rout
         stamp = read_stamp(decode_jpeg(msg.data))
         assert stamp is not None and (stamp.index, stamp.t_ns) == (msg.frame_index, msg.src_ns)
         assert (msg.width, msg.height, msg.encoding) == (320, 240, "jpeg")
+    echo = procs.cdf("echo", "camera/head/color", "--count", "1", "--connect", router)
+    line, _ = echo.communicate(timeout=30)
+    assert '"encoding":"jpeg"' in line and '"data":"<' in line, line
     d = depth.wait(3)[0]
     img = decode_png16(d.data)
     assert img.shape == (240, 320) and img.dtype == np.uint16 and (int(img[0, 0]) << 16 | int(img[0, 1])) == d.frame_index

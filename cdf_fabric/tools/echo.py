@@ -13,8 +13,16 @@ from ..schema import Message
 from ..session import ZenohConfig
 
 
+def _short(value: object) -> str:
+    """Binary fields (an encoded image) print as their size, not as megabytes of text."""
+    if isinstance(value, bytes):
+        return f"<{len(value)} bytes>"
+    raise TypeError(f"{type(value).__name__} is not JSON serializable")
+
+
 def _line(key: str, msg: Message) -> str:
-    return json.dumps({"key": key, "schema": msg.SCHEMA, "msg": msg.to_dict()}, separators=(",", ":"))
+    return json.dumps({"key": key, "schema": msg.SCHEMA, "msg": msg.to_dict()}, separators=(",", ":"),
+                      default=_short)
 
 
 def run_echo(zenoh_cfg: ZenohConfig, key_expr: str, count: int | None = None,
