@@ -16,7 +16,7 @@ from typing import Any
 
 import msgspec.inspect as mi
 
-from .schema import FLOAT_MAX, MAX_ARRAY, MAX_VERSION, UINT64_MAX, Message
+from .schema import FLOAT_MAX, MAX_ARRAY, MAX_PAYLOAD, MAX_VERSION, UINT64_MAX, Message
 from .streams import STREAMS, StreamSpec
 
 BEGIN = "<!-- CONTRACT:BEGIN -->"
@@ -24,7 +24,8 @@ END = "<!-- CONTRACT:END -->"
 HEADER_BEGIN = "<!-- HEADER:BEGIN -->"
 HEADER_END = "<!-- HEADER:END -->"
 TABLE_HEAD = ["| field | type | length | unit | range | meaning |", "| --- | --- | --- | --- | --- | --- |"]
-_SCALARS = {mi.FloatType: "float", mi.IntType: "int", mi.BoolType: "bool", mi.StrType: "str", mi.LiteralType: "str"}
+_SCALARS = {mi.FloatType: "float", mi.IntType: "int", mi.BoolType: "bool", mi.StrType: "str", mi.LiteralType: "str",
+            mi.BytesType: "bytes"}
 
 
 def _num(x: float | None, default: str) -> str:
@@ -69,6 +70,8 @@ def field_cells(info: mi.Field) -> tuple[str, str, str, str, str]:
         kind, value = f"map[str,{_SCALARS[type(t.value_type)]}]", t.value_type
     else:
         kind, value = _SCALARS[type(t)], t
+        if isinstance(t, mi.BytesType):
+            length = f"{t.min_length or 0}..{t.max_length}"
     return kind, length, extra.get("unit") or "-", _scalar_range(value), doc
 
 
@@ -93,6 +96,7 @@ def stream_section(spec: StreamSpec) -> str:
         f"- rate: {spec.rate}",
         f"- qos: priority {_enum(spec.priority)}, congestion {_enum(spec.congestion)}, "
         f"express {str(spec.express).lower()}",
+        *([f"- payload: <= {spec.schema.MAX_PAYLOAD_BYTES} bytes"] if spec.schema.MAX_PAYLOAD_BYTES != MAX_PAYLOAD else []),
         "",
         *TABLE_HEAD,
         *(field_row(f) for f in payload_fields(spec.schema)),

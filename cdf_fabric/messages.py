@@ -12,7 +12,7 @@ from typing import Annotated, ClassVar
 
 from .errors import MessageError
 from .joints import GLOVE_JOINTS, HAND_JOINT_COUNTS, HAND_TYPES, LRA_CHANNELS, SERVOS
-from .schema import FLOAT_MAX, Array, Bool, Choice, Float, Int, Map, Message, Str, wire
+from .schema import FLOAT_MAX, INT64_MAX, MAX_PAYLOAD, Array, Bool, Bytes, Choice, Float, Int, Map, Message, Str, wire
 
 TWO_PI = 2 * math.pi
 HEALTH_STATES = ("starting", "ok", "degraded", "error", "stopping")
@@ -162,3 +162,50 @@ class NodeStatus(Message, kw_only=True, tag=1):
     stats: Annotated[Map(Float()), wire("gauges (loop rate Hz, jitter us, ...)")]
     config_hash: Annotated[Str, wire("hash of the node's effective configuration / calibration")]
     uptime_s: Annotated[Float(0.0, FLOAT_MAX), wire("time since the node started", "s")]
+
+
+# Cameras ---------------------------------------------------------------------------------
+IMAGE_ENCODINGS = ("jpeg", "png16")          # color: baseline JPEG 4:2:0; depth: 16-bit grayscale PNG
+MAX_IMAGE_BYTES = 4 * 1024 * 1024            # one encoded image (a 1280x720 depth PNG is about 1 MB)
+MAX_IMAGE_SIDE = 4096
+_MAGIC = {"jpeg": b"\xff\xd8", "png16": b"\x89PNG\r\n\x1a\n"}
+
+
+class CameraImage(Message, kw_only=True, tag=1):
+    """One encoded camera frame (color or depth); `src_ns` is the host capture time."""
+
+    SCHEMA: ClassVar[str] = "camera.image"
+    MAX_PAYLOAD_BYTES: ClassVar[int] = MAX_IMAGE_BYTES + MAX_PAYLOAD
+    frame_index: Annotated[Int(0), wire("the camera's frame counter (gaps = frames lost before the host)")]
+    device_ns: Annotated[Int(0, INT64_MAX), wire("device timestamp (0 when the device has none)", "ns")]
+    width: Annotated[Int(1, MAX_IMAGE_SIDE), wire("image width", "px")]
+    height: Annotated[Int(1, MAX_IMAGE_SIDE), wire("image height", "px")]
+    encoding: Annotated[Choice(*IMAGE_ENCODINGS), wire("jpeg (color, RGB) or png16 (depth, device units)")]
+    data: Annotated[Bytes(MAX_IMAGE_BYTES), wire("the encoded image")]
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not self.data.startswith(_MAGIC[self.encoding]):
+            raise MessageError("bad_image", f"data is not {self.encoding}")
+
+
+class CameraInfo(Message, kw_only=True, tag=1):
+    """What a camera is and how to read its images (served by the camera/{name}/info queryable)."""
+
+    SCHEMA: ClassVar[str] = "camera.info"
+    name: Annotated[Str, wire("camera name, as in the keys")]
+    source: Annotated[Choice("realsense", "uvc", "emulated"), wire("the bridge's source")]
+    model: Annotated[Str, wire("device model (e.g. Intel RealSense D455)")]
+    serial: Annotated[Str, wire("device serial number (uvc: the device path)")]
+    width: Annotated[Int(1, MAX_IMAGE_SIDE), wire("image width", "px")]
+    height: Annotated[Int(1, MAX_IMAGE_SIDE), wire("image height", "px")]
+    fps: Annotated[Float(0.0, 1000.0), wire("frame rate", "Hz")]
+    fx: Annotated[Float(0.0, 1e6), wire("focal length x of the color image (0 = unknown)", "px")]
+    fy: Annotated[Float(0.0, 1e6), wire("focal length y", "px")]
+    cx: Annotated[Float(-1e6, 1e6), wire("principal point x", "px")]
+    cy: Annotated[Float(-1e6, 1e6), wire("principal point y", "px")]
+    distortion: Annotated[Str, wire("distortion model of coeffs (brown_conrady, none, ...)")]
+    coeffs: Annotated[Array(Float(-1e6, 1e6), (0, 4, 5, 8, 12, 14)), wire("distortion coefficients")]
+    depth: Annotated[Bool, wire("true when camera/{name}/depth is published (aligned to color)")]
+    depth_scale: Annotated[Float(0.0, 1.0), wire("metres per depth unit (0 without depth)", "m")]
+    jpeg_quality: Annotated[Int(1, 100), wire("JPEG quality of camera/{name}/color")]

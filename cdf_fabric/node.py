@@ -38,7 +38,7 @@ from .messages import HEALTH_STATES, NodeStatus
 from .pubsub import DropCounter, Handler, Publisher, Subscription
 from .rate import RateLoop
 from .session import ZenohConfig, open_session
-from .streams import LIVELINESS_PREFIX, NODE_SIDES, NODE_STATUS, StreamSpec
+from .streams import LIVELINESS_PREFIX, NAMED_DEVICES, NODE_SIDES, NODE_STATUS, StreamSpec, side_allowed
 
 log = logging.getLogger(__name__)
 
@@ -47,7 +47,7 @@ WAIT_BEAT_S = 0.05      # beat period of an event-driven node blocked in Node.wa
 
 @dataclass(frozen=True)
 class NodeIdentity:
-    """Who a node is on the fabric: `<device>/<side>` (side left, right or both)."""
+    """Who a node is on the fabric: `<device>/<side>` (side left, right or both; a camera's name)."""
 
     device: str
     side: str = "both"
@@ -55,8 +55,8 @@ class NodeIdentity:
     def __post_init__(self) -> None:
         if not self.device or "/" in self.device or any(c in self.device for c in "*$?#@"):
             raise ValueError(f"device name {self.device!r} must be one plain key chunk")
-        if self.side not in NODE_SIDES:
-            raise ValueError(f"side must be one of {NODE_SIDES}, got {self.side!r}")
+        if not side_allowed(self.device, self.side):
+            raise ValueError(f"side must be one of {NODE_SIDES} ({'/'.join(NAMED_DEVICES)}: a name), got {self.side!r}")
 
     @property
     def name(self) -> str:

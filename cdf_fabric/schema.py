@@ -40,7 +40,7 @@ MAX_VERSION = 65535
 MAX_STR = 256
 MAX_ARRAY = 64
 MAX_MAP = 128
-MAX_PAYLOAD = 64 * 1024
+MAX_PAYLOAD = 64 * 1024          # every message, unless its class sets a larger MAX_PAYLOAD_BYTES (images)
 
 
 # ---- field types ---------------------------------------------------------
@@ -56,6 +56,11 @@ def Int(lo: int = 0, hi: int | None = None) -> Any:  # noqa: N802
 
 Str = Annotated[str, Meta(max_length=MAX_STR)]
 Bool = bool
+
+
+def Bytes(max_length: int) -> Any:  # noqa: N802
+    """Opaque binary (msgpack bin), at most `max_length` bytes (an encoded image)."""
+    return Annotated[bytes, Meta(max_length=max_length)]
 
 
 def Choice(*values: str) -> Any:  # noqa: N802
@@ -107,6 +112,7 @@ class Message(msgspec.Struct, kw_only=True, forbid_unknown_fields=True, tag_fiel
 
     SCHEMA: ClassVar[str] = ""
     VERSION: ClassVar[int] = _Version()  # type: ignore[assignment]
+    MAX_PAYLOAD_BYTES: ClassVar[int] = MAX_PAYLOAD
 
     seq: Annotated[Int(0), wire("per-publisher sequence number")] = 0
     src_ns: Annotated[Int(0, INT64_MAX), wire("source sample time (wall clock), carried through hops", "ns")] = 0
@@ -123,7 +129,7 @@ class Message(msgspec.Struct, kw_only=True, forbid_unknown_fields=True, tag_fiel
 
     def to_dict(self) -> dict[str, Any]:
         """The payload as plain builtins (header and `v` included), as it goes on the wire."""
-        return msgspec.to_builtins(self, enc_hook=_plain)
+        return msgspec.to_builtins(self, builtin_types=(bytes,), enc_hook=_plain)
 
     def encode(self) -> bytes:
         """Pack as msgpack after the receivers' checks. Raises MessageError on invalid content."""
@@ -178,8 +184,8 @@ _HEADER_NAMES = ("seq", "src_ns", "pub_ns")
 
 def decode(cls: type[Message], payload: bytes) -> Message:
     """Decode and validate msgpack `payload` as a `cls` message; raise MessageError."""
-    if len(payload) > MAX_PAYLOAD:
-        raise MessageError("too_large", f"{len(payload)} bytes, more than {MAX_PAYLOAD}")
+    if len(payload) > cls.MAX_PAYLOAD_BYTES:
+        raise MessageError("too_large", f"{len(payload)} bytes, more than {cls.MAX_PAYLOAD_BYTES}")
     try:
         head = _HEADER_DECODER.decode(payload)
     except msgspec.DecodeError as err:
@@ -194,8 +200,8 @@ def decode(cls: type[Message], payload: bytes) -> Message:
 
 
 def _check(cls: type[Message], payload: bytes) -> Message:
-    if len(payload) > MAX_PAYLOAD:
-        raise MessageError("too_large", f"{len(payload)} bytes, more than {MAX_PAYLOAD}")
+    if len(payload) > cls.MAX_PAYLOAD_BYTES:
+        raise MessageError("too_large", f"{len(payload)} bytes, more than {cls.MAX_PAYLOAD_BYTES}")
     try:
         return _decoder(cls).decode(payload)
     except msgspec.DecodeError as err:

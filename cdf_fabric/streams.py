@@ -7,6 +7,7 @@ Zenoh's `namespace` setting prefixes on the wire.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import zenoh
@@ -18,13 +19,30 @@ from .schema import Message
 SIDES = ("left", "right")
 # Nodes that serve no single side (router, doctor, recorder, haptics --side both) use "both".
 NODE_SIDES = ("left", "right", "both")
+# Devices whose side slot holds a name instead (camera/head/color, camera/head/status).
+NAMED_DEVICES = ("camera",)
+NAME_RE = re.compile(r"[a-z][a-z0-9_]{0,31}")
+
+
+def check_name(name: str) -> str:
+    """A camera (named device) name: lowercase letters, digits and '_', starting with a letter."""
+    if not NAME_RE.fullmatch(name or ""):
+        raise ConfigError(f"name {name!r} must be 1-32 of a-z, 0-9 and _, starting with a letter")
+    return name
+
+
+def side_allowed(device: str, side: str) -> bool:
+    """Whether `side` may fill the side slot of a node key of `device` (status, liveliness)."""
+    if device in NAMED_DEVICES:
+        return NAME_RE.fullmatch(side) is not None
+    return side in NODE_SIDES
 
 
 @dataclass(frozen=True)
 class StreamSpec:
     """One stream of the contract."""
 
-    template: str            # e.g. "glove/{side}/joints"; {device} only for status
+    template: str            # e.g. "glove/{side}/joints"; {device} only for status; {name} for cameras
     schema: type[Message]
     producer: str
     consumers: str
@@ -38,10 +56,15 @@ class StreamSpec:
         return self.template.split("/")
 
     def key(self, side: str, device: str | None = None) -> str:
-        """The concrete key for one side (and device, for status)."""
-        allowed = NODE_SIDES if "{device}" in self.template else SIDES
-        if side not in allowed:
-            raise ConfigError(f"side must be one of {allowed}, got {side!r}")
+        """The concrete key for one side, or camera name (and device, for status)."""
+        if "{name}" in self.template:
+            return self.template.format(name=check_name(side))
+        if "{device}" in self.template:
+            if not side_allowed(device or "", side):
+                raise ConfigError(f"{device} node side {side!r} is not allowed (sides {NODE_SIDES}; "
+                                  f"{'/'.join(NAMED_DEVICES)} take a name)")
+        elif side not in SIDES:
+            raise ConfigError(f"side must be one of {SIDES}, got {side!r}")
         return self.template.format(side=side, device=device or "")
 
     def matches(self, key: str) -> bool:
@@ -52,8 +75,11 @@ class StreamSpec:
             return False
         for g, w in zip(got, want, strict=True):
             if w == "{side}":
-                allowed = NODE_SIDES if "{device}" in self.template else SIDES
-                if g not in allowed:
+                ok = side_allowed(got[0], g) if "{device}" in self.template else g in SIDES
+                if not ok:
+                    return False
+            elif w == "{name}":
+                if NAME_RE.fullmatch(g) is None:
                     return False
             elif w == "{device}":
                 if not g or g.startswith("@"):
@@ -83,12 +109,18 @@ HAND_CURRENT = StreamSpec("hand/{side}/current", m.HandCurrent, "hand bridge", "
                           "hand rate (>= 80 Hz)", P.REAL_TIME, CC.DROP, True)
 TRACKER_POSE = StreamSpec("tracker/{side}/pose", m.TrackerPose, "arm tracker", "arm controller, monitor, recorder",
                           ">= 90 Hz", P.DATA_HIGH, CC.DROP, True)
+CAMERA_COLOR = StreamSpec("camera/{name}/color", m.CameraImage, "camera bridge", "recorder, monitor",
+                          "camera rate (30 Hz)", P.BACKGROUND, CC.DROP, False)
+CAMERA_DEPTH = StreamSpec("camera/{name}/depth", m.CameraImage, "camera bridge (--depth)", "recorder, monitor",
+                          "camera rate (30 Hz)", P.BACKGROUND, CC.DROP, False)
+CAMERA_INFO = StreamSpec("camera/{name}/info", m.CameraInfo, "camera bridge (queryable)", "recorder, tools",
+                         "on query", P.BACKGROUND, CC.DROP, False)
 NODE_STATUS = StreamSpec("{device}/{side}/status", m.NodeStatus, "every node", "doctor, monitor, launch",
                          "1 Hz", P.DATA_LOW, CC.DROP, False)
 
 STREAMS: tuple[StreamSpec, ...] = (
     GLOVE_RAW, GLOVE_JOINTS, GLOVE_SERVO, HAPTICS_COMMAND, HAPTICS_RELEASE,
-    HAND_COMMAND, HAND_STATE, HAND_CURRENT, TRACKER_POSE, NODE_STATUS,
+    HAND_COMMAND, HAND_STATE, HAND_CURRENT, TRACKER_POSE, CAMERA_COLOR, CAMERA_DEPTH, CAMERA_INFO, NODE_STATUS,
 )
 
 # Liveliness tokens: every node declares LIVELINESS_PREFIX/<device>/<side>.

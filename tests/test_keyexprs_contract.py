@@ -110,6 +110,10 @@ def _check_range(msg, name: str, cells: dict[str, str], schema: str) -> None:
     if scalar == "bool":
         assert _reason(cls, _payload(msg, name, put(1))) == "type", "an int is not a bool"
         return
+    if scalar == "bytes":
+        assert rng == "-"
+        assert _reason(cls, _payload(msg, name, "text, not bytes")) == "type"
+        return
     if scalar == "str":
         if rng == "-":
             assert _reason(cls, _payload(msg, name, put("x" * 256))) is None
@@ -147,6 +151,12 @@ def _check_range(msg, name: str, cells: dict[str, str], schema: str) -> None:
 def _check_length(msg, name: str, cells: dict[str, str]) -> None:
     """Documented lengths: `N`, `a \\| b`, `= other`, or `lo..hi`; others are refused."""
     cls, doc = type(msg), cells["length"]
+    if cells["type"] == "bytes":       # the longest documented value passes, one byte more is refused
+        hi = int(doc.split("..")[1])
+        data = msg.to_dict()[name]
+        assert _reason(cls, _payload(msg, name, data + bytes(hi - len(data)))) is None
+        assert _reason(cls, _payload(msg, name, data + bytes(hi + 1 - len(data)))) == "length"
+        return
     if not cells["type"].endswith("[]"):
         assert doc == "-"
         return

@@ -33,6 +33,11 @@ def sample_messages() -> list[m.Message]:
                       frame="robot_base", valid=True, serial="LHR-1234"),
         m.NodeStatus(node="glove/left", health="ok", counters={"crc_errors": 2}, stats={"loop_hz": 200.0},
                      config_hash="ff", uptime_s=1.5),
+        m.CameraImage(frame_index=12, device_ns=400_000_000, width=640, height=480, encoding="jpeg",
+                      data=b"\xff\xd8\xff\xe0 jpeg body"),
+        m.CameraInfo(name="head", source="realsense", model="Intel RealSense D455", serial="123", width=640,
+                     height=480, fps=30.0, fx=380.0, fy=380.0, cx=320.0, cy=240.0, distortion="brown_conrady",
+                     coeffs=[0.0] * 5, depth=True, depth_scale=0.001, jpeg_quality=85),
     ]
 
 
@@ -245,9 +250,33 @@ def test_every_field_is_bounded():
             walk(t.value_type, f"{where} value")
         elif isinstance(t, msgspec.inspect.IntType):
             assert t.ge is not None, f"{where}: int without a lower bound"
+        elif isinstance(t, msgspec.inspect.BytesType):
+            assert t.max_length is not None and t.max_length <= spec.schema.MAX_PAYLOAD_BYTES, f"{where}: bytes"
         else:
             assert isinstance(t, msgspec.inspect.BoolType | msgspec.inspect.LiteralType), f"{where}: {t}"
 
     for spec in STREAMS:
         for f in msgspec.inspect.type_info(spec.schema).fields:
             walk(f.type, f"{spec.schema.SCHEMA}.{f.name}")
+
+
+def test_camera_image_limits():
+    """Images have their own payload limit (far above the 64 KiB of control messages), and bad bytes are dropped."""
+    big = m.CameraImage(frame_index=0, device_ns=0, width=1280, height=720, encoding="png16",
+                        data=b"\x89PNG\r\n\x1a\n" + bytes(2_000_000))
+    assert decode(m.CameraImage, big.encode()).data == big.data
+    too_big = big.to_dict()
+    too_big["data"] = b"\x89PNG\r\n\x1a\n" + bytes(m.MAX_IMAGE_BYTES)
+    with pytest.raises(MessageError) as err:
+        decode(m.CameraImage, msgpack.packb(too_big, use_bin_type=True))
+    assert err.value.reason in ("length", "too_large")
+    wrong = big.to_dict()
+    wrong["encoding"] = "jpeg"
+    with pytest.raises(MessageError) as err:
+        decode(m.CameraImage, msgpack.packb(wrong, use_bin_type=True))
+    assert err.value.reason == "bad_image"
+    as_str = big.to_dict()
+    as_str["data"] = "not bytes"
+    with pytest.raises(MessageError) as err:
+        decode(m.CameraImage, msgpack.packb(as_str, use_bin_type=True))
+    assert err.value.reason == "type"
