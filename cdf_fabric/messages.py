@@ -12,7 +12,21 @@ from typing import Annotated, ClassVar
 
 from .errors import MessageError
 from .joints import GLOVE_JOINTS, HAND_JOINT_COUNTS, HAND_TYPES, LRA_CHANNELS, SERVOS
-from .schema import FLOAT_MAX, INT64_MAX, MAX_PAYLOAD, Array, Bool, Bytes, Choice, Float, Int, Map, Message, Str, wire
+from .schema import (
+    FLOAT_MAX,
+    INT64_MAX,
+    MAX_PAYLOAD,
+    Array,
+    Bool,
+    Bytes,
+    Choice,
+    Float,
+    Int,
+    Map,
+    Message,
+    Str,
+    wire,
+)
 
 TWO_PI = 2 * math.pi
 HEALTH_STATES = ("starting", "ok", "degraded", "error", "stopping")
