@@ -26,19 +26,19 @@ import logging
 import signal
 import threading
 import time
-from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import zenoh
 
+from .counters import Counters
 from .errors import ConfigError
 from .heartbeat import Heartbeat, heartbeat_path
 from .messages import HEALTH_STATES, NodeStatus
 from .pubsub import DropCounter, Handler, Publisher, Subscription
 from .rate import RateLoop
 from .session import ZenohConfig, open_session
-from .streams import LIVELINESS_PREFIX, NODE_SIDES, NODE_STATUS, StreamSpec
+from .streams import LIVELINESS_PREFIX, NAMED_DEVICES, NODE_SIDES, NODE_STATUS, StreamSpec, side_allowed
 
 log = logging.getLogger(__name__)
 
@@ -47,7 +47,7 @@ WAIT_BEAT_S = 0.05      # beat period of an event-driven node blocked in Node.wa
 
 @dataclass(frozen=True)
 class NodeIdentity:
-    """Who a node is on the fabric: `<device>/<side>` (side left, right or both)."""
+    """Who a node is on the fabric: `<device>/<side>` (side left, right or both; a camera's name)."""
 
     device: str
     side: str = "both"
@@ -55,8 +55,8 @@ class NodeIdentity:
     def __post_init__(self) -> None:
         if not self.device or "/" in self.device or any(c in self.device for c in "*$?#@"):
             raise ValueError(f"device name {self.device!r} must be one plain key chunk")
-        if self.side not in NODE_SIDES:
-            raise ValueError(f"side must be one of {NODE_SIDES}, got {self.side!r}")
+        if not side_allowed(self.device, self.side):
+            raise ValueError(f"side must be one of {NODE_SIDES} ({'/'.join(NAMED_DEVICES)}: a name), got {self.side!r}")
 
     @property
     def name(self) -> str:
@@ -80,7 +80,7 @@ class Node:
         self.status_period_s = status_period_s
         self.handle_signals = handle_signals
         self.stop = threading.Event()
-        self.counters: Counter[str] = Counter()
+        self.counters = Counters()          # bumped by loop and callbacks, read by the status thread
         self.drops = DropCounter()
         self.health = "starting"
         self.loop: RateLoop | None = None
@@ -224,7 +224,7 @@ class Node:
 
     # status --------------------------------------------------------------
     def status_message(self) -> NodeStatus:
-        counters = dict(self.counters)
+        counters = self.counters.snapshot()
         counters.update(self.drops.snapshot())
         if self.extra_counters is not None:
             counters.update(self.extra_counters())
