@@ -9,12 +9,16 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
+import sys
 from dataclasses import dataclass, field
 
 import zenoh
 
 from .errors import ConfigError, FabricConnectError
+
+log = logging.getLogger(__name__)
 
 DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
 MODES = ("peer", "client", "router")
@@ -101,8 +105,33 @@ class ZenohConfig:
         return " ".join(parts)
 
 
+_LOOPBACK_HOSTS = ("localhost", "::1", "[::1]")
+_SECURE_PROTOCOLS = ("tls", "quic")
+
+
+def insecure_listen_endpoints(cfg: ZenohConfig) -> list[str]:
+    """Listen endpoints reachable from other hosts without TLS (not loopback, not tls/quic)."""
+    out = []
+    for ep in cfg.effective_listen():
+        proto, _, address = ep.partition("/")
+        host = address.split("#")[0].rpartition(":")[0] if ":" in address else address
+        loopback = host in _LOOPBACK_HOSTS or host.startswith("127.")
+        if proto.lower() not in _SECURE_PROTOCOLS and not loopback:
+            out.append(ep)
+    return out
+
+
 def open_session(cfg: ZenohConfig) -> zenoh.Session:
-    """Open a Zenoh session; raise FabricConnectError with what to check when it fails."""
+    """Open a Zenoh session; raise FabricConnectError with what to check when it fails.
+
+    Warns (log and stderr) when it listens beyond loopback without TLS.
+    """
+    for ep in insecure_listen_endpoints(cfg):
+        msg = (f"WARNING: listening on {ep} without TLS: any host that reaches this port can read and "
+               "command the rig. Use `cdf certs` for TLS with access control (docs/deploy.md), "
+               "or listen on 127.0.0.1.")
+        log.warning(msg)
+        print(f"cdf: {msg}", file=sys.stderr, flush=True)
     conf = cfg.to_zenoh()
     try:
         return zenoh.open(conf)
