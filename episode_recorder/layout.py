@@ -21,12 +21,18 @@ AGE_STREAMS = tuple(f"{kind}/{side}/{stream}" for side in SIDES for kind, stream
     ("haptics", "command")))
 
 
+# Filled by the recorder's clock, not by a stream: the real time each frame was sampled (seconds
+# since the episode's first slot; `timestamp` is the slot, on the fps grid) and 1 when that was
+# more than one period after the slot (a late slot, recorded with the newest values).
+TIMING_FEATURES = (("observation.sample_time", ("sample_time_s",)), ("observation.late", ("late",)))
+
+
 @dataclass(frozen=True)
 class Slice:
     feature: str
     key: str            # stream key the values come from
     names: tuple[str, ...]
-    extract: str        # how to read the message: glove | pose | hand_position | hand_target | force | haptics
+    extract: str        # how to read the message: glove | pose | hand_position | hand_target | force | haptics | valid
 
 
 def layout(hand: str, hand_joints: int) -> list[Slice]:
@@ -41,6 +47,7 @@ def layout(hand: str, hand_joints: int) -> list[Slice]:
         ("action", "tracker/{side}/pose", "wrist_target", POSE_FIELDS, "pose"),
         ("observation.force", "hand/{side}/current", "force", hj, "force"),
         ("observation.haptics", "haptics/{side}/command", "haptics", haptic_fields, "haptics"),
+        ("observation.valid", "tracker/{side}/pose", "tracker", ("valid",), "valid"),
     )
     return [Slice(feature, key.format(side=side), tuple(f"{side}.{prefix}.{n}" for n in names), kind)
             for feature, key, prefix, names, kind in table for side in SIDES]
@@ -52,6 +59,7 @@ def features_of(slices: list[Slice]) -> list[Feature]:
         order.setdefault(s.feature, []).extend(s.names)
     feats = [Feature(name, tuple(names)) for name, names in order.items()]
     feats.append(Feature("observation.age", tuple(f"age.{k}" for k in AGE_STREAMS)))
+    feats += [Feature(name, names) for name, names in TIMING_FEATURES]
     return feats
 
 
@@ -69,6 +77,8 @@ def extract(kind: str, msg, width: int) -> np.ndarray:
         values = msg.force
     elif kind == "haptics":
         values = [*msg.level, *msg.ff_mode, *msg.ff_tension]
+    elif kind == "valid":
+        values = [1.0 if msg.valid else 0.0]
     else:
         raise ValueError(kind)
     arr = np.asarray(values, dtype=np.float64)

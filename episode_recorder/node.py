@@ -1,36 +1,52 @@
 """`cdf record --out DIR --fps 30 --task "..." [--duration S]`: episodes of the whole rig.
 
-Every stream of the layout is sampled at a fixed rate onto one clock: the
-last valid value with its age (observation.age, seconds; -1 = never seen).
+Every stream of the layout is sampled onto one clock: slot k of an episode is
+due at t0 + k / fps and no slot is ever skipped. A slot sampled more than one
+period late (an overrun, a stalled machine) is still recorded, with the newest
+values, flagged in `observation.late`; the real sample time goes into
+`observation.sample_time`, so `timestamp` stays on the fps grid and says the
+truth. Each stream's last valid value is recorded with its age
+(`observation.age`, seconds; -1 = never seen).
+
 Episodes start and stop through the `recorder/control` queryable
-(`?action=start|stop|status[;task=...]`), from the terminal (Enter toggles,
-q quits) or, with --duration, one episode of S seconds, then exit 0.
-SIGINT / SIGTERM during an episode finalise it as partial; finished episodes
-are on disk the moment they end.
+(`?action=start|stop|status[;task=...]`, or `cdf record start|stop|status`),
+from the terminal (Enter toggles, q quits) or, with --duration, one episode of
+S seconds of wall time, then exit 0. Before an episode starts the dataset
+directory must be writable with room for it; while it runs, a disk that fills
+up ends it as partial while it can still be written. Episodes are written by
+a worker (`saver.py`), never in a Zenoh callback; the outcome is an event on
+`recorder/event`. SIGINT / SIGTERM finalise the current episode as partial.
 """
 
 from __future__ import annotations
 
 import logging
+import os
+import queue
 import sys
 import threading
 import time
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
-import zenoh
 
+from cdf_fabric.errors import ConfigError
 from cdf_fabric.node import Node, NodeIdentity
 from cdf_fabric.pubsub import Latest
-from cdf_fabric.rate import RateLoop
 from cdf_fabric.session import ZenohConfig
 from cdf_fabric.streams import stream_for_key
 
+from .control import CONTROL_KEY, EVENT_KEY, encode_event, parse_parameters
 from .layout import AGE_STREAMS, extract, features_of, layout
 from .lerobot_writer import LeRobotWriter
+from .saver import Job, Saver, free_bytes
 
 log = logging.getLogger(__name__)
-CONTROL_KEY = "recorder/control"
+IDLE_POLL_S = 0.1
+SPACE_CHECK_S = 1.0          # how often a running episode checks the free space
+SPACE_MARGIN_S = 10.0        # an episode ends (partial) when less than this much more would fit
 
 
 @dataclass
@@ -42,72 +58,185 @@ class RecorderConfig:
     hand: str = "ry-h2"
     hand_joints: int = 6
     interactive: bool = True
+    expected_episode_s: float = 60.0      # free space checked before an open-ended episode starts
+    write_delay_s: float = 0.0            # fault injection: every episode write takes this long
+
+
+def check_writable(root: Path) -> None:
+    """Raise ConfigError unless a file can be created in the dataset directory."""
+    probe = root / "meta" / f".cdf-probe-{os.getpid()}"
+    try:
+        probe.parent.mkdir(parents=True, exist_ok=True)
+        with open(probe, "wb") as f:
+            f.write(b"probe")
+        probe.unlink()
+    except OSError as exc:
+        raise ConfigError(f"cannot write episodes to {root}: {exc.strerror or exc}") from exc
+
+
+@dataclass
+class Episode:
+    """The frames of the running episode, kept until the writer has them safely on disk."""
+
+    task: str
+    t0: float                             # monotonic time of slot 0
+    start_ns: int
+    frames: dict[str, list[np.ndarray]]
+    end: float | None = None              # monotonic end (scripted episodes)
+    late: int = 0
+    max_lateness_s: float = 0.0
+    max_age_s: dict[str, float] = field(default_factory=lambda: {k: 0.0 for k in AGE_STREAMS})
+    next_space_check: float = 0.0
+
+    @property
+    def n(self) -> int:
+        return len(self.frames["observation.late"])
 
 
 class Recorder:
     def __init__(self, cfg: RecorderConfig, node: Node):
         self.cfg = cfg
         self.node = node
+        self.period = 1.0 / cfg.fps
         self.slices = layout(cfg.hand, cfg.hand_joints)
         self.features = features_of(self.slices)
         self.writer = LeRobotWriter(cfg.out, cfg.fps, self.features, robot_type=f"cdf-glove+{cfg.hand}")
+        self.check_writable()
         self.latest = {key: Latest() for key in {s.key for s in self.slices} | set(AGE_STREAMS)}
         for key, cell in self.latest.items():
             node.subscribe(key, cell, spec=stream_for_key(key))
         self.lock = threading.Lock()
-        self.frames: dict[str, list[np.ndarray]] | None = None
-        self.task = cfg.task
-        self.started_mono = 0.0
-        self.max_age_s = {k: 0.0 for k in AGE_STREAMS}
+        self.wake = threading.Event()
+        self.episode: Episode | None = None
+        self.last_event = "none"
+        self.publish_event: Callable[[dict], None] | None = None
+        self.saver = Saver(self.writer, self._on_event, cfg.write_delay_s)
 
-    # episodes ----------------------------------------------------------------
+    # checks --------------------------------------------------------------
+    def check_writable(self) -> None:
+        check_writable(self.writer.root)
+
+    def _space_short(self, frames: int) -> str:
+        """'' when the disk has room for `frames` more frames (plus everything pending), else why not."""
+        need = self.writer.bytes_needed(frames + self.saver.pending_frames())
+        have = free_bytes(self.writer.root)
+        if have >= need:
+            return ""
+        return f"not enough free space in {self.writer.root}: {have / 1e6:.1f} MB free, {need / 1e6:.1f} MB needed"
+
+    # episodes ------------------------------------------------------------
     @property
     def recording(self) -> bool:
-        return self.frames is not None
+        return self.episode is not None
 
-    def start(self, task: str | None = None) -> str:
+    def start(self, task: str | None = None, duration_s: float | None = None) -> str:
         with self.lock:
-            if self.recording:
-                return "already recording"
-            self.task = task or self.cfg.task
-            self.frames = {f.name: [] for f in self.features}
-            self.started_mono = time.monotonic()
-        print(f"recording episode {len(self.writer.episodes)} ({self.task!r})", flush=True)
-        return "recording"
+            if self.episode is not None:
+                return "error: already recording"
+        try:
+            short = self._space_short(round((duration_s or self.cfg.expected_episode_s) * self.cfg.fps))
+            if not short:
+                self.check_writable()
+        except (ConfigError, OSError) as exc:
+            short = str(exc)
+        if short:
+            return f"error: cannot record: {short}"
+        with self.lock:
+            if self.episode is not None:
+                return "error: already recording"
+            now = time.monotonic()
+            self.episode = Episode(task or self.cfg.task, now, time.time_ns(),
+                                   {f.name: [] for f in self.features},
+                                   end=now + duration_s if duration_s is not None else None,
+                                   next_space_check=now + SPACE_CHECK_S)
+        self.wake.set()
+        return f"recording ({self.episode.task!r})"
 
-    def stop(self, partial: bool = False) -> str:
+    def stop(self, partial: bool = False, reason: str = "") -> str:
         with self.lock:
-            frames, self.frames = self.frames, None
-        if not frames or not frames[self.features[0].name]:
-            return "not recording"
-        columns = {name: np.asarray(rows) for name, rows in frames.items()}
-        index = self.writer.add_episode(columns, self.task, partial=partial,
-                                        extra={"max_age_s": {k: round(v, 4) for k, v in self.max_age_s.items()}})
-        n = len(columns[self.features[0].name])
-        print(f"episode {index} saved: {n} frames{' (partial)' if partial else ''} -> {self.cfg.out}", flush=True)
-        self.node.counters["episodes"] += 1
-        return f"saved episode {index} ({n} frames)"
+            ep, self.episode = self.episode, None
+        if ep is None or ep.n == 0:
+            return "error: not recording"
+        columns = {name: np.asarray(rows) for name, rows in ep.frames.items()}
+        qa = {"slots": ep.n, "late_slots": ep.late, "max_lateness_s": round(ep.max_lateness_s, 4),
+              "max_age_s": {k: round(v, 4) for k, v in ep.max_age_s.items()}}
+        extra = {"qa": qa, "start_ns": ep.start_ns, **({"end_reason": reason} if reason else {})}
+        index = self.saver.submit(Job(columns, ep.task, partial, extra))
+        return (f"stopped episode {index}: {ep.n} frames, {ep.late} late slots{f' ({reason})' if reason else ''}; "
+                f"writing, completion on {EVENT_KEY}")
 
-    # sampling ----------------------------------------------------------------
-    def sample(self) -> None:
-        """One frame: last value of every stream, with ages."""
+    def status(self) -> str:
+        ep = self.episode
+        now = f"recording ({ep.n} frames, {ep.late} late slots)" if ep is not None else "idle"
+        return (f"{now}; {len(self.writer.episodes)} episodes in {self.cfg.out}; {self.saver.summary()}; "
+                f"last: {self.last_event}")
+
+    def _on_event(self, event: dict) -> None:
+        kind = event["event"]
+        if kind == "saved":
+            self.last_event = (f"saved episode {event['episode']} ({event['frames']} frames"
+                               f"{', partial' if event['partial'] else ''}, {event['late_slots']} late slots)")
+            self.node.counters["episodes"] += 1
+        else:
+            self.last_event = f"{kind}: {event.get('frames', 0)} frames: {event.get('reason') or event.get('path')}"
+            self.node.counters[f"episodes_{kind}"] += 1
+        print(f"cdf record: {self.last_event}", flush=True)
+        if self.publish_event is not None:
+            try:
+                self.publish_event(event)
+            except Exception as exc:  # noqa: BLE001 - the event is also in status and on stdout
+                log.warning("event not published: %s", exc)
+
+    # sampling ------------------------------------------------------------
+    def tick(self) -> float:
+        """Record every slot that is due; returns the monotonic time of the next one."""
+        finished = ""
         with self.lock:
-            if self.frames is None:
-                return
-            parts: dict[str, list[np.ndarray]] = {f.name: [] for f in self.features}
-            for s in self.slices:
-                value = self.latest[s.key].get()
-                width = len(s.names)
-                parts[s.feature].append(extract(s.extract, value.msg, width) if value is not None else np.zeros(width))
-            ages = []
-            for key in AGE_STREAMS:
-                age = self.latest[key].age_s()
-                ages.append(-1.0 if age is None else age)
-                if age is not None:
-                    self.max_age_s[key] = max(self.max_age_s[key], age)
-            parts["observation.age"] = [np.asarray(ages)]
-            for name, chunks in parts.items():
-                self.frames[name].append(np.concatenate(chunks))
+            ep = self.episode
+            if ep is None:
+                return time.monotonic() + IDLE_POLL_S
+            now = time.monotonic()
+            while True:
+                slot = ep.t0 + ep.n * self.period
+                if slot > now or (ep.end is not None and slot >= ep.end - 1e-9):
+                    break
+                self._sample(ep, now, now - slot)
+            if ep.end is not None and now >= ep.end - 1e-9:
+                finished = "duration"
+            elif now >= ep.next_space_check:
+                ep.next_space_check = now + SPACE_CHECK_S
+                try:
+                    if self._space_short(ep.n + round(SPACE_MARGIN_S * self.cfg.fps)):
+                        finished = "disk nearly full"
+                except OSError as exc:
+                    finished = f"disk unusable: {exc}"
+            next_slot = ep.t0 + ep.n * self.period
+        if finished == "duration":
+            print(self.stop(), flush=True)
+        elif finished:
+            print(self.stop(partial=True, reason=finished), flush=True)
+        return next_slot
+
+    def _sample(self, ep: Episode, now: float, lateness: float) -> None:
+        parts: dict[str, list[np.ndarray]] = {f.name: [] for f in self.features}
+        for s in self.slices:
+            value = self.latest[s.key].get()
+            width = len(s.names)
+            parts[s.feature].append(extract(s.extract, value.msg, width) if value is not None else np.zeros(width))
+        ages = []
+        for key in AGE_STREAMS:
+            age = self.latest[key].age_s()
+            ages.append(-1.0 if age is None else age)
+            if age is not None:
+                ep.max_age_s[key] = max(ep.max_age_s[key], age)
+        late = lateness > self.period
+        ep.late += late
+        ep.max_lateness_s = max(ep.max_lateness_s, lateness)
+        parts["observation.age"] = [np.asarray(ages)]
+        parts["observation.sample_time"] = [np.asarray([now - ep.t0])]
+        parts["observation.late"] = [np.asarray([1.0 if late else 0.0])]
+        for name, chunks in parts.items():
+            ep.frames[name].append(np.concatenate(chunks))
 
     def wait_for_streams(self, stop: threading.Event, timeout_s: float = 5.0, settle_s: float = 0.5) -> None:
         """Before a scripted episode: wait for the first stream, then let the others arrive."""
@@ -119,48 +248,84 @@ class Recorder:
             stop.wait(0.05)
         print("cdf record: no stream seen yet; recording anyway", flush=True)
 
-    def on_query(self, query: zenoh.Query) -> None:
-        params = dict(p.partition("=")[::2] for p in str(query.parameters).replace("&", ";").split(";") if p)
-        action = params.get("action", "status")
-        if action == "start":
-            text = self.start(params.get("task"))
-        elif action == "stop":
-            text = self.stop()
-        elif action == "status":
-            text = f"{'recording' if self.recording else 'idle'}; {len(self.writer.episodes)} episodes in {self.cfg.out}"
-        else:
-            text = "error: action must be start, stop or status"
-        query.reply(CONTROL_KEY, text.encode())
+    # control -------------------------------------------------------------
+    def answer(self, parameters: str) -> str:
+        """The reply to one control query (never raises)."""
+        try:
+            params = parse_parameters(parameters)
+            action = params.get("action", "status")
+            if action == "start":
+                return self.start(params.get("task") or None)
+            if action == "stop":
+                return self.stop()
+            if action == "status":
+                return self.status()
+            return f"error: unknown action {action!r}: action must be start, stop or status"
+        except Exception as exc:  # noqa: BLE001 - every query gets an answer
+            log.exception("control query failed")
+            return f"error: internal: {type(exc).__name__}: {exc}"
+
+
+def _control_worker(rec: Recorder, queries: queue.SimpleQueue, stop: threading.Event) -> None:
+    """Answers control queries off the Zenoh callback thread (a start checks the disk)."""
+    while True:
+        query = queries.get()
+        if query is None:
+            return
+        try:
+            query.reply(CONTROL_KEY, rec.answer(str(query.parameters)).encode())
+        except Exception as exc:  # noqa: BLE001 - the querier may be gone
+            log.warning("control reply not sent: %s", exc)
+        finally:
+            query.drop()
 
 
 def run_recorder(cfg: RecorderConfig, zenoh_cfg: ZenohConfig) -> int:
+    check_writable(Path(cfg.out))          # before joining the fabric: a clear error, nothing recorded in vain
     with Node(NodeIdentity("recorder", "both"), zenoh_cfg) as node:
         rec = Recorder(cfg, node)
-        queryable = node._require_session().declare_queryable(CONTROL_KEY, rec.on_query)
-        print(f"cdf record: ready ({cfg.fps} fps -> {cfg.out}; control on {CONTROL_KEY})", flush=True)
+        queries: queue.SimpleQueue = queue.SimpleQueue()
+        worker = threading.Thread(target=_control_worker, args=(rec, queries, node.stop), name="control",
+                                  daemon=True)
+        worker.start()
+        queryable = node._require_session().declare_queryable(CONTROL_KEY, queries.put)
+        events = node._require_session().declare_publisher(EVENT_KEY)
+        rec.publish_event = lambda event: events.put(encode_event(event))
+        node.extra_counters = lambda: {"late_slots": rec.episode.late if rec.episode else 0}
+        print(f"cdf record: ready ({cfg.fps} fps -> {cfg.out}; control on {CONTROL_KEY}, events on {EVENT_KEY})",
+              flush=True)
         if cfg.interactive and cfg.duration_s is None and sys.stdin.isatty():
             threading.Thread(target=_terminal, args=(rec, node), daemon=True).start()
             print("Enter: start / stop an episode; q + Enter: quit", flush=True)
-        if cfg.duration_s is not None:
+        scripted = cfg.duration_s is not None
+        if scripted:
             rec.wait_for_streams(node.stop)
-            rec.start()
-        loop = RateLoop(cfg.fps, node.stop)
-        node.loop = loop
+            text = rec.start(duration_s=cfg.duration_s)
+            if text.startswith("error:"):
+                raise ConfigError(text.removeprefix("error: "))
+            print(f"cdf record: {text}", flush=True)
         node.set_health("ok")
+        code = 0
         try:
             while not node.stop.is_set():
-                rec.sample()
-                if cfg.duration_s is not None and rec.recording and \
-                        len(rec.frames[rec.features[0].name]) >= round(cfg.duration_s * cfg.fps):
-                    rec.stop()
+                next_slot = rec.tick()
+                if scripted and not rec.recording:
                     break
-                if not loop.wait():
-                    break
+                rec.wake.wait(max(0.0, next_slot - time.monotonic()))
+                rec.wake.clear()
         finally:
             queryable.undeclare()
+            queries.put(None)
+            worker.join(2.0)
             if rec.recording:
-                rec.stop(partial=True)
-    return 0
+                print(rec.stop(partial=True, reason="recorder stopped"), flush=True)
+            spilled = rec.saver.close()
+            rec.publish_event = None
+            events.undeclare()
+            for path in spilled:
+                print(f"cdf record: episode NOT in the dataset; its frames are in {path}", file=sys.stderr)
+                code = 1
+    return code
 
 
 def _terminal(rec: Recorder, node: Node) -> None:
@@ -169,3 +334,4 @@ def _terminal(rec: Recorder, node: Node) -> None:
             node.stop.set()
             return
         print(rec.stop() if rec.recording else rec.start(), flush=True)
+

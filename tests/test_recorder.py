@@ -13,7 +13,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from cdf_fabric.streams import HAND_COMMAND
+from cdf_fabric.streams import HAND_COMMAND, TRACKER_POSE
 from episode_recorder.lerobot_writer import Feature, LeRobotWriter
 
 from .conftest import endpoint, free_port, wait_for_line
@@ -21,6 +21,30 @@ from .glove_fixtures import start_glove_emulator
 from .test_glove_bridge_e2e import Collector
 
 REF = Path(__file__).resolve().parents[2] / "shared" / "reference" / "lerobot-v3-sample"
+
+
+def wait_until(cond, timeout: float = 10.0, what: str = "condition"):
+    """Poll cond() until it is truthy; fail after timeout seconds."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = cond()
+        if value:
+            return value
+        time.sleep(0.05)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+class EventLog:
+    """Every `recorder/event` payload (JSON objects), in arrival order."""
+
+    def __init__(self, session):
+        self.items: list[dict] = []
+        self.sub = session.declare_subscriber("recorder/event",
+                                              lambda s: self.items.append(json.loads(s.payload.to_bytes())))
+
+    def wait(self, n: int, timeout: float = 20.0) -> list[dict]:
+        wait_until(lambda: len(self.items) >= n, timeout, f"{n} recorder events (have {self.items})")
+        return self.items
 
 
 def ref_dir() -> Path:
@@ -82,11 +106,11 @@ def test_data_files_roll_over_and_stats_aggregate(tmp_path):
     assert resumed.file_index == 2 and resumed.total_frames == 120
 
 
-def _rig(procs, router, tmp_path):
+def _rig(procs, router, tmp_path, *tracker_args):
     _, link = start_glove_emulator(procs, tmp_path)
     glove = procs.cdf("glove", "--side", "left", "--port", link, "--connect", router)
     hand = procs.cdf("hand", "shadow-sim", "--side", "left", "--connect", router)
-    tracker = procs.cdf("tracker", "--connect", router)
+    tracker = procs.cdf("tracker", "--connect", router, *tracker_args)
     for p in (glove, hand, tracker):
         wait_for_line(p, "running")
 
@@ -121,27 +145,25 @@ def test_record_duration_episode(procs, router, tmp_path):
     assert tasks == [{"task_index": 0, "__index_level_0__": "pick cube"}]
 
 
-def test_control_queryable_and_ctrl_c_keep_episodes_intact(procs, router, tmp_path):
+def test_control_queryable_and_ctrl_c_keep_episodes_intact(procs, router, tmp_path, zsession):
     _rig(procs, router, tmp_path)
     out = tmp_path / "ds"
     rec = procs.cdf("record", "--out", str(out), "--hands", "shadow-sim", "--connect", router)
     wait_for_line(rec, "ready")
 
     def control(action):
-        from cdf_fabric.session import ZenohConfig, open_session
+        s = zsession(router)
+        return [r.ok.payload.to_bytes().decode() for r in s.get(f"recorder/control?action={action}", timeout=3)
+                if r.ok is not None]
 
-        s = open_session(ZenohConfig(connect=[router]))
-        try:
-            return [r.ok.payload.to_bytes().decode() for r in s.get(f"recorder/control?action={action}", timeout=3)
-                    if r.ok is not None]
-        finally:
-            s.close()
-
-    assert control("start") == ["recording"]
+    events = EventLog(zsession(router))
+    assert control("start")[0].startswith("recording")
+    wait_until(lambda: "recording (" in control("status")[0] and "(0 frames" not in control("status")[0])
     time.sleep(1.0)
-    assert control("stop")[0].startswith("saved episode 0")
+    assert control("stop")[0].startswith("stopped episode 0: ")
+    assert events.wait(1)[0]["event"] == "saved"
     first = _data(out)
-    assert control("start") == ["recording"]
+    assert control("start")[0].startswith("recording")
     time.sleep(1.0)
     rec.send_signal(signal.SIGINT)                  # Ctrl-C in the middle of episode 1
     assert rec.wait(10) == 0
@@ -156,7 +178,7 @@ def test_control_queryable_and_ctrl_c_keep_episodes_intact(procs, router, tmp_pa
 
 
 def test_replay_reproduces_recorded_commands(procs, router, tmp_path, zsession):
-    _rig(procs, router, tmp_path)
+    _rig(procs, router, tmp_path, "--dropout-every", "1")
     out = tmp_path / "ds"
     rec = procs.cdf("record", "--out", str(out), "--duration", "3", "--hands", "shadow-sim", "--connect", router)
     assert rec.wait(30) == 0
@@ -164,15 +186,25 @@ def test_replay_reproduces_recorded_commands(procs, router, tmp_path, zsession):
     d = _data(out)
     action_names = info["features"]["action"]["names"]
     recorded = d["action"][:, [action_names.index(f"left.hand.{j}") for j in ("FFJ3", "FFJ1")]]
+    valid_names = info["features"]["observation.valid"]["names"]
+    recorded_valid = d["observation.valid"][:, valid_names.index("left.tracker.valid")]
+    assert 0 < recorded_valid.mean() < 1, "tracking was lost part of the time"
+    # the live glove bridge still publishes glove/left/joints here: a replay refuses to fight it
+    cmd = [sys.executable, "-m", "cdf_cli", "replay", str(out)]
+    run = subprocess.run([*cmd, "--connect", router], capture_output=True, text=True, timeout=30)
+    assert run.returncode == 2 and "glove/left/joints: node glove/left is live" in run.stderr, run.stderr
+    assert "Traceback" not in run.stderr
     # second fabric: no glove at all, only the replay driving a fresh shadow-sim hand bridge
     ep2 = endpoint(free_port())
     wait_for_line(procs.cdf("router", "--listen", ep2), "listening")
     hand = procs.cdf("hand", "shadow-sim", "--side", "left", "--connect", ep2)
     wait_for_line(hand, "running")
     commands = Collector(zsession(ep2), "hand/left/command", HAND_COMMAND)
-    run = subprocess.run([sys.executable, "-m", "cdf_cli", "replay", str(out), "--connect", ep2],
-                         capture_output=True, text=True, timeout=30)
+    poses = Collector(zsession(ep2), "tracker/left/pose", TRACKER_POSE)
+    run = subprocess.run([*cmd, "--connect", ep2], capture_output=True, text=True, timeout=30)
     assert run.returncode == 0, run.stderr
+    replayed_valid = np.array([m.valid for _, m in poses.items])
+    assert abs(replayed_valid.mean() - recorded_valid.mean()) < 0.1, "recorded validity is kept"
     replayed = np.array([[m.target[3], m.target[5]] for _, m in commands.items if len(m.target) == 24])
     assert len(replayed) > 100
     # same trajectory: compare the ranges and the closest-point distance of each recorded frame

@@ -1,0 +1,95 @@
+"""The recorder's control surface: `recorder/control` queries and the client behind `cdf record start|stop|status`.
+
+Every query gets exactly one text reply; a refusal or a failure starts with
+`error: ` and says why. A stop is answered at once; the episode's write
+completes later and is reported on `recorder/event`.
+"""
+
+from __future__ import annotations
+
+import json
+import queue
+import sys
+import time
+
+import zenoh
+
+from cdf_fabric.session import ZenohConfig, open_session
+
+CONTROL_KEY = "recorder/control"
+EVENT_KEY = "recorder/event"
+ACTIONS = ("start", "stop", "status")
+
+
+def encode_event(event: dict) -> bytes:
+    """One `recorder/event` payload: a JSON object (`event`: saved | failed | spilled | lost, plus details)."""
+    return json.dumps(event, sort_keys=True).encode()
+
+
+def decode_event(payload: bytes) -> dict:
+    return json.loads(payload)
+
+
+def parse_parameters(text: str) -> dict[str, str]:
+    """`action=start;task=pick cube` (also `&`-separated) -> dict."""
+    return dict(p.partition("=")[::2] for p in text.replace("&", ";").split(";") if p)
+
+
+def query_control(session: zenoh.Session, action: str, task: str | None = None,
+                  timeout_s: float = 5.0) -> list[str]:
+    """Send one control query; returns the text of every reply (one per running recorder)."""
+    if action not in ACTIONS:
+        raise ValueError(f"action must be one of {ACTIONS}")
+    selector = f"{CONTROL_KEY}?action={action}" + (f";task={task}" if task else "")
+    replies = []
+    for reply in session.get(selector, timeout=timeout_s):
+        if reply.ok is not None:
+            replies.append(reply.ok.payload.to_bytes().decode("utf-8", "replace"))
+        else:
+            replies.append("error: " + reply.err.payload.to_bytes().decode("utf-8", "replace"))
+    return replies
+
+
+def run_control(zenoh_cfg: ZenohConfig, action: str, task: str | None, timeout_s: float,
+                wait_s: float = 0.0) -> int:
+    """`cdf record start|stop|status`: print each recorder's answer (and, for a stop, the write's outcome).
+
+    Exit 0 when every answer is positive, 1 when none came, one refused, or a write failed.
+    """
+    session = open_session(zenoh_cfg)
+    events: queue.SimpleQueue = queue.SimpleQueue()
+    try:
+        sub = session.declare_subscriber(EVENT_KEY, lambda s: events.put(s.payload.to_bytes()))
+        replies = query_control(session, action, task, timeout_s)
+        if not replies:
+            print(f"cdf record {action}: no recorder answered on {CONTROL_KEY} within {timeout_s:g} s "
+                  "(is `cdf record --out DIR` running in this namespace?)", file=sys.stderr)
+            return 1
+        for text in replies:
+            print(text, flush=True)
+        code = 1 if any(t.startswith("error:") for t in replies) else 0
+        if action == "stop" and code == 0 and wait_s > 0:
+            code = _wait_for_write(events, wait_s)
+        sub.undeclare()
+        return code
+    finally:
+        session.close()
+
+
+def _wait_for_write(events: queue.SimpleQueue, wait_s: float) -> int:
+    deadline = time.monotonic() + wait_s
+    while (left := deadline - time.monotonic()) > 0:
+        try:
+            event = decode_event(events.get(timeout=left))
+        except queue.Empty:
+            break
+        except ValueError:
+            continue
+        if event.get("event") == "saved":
+            print(f"saved episode {event['episode']} ({event['frames']} frames)", flush=True)
+            return 0
+        print(f"error: episode not saved: {event}", flush=True)
+        return 1
+    print(f"the episode is still being written after {wait_s:g} s; watch {EVENT_KEY} or `cdf record status`",
+          flush=True)
+    return 0
