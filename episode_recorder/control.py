@@ -8,14 +8,18 @@ completes later and is reported on `recorder/event`.
 from __future__ import annotations
 
 import json
+import logging
 import queue
 import sys
+import threading
 import time
+from collections.abc import Callable
 
 import zenoh
 
 from cdf_fabric.session import ZenohConfig, open_session
 
+log = logging.getLogger(__name__)
 CONTROL_KEY = "recorder/control"
 EVENT_KEY = "recorder/event"
 ACTIONS = ("start", "stop", "status")
@@ -33,6 +37,35 @@ def decode_event(payload: bytes) -> dict:
 def parse_parameters(text: str) -> dict[str, str]:
     """`action=start;task=pick cube` (also `&`-separated) -> dict."""
     return dict(p.partition("=")[::2] for p in text.replace("&", ";").split(";") if p)
+
+
+class ControlWorker:
+    """Answers control queries on its own thread, off the Zenoh callback (a start checks the disk).
+
+    `submit` is the queryable's handler: it only queues the query.
+    """
+
+    def __init__(self, answer: Callable[[str], str]):
+        self.answer = answer
+        self._queries: queue.SimpleQueue = queue.SimpleQueue()
+        self._thread = threading.Thread(target=self._run, name="recorder-control", daemon=True)
+        self._thread.start()
+
+    def submit(self, query: zenoh.Query) -> None:
+        self._queries.put(query)
+
+    def close(self, timeout_s: float = 2.0) -> None:
+        self._queries.put(None)
+        self._thread.join(timeout_s)
+
+    def _run(self) -> None:
+        while (query := self._queries.get()) is not None:
+            try:
+                query.reply(CONTROL_KEY, self.answer(str(query.parameters)).encode())
+            except Exception as exc:  # noqa: BLE001 - the querier may be gone
+                log.warning("control reply not sent: %s", exc)
+            finally:
+                query.drop()
 
 
 def query_control(session: zenoh.Session, action: str, task: str | None = None,

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import logging
 import os
-import queue
 import sys
 import threading
 import time
@@ -38,13 +37,14 @@ from cdf_fabric.pubsub import Latest
 from cdf_fabric.session import ZenohConfig
 from cdf_fabric.streams import stream_for_key
 
-from .control import CONTROL_KEY, EVENT_KEY, encode_event, parse_parameters
+from .control import CONTROL_KEY, EVENT_KEY, ControlWorker, encode_event, parse_parameters
 from .layout import AGE_STREAMS, extract, features_of, layout
 from .lerobot_writer import LeRobotWriter
 from .saver import Job, Saver, free_bytes
 
 log = logging.getLogger(__name__)
 IDLE_POLL_S = 0.1
+BEAT_S = 0.1                 # the loop beats the heartbeat at least this often, even between slots
 SPACE_CHECK_S = 1.0          # how often a running episode checks the free space
 SPACE_MARGIN_S = 10.0        # an episode ends (partial) when less than this much more would fit
 
@@ -266,30 +266,13 @@ class Recorder:
             return f"error: internal: {type(exc).__name__}: {exc}"
 
 
-def _control_worker(rec: Recorder, queries: queue.SimpleQueue, stop: threading.Event) -> None:
-    """Answers control queries off the Zenoh callback thread (a start checks the disk)."""
-    while True:
-        query = queries.get()
-        if query is None:
-            return
-        try:
-            query.reply(CONTROL_KEY, rec.answer(str(query.parameters)).encode())
-        except Exception as exc:  # noqa: BLE001 - the querier may be gone
-            log.warning("control reply not sent: %s", exc)
-        finally:
-            query.drop()
-
-
 def run_recorder(cfg: RecorderConfig, zenoh_cfg: ZenohConfig) -> int:
     check_writable(Path(cfg.out))          # before joining the fabric: a clear error, nothing recorded in vain
     with Node(NodeIdentity("recorder", "both"), zenoh_cfg) as node:
         rec = Recorder(cfg, node)
-        queries: queue.SimpleQueue = queue.SimpleQueue()
-        worker = threading.Thread(target=_control_worker, args=(rec, queries, node.stop), name="control",
-                                  daemon=True)
-        worker.start()
-        queryable = node._require_session().declare_queryable(CONTROL_KEY, queries.put)
-        events = node._require_session().declare_publisher(EVENT_KEY)
+        control = ControlWorker(rec.answer)
+        queryable = node.queryable(CONTROL_KEY, control.submit)
+        events = node.zenoh_session().declare_publisher(EVENT_KEY)
         rec.publish_event = lambda event: events.put(encode_event(event))
         node.extra_counters = lambda: {"late_slots": rec.episode.late if rec.episode else 0}
         print(f"cdf record: ready ({cfg.fps} fps -> {cfg.out}; control on {CONTROL_KEY}, events on {EVENT_KEY})",
@@ -309,14 +292,14 @@ def run_recorder(cfg: RecorderConfig, zenoh_cfg: ZenohConfig) -> int:
         try:
             while not node.stop.is_set():
                 next_slot = rec.tick()
+                node.beat()
                 if scripted and not rec.recording:
                     break
-                rec.wake.wait(max(0.0, next_slot - time.monotonic()))
+                rec.wake.wait(max(0.0, min(next_slot - time.monotonic(), BEAT_S)))
                 rec.wake.clear()
         finally:
             queryable.undeclare()
-            queries.put(None)
-            worker.join(2.0)
+            control.close()
             if rec.recording:
                 print(rec.stop(partial=True, reason="recorder stopped"), flush=True)
             spilled = rec.saver.close()
@@ -334,4 +317,3 @@ def _terminal(rec: Recorder, node: Node) -> None:
             node.stop.set()
             return
         print(rec.stop() if rec.recording else rec.start(), flush=True)
-
