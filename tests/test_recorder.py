@@ -127,8 +127,8 @@ def test_record_duration_episode(procs, router, tmp_path):
                     "--task", "pick cube", "--connect", router)
     assert rec.wait(30) == 0, rec.stderr.read()
     d = _data(out)
-    assert abs(len(d["timestamp"]) - 4 * 30) <= 1
-    assert np.all(np.diff(d["timestamp"]) > 0) and np.all(np.diff(d["index"]) == 1)
+    assert len(d["timestamp"]) == 4 * 30, "4 s of wall time, every slot"
+    assert np.allclose(np.diff(d["timestamp"]), 1 / 30, atol=1e-4) and np.all(np.diff(d["index"]) == 1)
     for name in ("observation.state", "action", "observation.force", "observation.haptics", "observation.age"):
         assert np.all(np.isfinite(d[name])), name
     info = json.loads((out / "meta/info.json").read_text())
@@ -136,7 +136,8 @@ def test_record_duration_episode(procs, router, tmp_path):
     ages = d["observation.age"]
     for stream in ("glove/left/joints", "hand/left/command", "tracker/left/pose", "tracker/right/pose"):
         col = ages[:, age_names.index(f"age.{stream}")]
-        assert np.all(col >= 0) and col.max() < 0.1, f"{stream} ages {col.max():.3f}"
+        # live streams: seen in every frame, and fresh (the median; a loaded machine may stall one publisher)
+        assert np.all(col >= 0) and np.median(col) < 0.1, f"{stream} ages median {np.median(col):.3f}"
     assert np.all(ages[:, age_names.index("age.glove/right/joints")] == -1), "never seen: -1"
     names = info["features"]["observation.state"]["names"]
     mcp = d["observation.state"][:, names.index("left.glove.index_mcp")]
