@@ -37,12 +37,16 @@ class GloveRaw(Message, kw_only=True, tag=1):
                      wire("board words: 5 servo + 16 potentiometer, board order", "count")]
 
 
-class GloveJoints(Message, kw_only=True, tag=1):
+REPLAY_DOC = "true when published by `cdf replay` from a recording, not measured now"
+
+
+class GloveJoints(Message, kw_only=True, tag=2):
     """20 operator finger joint angles from the kinematic model."""
 
     SCHEMA: ClassVar[str] = "glove.joints"
     angles: Annotated[Array(Angle, len(GLOVE_JOINTS)), wire("joint angles in GLOVE_JOINTS order", "rad")]
     calib_hash: Annotated[Str, wire("content hash of the calibration in use ('' = uncalibrated)")]
+    replay: Annotated[Bool, wire(REPLAY_DOC)] = False
 
 
 class GloveServo(Message, kw_only=True, tag=1):
@@ -133,7 +137,7 @@ class HandCurrent(Message, kw_only=True, tag=1):
         _check_hand_count(len(self.current), self.hand)
 
 
-class TrackerPose(Message, kw_only=True, tag=1):
+class TrackerPose(Message, kw_only=True, tag=2):
     """A wrist pose from a VIVE tracker, in the frame it names."""
 
     SCHEMA: ClassVar[str] = "tracker.pose"
@@ -144,6 +148,7 @@ class TrackerPose(Message, kw_only=True, tag=1):
     frame: Annotated[Str, wire("frame the pose is expressed in (e.g. tracker_world, robot_base)")]
     valid: Annotated[Bool, wire("false while tracking is lost (the last good pose is repeated)")]
     serial: Annotated[Str, wire("tracker serial number")]
+    replay: Annotated[Bool, wire(REPLAY_DOC)] = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -162,3 +167,19 @@ class NodeStatus(Message, kw_only=True, tag=1):
     stats: Annotated[Map(Float()), wire("gauges (loop rate Hz, jitter us, ...)")]
     config_hash: Annotated[Str, wire("hash of the node's effective configuration / calibration")]
     uptime_s: Annotated[Float(0.0, FLOAT_MAX), wire("time since the node started", "s")]
+
+
+RECORDER_EVENTS = ("saved", "failed", "spilled", "lost")
+
+
+class RecorderEvent(Message, kw_only=True, tag=1):
+    """What became of a stopped episode: written, failed (frames kept), spilled to a file, or lost."""
+
+    SCHEMA: ClassVar[str] = "recorder.event"
+    event: Annotated[Choice(*RECORDER_EVENTS), wire("saved, failed (frames kept, retried), spilled, lost")]
+    episode: Annotated[Int(-1), wire("index of the saved episode in the dataset (-1 if not saved)")]
+    frames: Annotated[Int(0), wire("frames of the episode")]
+    partial: Annotated[Bool, wire("the episode ended early (Ctrl-C, a full disk)")]
+    late_slots: Annotated[Int(0), wire("slots sampled more than one period late")]
+    reason: Annotated[Str, wire("why a write failed, or why the episode ended early ('' if neither)")]
+    path: Annotated[Str, wire("file holding the frames of a spilled episode ('' otherwise)")]

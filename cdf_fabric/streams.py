@@ -38,7 +38,9 @@ class StreamSpec:
         return self.template.split("/")
 
     def key(self, side: str, device: str | None = None) -> str:
-        """The concrete key for one side (and device, for status)."""
+        """The concrete key for one side (and device, for status); a node-wide stream has one key."""
+        if "{side}" not in self.template:
+            return self.template
         allowed = NODE_SIDES if "{device}" in self.template else SIDES
         if side not in allowed:
             raise ConfigError(f"side must be one of {allowed}, got {side!r}")
@@ -83,12 +85,14 @@ HAND_CURRENT = StreamSpec("hand/{side}/current", m.HandCurrent, "hand bridge", "
                           "hand rate (>= 80 Hz)", P.REAL_TIME, CC.DROP, True)
 TRACKER_POSE = StreamSpec("tracker/{side}/pose", m.TrackerPose, "arm tracker", "arm controller, monitor, recorder",
                           ">= 90 Hz", P.DATA_HIGH, CC.DROP, True)
+RECORDER_EVENT = StreamSpec("recorder/event", m.RecorderEvent, "recorder", "cdf record stop, monitor, operator",
+                            "event (one per stopped episode)", P.INTERACTIVE_HIGH, CC.BLOCK, False)
 NODE_STATUS = StreamSpec("{device}/{side}/status", m.NodeStatus, "every node", "doctor, monitor, launch",
                          "1 Hz", P.DATA_LOW, CC.DROP, False)
 
 STREAMS: tuple[StreamSpec, ...] = (
     GLOVE_RAW, GLOVE_JOINTS, GLOVE_SERVO, HAPTICS_COMMAND, HAPTICS_RELEASE,
-    HAND_COMMAND, HAND_STATE, HAND_CURRENT, TRACKER_POSE, NODE_STATUS,
+    HAND_COMMAND, HAND_STATE, HAND_CURRENT, TRACKER_POSE, RECORDER_EVENT, NODE_STATUS,
 )
 
 # Liveliness tokens: every node declares LIVELINESS_PREFIX/<device>/<side>.

@@ -7,31 +7,31 @@ completes later and is reported on `recorder/event`.
 
 from __future__ import annotations
 
-import json
 import logging
 import queue
 import sys
 import threading
-import time
 from collections.abc import Callable
 
 import zenoh
 
+from cdf_fabric.messages import RecorderEvent
+from cdf_fabric.pubsub import Subscription
 from cdf_fabric.session import ZenohConfig, open_session
+from cdf_fabric.streams import RECORDER_EVENT
 
 log = logging.getLogger(__name__)
 CONTROL_KEY = "recorder/control"
-EVENT_KEY = "recorder/event"
+EVENT_KEY = RECORDER_EVENT.template
+MAX_TEXT = 256                  # the wire's string limit
 ACTIONS = ("start", "stop", "status")
 
 
-def encode_event(event: dict) -> bytes:
-    """One `recorder/event` payload: a JSON object (`event`: saved | failed | spilled | lost, plus details)."""
-    return json.dumps(event, sort_keys=True).encode()
-
-
-def decode_event(payload: bytes) -> dict:
-    return json.loads(payload)
+def event_message(event: dict) -> RecorderEvent:
+    """The `recorder/event` message of one writer outcome (a dict from the saver)."""
+    return RecorderEvent(event=event["event"], episode=event.get("episode", -1), frames=event.get("frames", 0),
+                         partial=bool(event.get("partial", False)), late_slots=event.get("late_slots", 0),
+                         reason=str(event.get("reason", ""))[:MAX_TEXT], path=str(event.get("path", ""))[:MAX_TEXT])
 
 
 def parse_parameters(text: str) -> dict[str, str]:
@@ -92,7 +92,7 @@ def run_control(zenoh_cfg: ZenohConfig, action: str, task: str | None, timeout_s
     session = open_session(zenoh_cfg)
     events: queue.SimpleQueue = queue.SimpleQueue()
     try:
-        sub = session.declare_subscriber(EVENT_KEY, lambda s: events.put(s.payload.to_bytes()))
+        sub = Subscription(session, EVENT_KEY, lambda msg, key, recv_ns: events.put(msg), spec=RECORDER_EVENT)
         replies = query_control(session, action, task, timeout_s)
         if not replies:
             print(f"cdf record {action}: no recorder answered on {CONTROL_KEY} within {timeout_s:g} s "
@@ -103,26 +103,22 @@ def run_control(zenoh_cfg: ZenohConfig, action: str, task: str | None, timeout_s
         code = 1 if any(t.startswith("error:") for t in replies) else 0
         if action == "stop" and code == 0 and wait_s > 0:
             code = _wait_for_write(events, wait_s)
-        sub.undeclare()
+        sub.close()
         return code
     finally:
         session.close()
 
 
 def _wait_for_write(events: queue.SimpleQueue, wait_s: float) -> int:
-    deadline = time.monotonic() + wait_s
-    while (left := deadline - time.monotonic()) > 0:
-        try:
-            event = decode_event(events.get(timeout=left))
-        except queue.Empty:
-            break
-        except ValueError:
-            continue
-        if event.get("event") == "saved":
-            print(f"saved episode {event['episode']} ({event['frames']} frames)", flush=True)
-            return 0
-        print(f"error: episode not saved: {event}", flush=True)
-        return 1
-    print(f"the episode is still being written after {wait_s:g} s; watch {EVENT_KEY} or `cdf record status`",
-          flush=True)
-    return 0
+    try:
+        event: RecorderEvent = events.get(timeout=wait_s)
+    except queue.Empty:
+        print(f"the episode is still being written after {wait_s:g} s; watch {EVENT_KEY} or `cdf record status`",
+              flush=True)
+        return 0
+    if event.event == "saved":
+        print(f"saved episode {event.episode} ({event.frames} frames{', partial' if event.partial else ''})",
+              flush=True)
+        return 0
+    print(f"error: episode not saved ({event.event}): {event.reason or event.path}", flush=True)
+    return 1

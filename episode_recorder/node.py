@@ -35,9 +35,9 @@ from cdf_fabric.errors import ConfigError
 from cdf_fabric.node import Node, NodeIdentity
 from cdf_fabric.pubsub import Latest
 from cdf_fabric.session import ZenohConfig
-from cdf_fabric.streams import stream_for_key
+from cdf_fabric.streams import RECORDER_EVENT, stream_for_key
 
-from .control import CONTROL_KEY, EVENT_KEY, ControlWorker, encode_event, parse_parameters
+from .control import CONTROL_KEY, EVENT_KEY, ControlWorker, event_message, parse_parameters
 from .layout import AGE_STREAMS, extract, features_of, layout
 from .lerobot_writer import LeRobotWriter
 from .saver import Job, Saver, free_bytes
@@ -272,8 +272,8 @@ def run_recorder(cfg: RecorderConfig, zenoh_cfg: ZenohConfig) -> int:
         rec = Recorder(cfg, node)
         control = ControlWorker(rec.answer)
         queryable = node.queryable(CONTROL_KEY, control.submit)
-        events = node.zenoh_session().declare_publisher(EVENT_KEY)
-        rec.publish_event = lambda event: events.put(encode_event(event))
+        events = node.publisher(RECORDER_EVENT)
+        rec.publish_event = lambda event: events.put(event_message(event))
         node.extra_counters = lambda: {"late_slots": rec.episode.late if rec.episode else 0}
         print(f"cdf record: ready ({cfg.fps} fps -> {cfg.out}; control on {CONTROL_KEY}, events on {EVENT_KEY})",
               flush=True)
@@ -304,7 +304,6 @@ def run_recorder(cfg: RecorderConfig, zenoh_cfg: ZenohConfig) -> int:
                 print(rec.stop(partial=True, reason="recorder stopped"), flush=True)
             spilled = rec.saver.close()
             rec.publish_event = None
-            events.undeclare()
             for path in spilled:
                 print(f"cdf record: episode NOT in the dataset; its frames are in {path}", file=sys.stderr)
                 code = 1

@@ -10,7 +10,7 @@ a key it would publish is alive (its liveliness token, or anything heard on
 the key for LISTEN_S), unless --force. It keeps the recorded validity: a
 stream is published only for frames where its recorded sample was fresh
 (age below STALE_S), as the consumers saw it live, and a pose keeps its
-recorded `valid` flag.
+recorded `valid` flag. Every message it publishes carries `replay=true`.
 """
 
 from __future__ import annotations
@@ -124,7 +124,7 @@ def run_replay(root: str, episode: int, zenoh_cfg: ZenohConfig, speed: float = 1
             for s, pub in glove_pub.items():
                 if fresh[f"glove/{s}/joints"][frame]:
                     pub.put(GloveJoints(angles=[float(state[i]) for i in glove_idx[s]], calib_hash="replay",
-                                        src_ns=now))
+                                        src_ns=now, replay=True))
             valid = cols.get("observation.valid")
             for s, pub in pose_pub.items():
                 if fresh[f"tracker/{s}/pose"][frame]:
@@ -132,7 +132,7 @@ def run_replay(root: str, episode: int, zenoh_cfg: ZenohConfig, speed: float = 1
                     q = np.asarray(p[3:])
                     q = (q / np.linalg.norm(q)).tolist() if np.linalg.norm(q) > 0.5 else [0.0, 0.0, 0.0, 1.0]
                     pub.put(TrackerPose(position=p[:3], quat=q, lin_vel=[0.0] * 3, ang_vel=[0.0] * 3,
-                                        frame="replay", serial="replay", src_ns=now,
+                                        frame="replay", serial="replay", src_ns=now, replay=True,
                                         valid=valid is None or valid_idx[s] is None or valid[frame][valid_idx[s]] > 0.5))
         print("cdf replay: done", flush=True)
     return 0

@@ -13,7 +13,8 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from cdf_fabric.streams import HAND_COMMAND, TRACKER_POSE
+from cdf_fabric.pubsub import Subscription
+from cdf_fabric.streams import GLOVE_JOINTS, HAND_COMMAND, RECORDER_EVENT, TRACKER_POSE
 from episode_recorder.lerobot_writer import Feature, LeRobotWriter
 
 from .conftest import endpoint, free_port, wait_for_line
@@ -35,12 +36,12 @@ def wait_until(cond, timeout: float = 10.0, what: str = "condition"):
 
 
 class EventLog:
-    """Every `recorder/event` payload (JSON objects), in arrival order."""
+    """Every `recorder/event` message (as dicts), in arrival order."""
 
     def __init__(self, session):
         self.items: list[dict] = []
-        self.sub = session.declare_subscriber("recorder/event",
-                                              lambda s: self.items.append(json.loads(s.payload.to_bytes())))
+        self.sub = Subscription(session, "recorder/event", lambda m, k, t: self.items.append(m.to_dict()),
+                                spec=RECORDER_EVENT)
 
     def wait(self, n: int, timeout: float = 20.0) -> list[dict]:
         wait_until(lambda: len(self.items) >= n, timeout, f"{n} recorder events (have {self.items})")
@@ -202,8 +203,10 @@ def test_replay_reproduces_recorded_commands(procs, router, tmp_path, zsession):
     wait_for_line(hand, "running")
     commands = Collector(zsession(ep2), "hand/left/command", HAND_COMMAND)
     poses = Collector(zsession(ep2), "tracker/left/pose", TRACKER_POSE)
+    joints = Collector(zsession(ep2), "glove/left/joints", GLOVE_JOINTS)
     run = subprocess.run([*cmd, "--connect", ep2], capture_output=True, text=True, timeout=30)
     assert run.returncode == 0, run.stderr
+    assert joints.items and all(m.replay for _, m in joints.items + poses.items), "every message says replay"
     replayed_valid = np.array([m.valid for _, m in poses.items])
     assert abs(replayed_valid.mean() - recorded_valid.mean()) < 0.1, "recorded validity is kept"
     replayed = np.array([[m.target[3], m.target[5]] for _, m in commands.items if len(m.target) == 24])

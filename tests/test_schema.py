@@ -31,6 +31,7 @@ def sample_messages() -> list[m.Message]:
         m.HandCurrent(hand="ry-h1", current=[0.065] * 16, force=[1.0] * 16),
         m.TrackerPose(position=[0.1, 0.2, 0.3], quat=[0, 0, 0, 1], lin_vel=[0, 0, 0], ang_vel=[0, 0, 0],
                       frame="robot_base", valid=True, serial="LHR-1234"),
+        m.RecorderEvent(event="saved", episode=3, frames=900, partial=False, late_slots=2, reason="", path=""),
         m.NodeStatus(node="glove/left", health="ok", counters={"crc_errors": 2}, stats={"loop_hz": 200.0},
                      config_hash="ff", uptime_s=1.5),
     ]
