@@ -61,7 +61,7 @@ JOINTS = m.GloveJoints(angles=[0.0] * 20, calib_hash="")
     (b"", "malformed"),
     (b"\xc1", "malformed"),
     (msgpack.packb([1, 2, 3]), "not_a_map"),
-    (_mutate(JOINTS, v=2), "version"),
+    (_mutate(JOINTS, v=JOINTS.VERSION + 1), "version"),
     (_mutate(JOINTS, v=True), "version"),
     (_mutate(JOINTS, angles=[0.0] * 19), "length"),
     (_mutate(JOINTS, angles=[0.0] * 19 + [math.nan]), "non_finite"),
@@ -73,7 +73,7 @@ JOINTS = m.GloveJoints(angles=[0.0] * 20, calib_hash="")
     (_mutate(JOINTS, seq=-1), "range"),
     (_mutate(JOINTS, calib_hash=5), "type"),
     (_mutate(JOINTS, extra=1), "unknown_field"),
-    (msgpack.packb({"v": 1, "seq": 0}), "missing_field"),
+    (msgpack.packb({"v": JOINTS.VERSION, "seq": 0}), "missing_field"),
 ])
 def test_malformed_payloads_raise_message_error(payload, reason):
     with pytest.raises(MessageError) as info:

@@ -30,7 +30,7 @@ def _bad_payloads():
     wrong_length = st.integers(0, 40).filter(lambda n: n != 20).map(lambda n: mutated("angles", [0.0] * n))
     non_finite = st.sampled_from([math.nan, math.inf, -math.inf]).map(
         lambda x: mutated("angles", [0.0] * 19 + [x]))
-    wrong_version = st.integers(-5, 100).filter(lambda v: v != 1).map(lambda v: mutated("v", v))
+    wrong_version = st.integers(-5, 100).filter(lambda v: v != GloveJoints.VERSION).map(lambda v: mutated("v", v))
     wrong_type = st.sampled_from(["angles", "seq", "src_ns", "calib_hash"]).flatmap(
         lambda name: st.one_of(st.text(max_size=3), st.binary(max_size=3), st.none(), st.booleans())
         .filter(lambda v: not (name == "calib_hash" and isinstance(v, str)))
