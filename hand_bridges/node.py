@@ -8,13 +8,18 @@ hand/{side}/command, hand/{side}/state and hand/{side}/current.
 Safety: glove data older than `stale_s` (200 ms) -> hold the current
 position with `hold_current_limit`; invalid input never reaches here (the
 subscription drops it); a motor reporting a fault stops being driven (it is
-only read) and the fault is logged and counted until cleared.
+only read) and the fault is logged and counted until cleared.  Latched faults
+are never cleared by the bridge on its own (a restart after a crash must not
+clear an over-current again): only `cdf hand ... --clear-faults` clears them,
+once at start, and says so in the log.
 """
 
 from __future__ import annotations
 
 import logging
+import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -23,6 +28,7 @@ from cdf_fabric.errors import DeviceError
 from cdf_fabric.messages import GloveJoints, HandCommand, HandCurrent, HandState
 from cdf_fabric.node import Node, NodeIdentity, config_hash
 from cdf_fabric.pubsub import Latest
+from cdf_fabric.ratelog import RateLimitedLog
 from cdf_fabric.session import ZenohConfig
 from cdf_fabric.streams import GLOVE_JOINTS, HAND_COMMAND, HAND_CURRENT, HAND_STATE
 
@@ -63,7 +69,7 @@ class HandBridgeConfig:
     retarget_file: str | None = None
     smoothing: SmoothingConfig = field(default_factory=SmoothingConfig)
     force_scale: dict[int, float] = field(default_factory=dict)
-    clear_faults_on_start: bool = True
+    clear_faults: bool = False          # --clear-faults: clear latched motor faults once, at start
 
 
 class HandBridge:
@@ -87,22 +93,38 @@ class HandBridge:
         self.faulted: set[int] = set()
         self.holding = True
         self._last = time.perf_counter()
-        self._src_ns = 0
-        self.latency_us: list[float] = []
+        self._src_ns = 0                     # src_ns of the glove sample the target derives from (0: none)
+        self._used: object | None = None     # the glove sample used last cycle, to tell fresh from reused
+        self.latency_us: deque[float] = deque(maxlen=2000)
+        self._stats_lock = threading.Lock()  # the status thread reads what the loop appends
+        self.started = driver is None
+        self._bus_log = RateLimitedLog(log)
         if driver is not None:
             driver_counters = driver.counters
             node.extra_counters = lambda: {**{f"bus_{k}": v for k, v in driver_counters.items()},
                                            **{f"bus_{k}": v for k, v in driver.transport.counters().items()}}
 
     def start(self) -> None:
-        """Read every motor once (and clear latched faults) so holding starts where the hand is."""
+        """Read every motor once so holding starts where the hand is; latched faults stay unless asked."""
         if self.driver is None:
             return
-        if self.cfg.clear_faults_on_start:
-            self.driver.clear_fault(list(self.model.motor_ids))
         n = len(self.model.joints)
-        replies = self.driver.cycle(np.zeros(n), self.cfg.velocity, np.zeros(n), np.zeros(n, dtype=bool))
-        self._absorb(replies)
+        read_only = np.zeros(n, dtype=bool)
+        statuses = self._absorb(self.driver.cycle(np.zeros(n), self.cfg.velocity, np.zeros(n), read_only))
+        latched = {m: code for m, code in zip(self.model.motor_ids, statuses, strict=True) if code in FAULT_STATUSES}
+        if latched and self.cfg.clear_faults:
+            text = ", ".join(f"motor {m} {STATUS_TEXT[c]}" for m, c in sorted(latched.items()))
+            log.warning("%s %s: clearing latched faults at start (--clear-faults): %s", self.cfg.hand,
+                        self.cfg.side, text)
+            self.driver.clear_fault(sorted(latched))
+            self.node.counters["faults_cleared_at_start"] += len(latched)
+            statuses = self._absorb(self.driver.cycle(np.zeros(n), self.cfg.velocity, np.zeros(n), read_only))
+        self.started = True
+        self._track_faults(statuses)
+        if self.faulted:
+            log.error("%s %s: motors %s keep their latched faults and are not driven; check the hand, then "
+                      "restart with --clear-faults to clear them once", self.cfg.hand, self.cfg.side,
+                      sorted(self.faulted))
         self.smoother.reset(self.measured)
 
     def _absorb(self, replies) -> list[int]:
@@ -112,7 +134,19 @@ class HandBridge:
         self.measured = self.model.motors_to_joints(self.motor_position, self.cfg.side)
         return status_codes(replies)
 
+    def _bus_failed(self, exc: DeviceError) -> None:
+        """A failed cycle (serial port or CAN bus): count, degrade, retry next cycle; never fatal."""
+        self.node.counters["bus_errors"] += 1
+        self.node.set_health("degraded")
+        self._bus_log("%s %s: %s (retrying every cycle)", self.cfg.hand, self.cfg.side, exc)
+
     def step(self) -> None:
+        if not self.started:
+            try:
+                self.start()
+            except DeviceError as exc:
+                self._bus_failed(exc)
+                return
         now = time.perf_counter()
         dt, self._last = now - self._last, now
         stamped = self.glove.get(self.cfg.stale_s)
@@ -122,15 +156,18 @@ class HandBridge:
                             self.cfg.stale_s * 1000)
                 self.node.counters["stale_holds"] += 1
             self.holding = True
+            self._src_ns = 0                 # a hold derives from the hand's own state, not a glove sample
+            fresh = False
             target = self.smoother.position if self.smoother.position is not None else self.measured
             self.smoother.reset(target)
         else:
             msg: GloveJoints = stamped.msg  # type: ignore[assignment]
             self.holding = False
             self._src_ns = msg.src_ns
+            fresh, self._used = stamped is not self._used, stamped
             raw_target = self.retarget(np.asarray(msg.angles))
             target = self.smoother.step(raw_target, dt)
-        target = np.clip(target, self.model.lo, self.model.hi)
+        target = self.model.clip(target)       # joint space, so a differential pair keeps its swing
         motors: list[int] = []
         statuses = [0] * len(target)
         currents = np.zeros(len(target))
@@ -143,14 +180,11 @@ class HandBridge:
                 replies = self.driver.cycle(words, self.cfg.velocity, limit, drive)
                 t_reply = time.time_ns()
             except DeviceError as exc:
-                self.node.counters["bus_errors"] += 1
-                self.node.set_health("degraded")
-                log.warning("%s %s: %s", self.cfg.hand, self.cfg.side, exc)
+                self._bus_failed(exc)
                 return
-            if self._src_ns and not self.holding:
-                self.latency_us.append((t_send - self._src_ns) / 1000.0)
-                if len(self.latency_us) > 4000:
-                    del self.latency_us[:2000]
+            if fresh:                        # a reused or held sample is not a latency measurement
+                with self._stats_lock:
+                    self.latency_us.append((t_send - self._src_ns) / 1000.0)
             statuses = self._absorb(replies)
             self._track_faults(statuses)
             currents = np.array([r.current * self.cfg.current_unit_a if r is not None else 0.0 for r in replies])
@@ -188,10 +222,12 @@ class HandBridge:
                 log.warning("%s %s motor %d: fault cleared", self.cfg.hand, self.cfg.side, motor)
 
     def stats(self) -> dict[str, float]:
-        if not self.latency_us:
-            return {}
-        arr = np.asarray(self.latency_us[-2000:])
-        return {"glove_to_command_p50_us": float(np.percentile(arr, 50)),
+        out = {"holding": float(self.holding)}
+        with self._stats_lock:
+            arr = np.asarray(self.latency_us)
+        if not len(arr):
+            return out
+        return {**out, "glove_to_command_p50_us": float(np.percentile(arr, 50)),
                 "glove_to_command_p99_us": float(np.percentile(arr, 99))}
 
     def shutdown(self) -> None:
@@ -231,7 +267,10 @@ def run_hand_bridge(cfg: HandBridgeConfig, zenoh_cfg: ZenohConfig) -> int:
         with Node(NodeIdentity("hand", cfg.side), zenoh_cfg, config_digest=digest) as node:
             bridge = HandBridge(cfg, node, driver)
             node.extra_stats = bridge.stats
-            bridge.start()
+            try:
+                bridge.start()
+            except DeviceError as exc:          # the loop keeps trying to read the hand before commanding it
+                bridge._bus_failed(exc)
             print(f"cdf hand {cfg.hand} {cfg.side}: running on {cfg.port or 'simulation'} "
                   f"({len(model.joints)} joints)", flush=True)
             try:
