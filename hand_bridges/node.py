@@ -108,9 +108,7 @@ class HandBridge:
         """Read every motor once so holding starts where the hand is; latched faults stay unless asked."""
         if self.driver is None:
             return
-        n = len(self.model.joints)
-        read_only = np.zeros(n, dtype=bool)
-        statuses = self._absorb(self.driver.cycle(np.zeros(n), self.cfg.velocity, np.zeros(n), read_only))
+        statuses = self._read_all()
         latched = {m: code for m, code in zip(self.model.motor_ids, statuses, strict=True) if code in FAULT_STATUSES}
         if latched and self.cfg.clear_faults:
             text = ", ".join(f"motor {m} {STATUS_TEXT[c]}" for m, c in sorted(latched.items()))
@@ -118,7 +116,7 @@ class HandBridge:
                         self.cfg.side, text)
             self.driver.clear_fault(sorted(latched))
             self.node.counters["faults_cleared_at_start"] += len(latched)
-            statuses = self._absorb(self.driver.cycle(np.zeros(n), self.cfg.velocity, np.zeros(n), read_only))
+            statuses = self._read_all()
         self.started = True
         self._track_faults(statuses)
         if self.faulted:
@@ -126,6 +124,18 @@ class HandBridge:
                       "restart with --clear-faults to clear them once", self.cfg.hand, self.cfg.side,
                       sorted(self.faulted))
         self.smoother.reset(self.measured)
+
+    def _read_all(self, attempts: int = 25) -> list[int]:
+        """Read (0xA0) until every motor has answered once, or `attempts` cycles: a lost reply at start
+        must not leave a motor's position at 0 (that would command it open) or hide a latched fault."""
+        n = len(self.model.joints)
+        seen: dict[int, object] = {}
+        for _ in range(attempts):
+            replies = self.driver.cycle(np.zeros(n), self.cfg.velocity, np.zeros(n), np.zeros(n, dtype=bool))
+            seen.update({i: r for i, r in enumerate(replies) if r is not None})
+            if len(seen) == n:
+                break
+        return self._absorb([seen.get(i) for i in range(n)])
 
     def _absorb(self, replies) -> list[int]:
         for i, r in enumerate(replies):
@@ -201,7 +211,8 @@ class HandBridge:
             self.node.set_health("ok")
         src = self._src_ns or time.time_ns()
         hand = self.cfg.hand
-        self.pub_command.put(HandCommand(hand=hand, target=target.tolist(), motor=motors, src_ns=src))
+        self.pub_command.put(HandCommand(hand=hand, target=target.tolist(), motor=motors, holding=self.holding,
+                                         src_ns=src))
         self.pub_state.put(HandState(hand=hand, position=np.clip(self.measured, -np.pi, np.pi).tolist(),
                                      velocity=np.clip(joint_velocity, -100, 100).tolist(), status=statuses,
                                      pressure=pressure, src_ns=src))

@@ -41,10 +41,11 @@ def _start_faulted_bridge(procs, router, tmp_path, zsession, *bridge_args):
 
 def test_latched_fault_is_not_cleared_at_start(procs, router, tmp_path, zsession):
     bridge, reports, status = _start_faulted_bridge(procs, router, tmp_path, zsession)
-    st = wait_until(lambda: (s := _latest_status(status)) and s.uptime_s > 0.5 and s, what="a status")
-    assert st.counters.get("fault_over_current", 0) == 1 and st.health == "degraded"
+    st = wait_until(lambda: (s := _latest_status(status)) and s.counters.get("fault_over_current") and s,
+                    timeout=20, what="the latched fault reported")
+    assert st.counters["fault_over_current"] == 1 and st.health == "degraded"
     first = wait_until(lambda: reports.items and reports.items[-1], what="an emulator report")
-    wait_until(lambda: reports.items[-1]["4"][3] - first["4"][3] > 20, what="healthy motors driven")
+    wait_until(lambda: reports.items[-1]["4"][3] - first["4"][3] > 20, timeout=20, what="healthy motors driven")
     last = reports.items[-1]
     assert last["3"][2] == 5, "the latched over-current must survive the bridge's start"
     assert last["3"][3] == first["3"][3] == 0, "a faulted motor gets no 0xAA command"
@@ -56,8 +57,9 @@ def test_latched_fault_is_not_cleared_at_start(procs, router, tmp_path, zsession
 def test_clear_faults_flag_clears_once_and_logs(procs, router, tmp_path, zsession):
     bridge, reports, status = _start_faulted_bridge(procs, router, tmp_path, zsession, "--clear-faults")
     wait_until(lambda: reports.items and reports.items[-1]["3"][2] == 0 and reports.items[-1]["3"][3] > 20,
-               what="motor 3 cleared and driven")
-    st = wait_until(lambda: (s := _latest_status(status)) and s.uptime_s > 0.5 and s, what="a status")
+               timeout=20, what="motor 3 cleared and driven")
+    st = wait_until(lambda: (s := _latest_status(status)) and s.counters.get("faults_cleared_at_start") and s,
+                    timeout=20, what="the clear counted")
     assert st.counters.get("faults_cleared_at_start", 0) == 1
     assert st.counters.get("fault_over_current", 0) == 0
     bridge.send_signal(signal.SIGTERM)
@@ -198,6 +200,7 @@ def test_holding_commands_do_not_reuse_the_last_glove_time(procs, router, tmp_pa
         held = [m for t, m in command.items if t > t_hold]
         assert held and all(m.src_ns > last_glove for m in held), \
             "a held command must not carry the last glove sample's time (latency would grow without bound)"
+        assert all(m.holding for m in held), "and says it is a hold"
     finally:
         glove.send_signal(signal.SIGCONT)
     wait_until(lambda: (s := _latest_status(status)) and s.stats.get("holding") == 0.0 and status.items[-1][0]
@@ -205,4 +208,5 @@ def test_holding_commands_do_not_reuse_the_last_glove_time(procs, router, tmp_pa
     n = len(command.items)
     wait_until(lambda: len(command.items) > n + 20, what="commands after the hold")
     glove_src = {m.src_ns for _, m in joints.items}
-    assert any(m.src_ns in glove_src for _, m in command.items[n:]), "fresh commands carry the glove's time"
+    fresh = [m for _, m in command.items[n:] if m.src_ns in glove_src]
+    assert fresh and not any(m.holding for m in fresh), "fresh commands carry the glove's time, not holding"

@@ -66,6 +66,8 @@ class Watcher:
         self.status: dict[str, object] = {}
         self.releases: list[str] = []
         self.latency_ms: dict[str, list[float]] = defaultdict(list)
+        self.last_src: dict[str, int] = {}
+        self.holding: Counter[str] = Counter()     # hand commands sent while holding, per side
         self.lock = threading.Lock()
         self.started = time.monotonic()
         self.sub = Subscription(self.session, "**", self._on)
@@ -76,18 +78,24 @@ class Watcher:
             self.window[key] += 1
             schema = msg.SCHEMA
             side = key.split("/")[1]
+            # latency only from fresh samples: not a hold / release, not a repeat of the last sample's time
+            fresh = msg.src_ns != self.last_src.get(key)
+            self.last_src[key] = msg.src_ns
             if schema == "haptics.command" and side in self.levels:
                 self.levels[side] = list(msg.level)
                 self.max_level[side] = [max(a, b) for a, b in zip(self.max_level[side], msg.level, strict=True)]
                 self.level_seen[side].update(msg.level)
+                if fresh and not msg.released:
+                    self.latency_ms[f"hand->haptics {side}"].append((recv_ns - msg.src_ns) / 1e6)
             elif schema == "node.status":
                 self.status[msg.node] = msg
             elif schema == "haptics.release":
                 self.releases.append(f"{side}: {msg.reason} ({msg.detail})")
             elif schema == "hand.command":
-                self.latency_ms[f"glove->hand {side}"].append((recv_ns - msg.src_ns) / 1e6)
-            elif schema == "haptics.command":
-                self.latency_ms[f"hand->haptics {side}"].append((recv_ns - msg.src_ns) / 1e6)
+                if msg.holding:
+                    self.holding[side] += 1
+                elif fresh:
+                    self.latency_ms[f"glove->hand {side}"].append((recv_ns - msg.src_ns) / 1e6)
 
     def live(self, period_s: float, out) -> None:
         with self.lock:
@@ -95,6 +103,7 @@ class Watcher:
             self.window.clear()
             levels = {s: "".join(LEVEL_CHARS[v] for v in self.levels[s]) for s in SIDES}
             drops = sum(getattr(st, "counters", {}).get("drops", 0) for st in self.status.values())
+            holding = {s: self.holding[s] for s in SIDES}
         def r(key: str) -> str:
             return f"{rates.get(key, 0.0):5.0f}"
         out.write(f"rates Hz  glove L/R {r('glove/left/joints')}/{r('glove/right/joints')}  "
@@ -105,7 +114,8 @@ class Watcher:
         lat_text = "  ".join(f"{k} {v:.1f} ms" for k, v in sorted(lat.items()))
         out.write(f"haptics (thumb..pinky: . none, 1/2 waveform, F force)  left [{levels['left']}]  "
                   f"right [{levels['right']}]  releases {len(self.releases)}  drops {drops}\n")
-        out.write(f"latency median  {lat_text}\n\n")
+        out.write(f"latency median (fresh samples)  {lat_text}  "
+                  f"hand commands while holding L/R {holding['left']}/{holding['right']}\n\n")
         out.flush()
 
     def close(self) -> None:
@@ -218,8 +228,9 @@ def _summary(cfg, supervisor, watcher, codes, ran, rrd, interrupted, out) -> int
             out.write(f"  haptics {side}: levels reached {sorted(watcher.level_seen[side])} "
                       f"(max per finger {watcher.max_level[side]})\n")
         out.write(f"  release events: {watcher.releases or 'none'}\n")
+        out.write(f"  hand commands while holding (not in the latency): {dict(watcher.holding) or 'none'}\n")
         summary.update(rates=rates, levels_seen={s: sorted(v) for s, v in watcher.level_seen.items()},
-                       releases=watcher.releases,
+                       releases=watcher.releases, holding_commands=dict(watcher.holding),
                        latency_ms={k: [float(np.median(v)), float(np.percentile(v, 99))]
                                    for k, v in watcher.latency_ms.items()})
     if rrd:
