@@ -210,3 +210,25 @@ def test_holding_commands_do_not_reuse_the_last_glove_time(procs, router, tmp_pa
     glove_src = {m.src_ns for _, m in joints.items}
     fresh = [m for _, m in command.items[n:] if m.src_ns in glove_src]
     assert fresh and not any(m.holding for m in fresh), "fresh commands carry the glove's time, not holding"
+
+
+def test_demo_latency_uses_fresh_samples_only_and_counts_holds(router):
+    from cdf_cli.launch.demo import Watcher
+    from cdf_fabric.messages import HandCommand
+
+    watcher = Watcher(router, "")
+    try:
+        now = time.time_ns()
+
+        def cmd(src_ns: int, holding: bool) -> HandCommand:
+            return HandCommand(hand="ry-h2", target=[0.0] * 6, motor=[0] * 6, holding=holding, src_ns=src_ns)
+
+        watcher._on(cmd(now - 2_000_000, False), "hand/left/command", now)        # fresh: 2 ms
+        watcher._on(cmd(now - 2_000_000, False), "hand/left/command", now + 5_000_000)   # same sample reused
+        for k in range(50):                                                       # a 7.6 s hold
+            watcher._on(cmd(now - 7_600_000_000, True), "hand/left/command", now + k)
+        lat = watcher.latency_ms["glove->hand left"]
+        assert lat.count == 1 and max(lat.reservoir) == 2.0
+        assert watcher.holding["left"] == 50
+    finally:
+        watcher.close()
