@@ -52,12 +52,16 @@ class GloveRaw(Message, kw_only=True, tag=2):
                      wire("board words: 5 servo + 16 potentiometer, board order", "count")]
 
 
+REPLAY_DOC = "true when published by `cdf replay` from a recording, not measured now"
+
+
 class GloveJoints(Message, kw_only=True, tag=2):
     """20 operator finger joint angles from the kinematic model."""
 
     SCHEMA: ClassVar[str] = "glove.joints"
     angles: Annotated[Array(Angle, len(GLOVE_JOINTS)), wire("joint angles in GLOVE_JOINTS order", "rad")]
     calib_hash: Annotated[Str, wire("content hash of the calibration in use ('' = uncalibrated)")]
+    replay: Annotated[Bool, wire(REPLAY_DOC)] = False
 
 
 class GloveServo(Message, kw_only=True, tag=2):
@@ -108,6 +112,9 @@ class HandCommand(Message, kw_only=True, tag=2):
     target: Annotated[Array(Angle, HAND_LENGTHS), wire("joint targets in the hand's joint order", "rad")]
     motor: Annotated[Array(Int(0, 4095), (0, 6, 15, 16)),
                      wire("motor position words sent (0..4095); empty for shadow-sim", "count")]
+    holding: Annotated[Bool, wire("true while the bridge holds (glove data stale): the target derives from no "
+                                  "glove sample and src_ns is the time the command was made, not a latency "
+                                  "source")] = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -159,6 +166,7 @@ class TrackerPose(Message, kw_only=True, tag=2):
     frame: Annotated[Str, wire("frame the pose is expressed in (e.g. tracker_world, robot_base)")]
     valid: Annotated[Bool, wire("false while tracking is lost (the last good pose is repeated)")]
     serial: Annotated[Str, wire("tracker serial number")]
+    replay: Annotated[Bool, wire(REPLAY_DOC)] = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -224,3 +232,19 @@ class CameraInfo(Message, kw_only=True, tag=1):
     depth: Annotated[Bool, wire("true when camera/{name}/depth is published (aligned to color)")]
     depth_scale: Annotated[Float(0.0, 1.0), wire("metres per depth unit (0 without depth)", "m")]
     jpeg_quality: Annotated[Int(1, 100), wire("JPEG quality of camera/{name}/color")]
+
+
+RECORDER_EVENTS = ("saved", "failed", "spilled", "lost")
+
+
+class RecorderEvent(Message, kw_only=True, tag=1):
+    """What became of a stopped episode: written, failed (frames kept), spilled to a file, or lost."""
+
+    SCHEMA: ClassVar[str] = "recorder.event"
+    event: Annotated[Choice(*RECORDER_EVENTS), wire("saved, failed (frames kept, retried), spilled, lost")]
+    episode: Annotated[Int(-1), wire("index of the saved episode in the dataset (-1 if not saved)")]
+    frames: Annotated[Int(0), wire("frames of the episode")]
+    partial: Annotated[Bool, wire("the episode ended early (Ctrl-C, a full disk)")]
+    late_slots: Annotated[Int(0), wire("slots sampled more than one period late")]
+    reason: Annotated[Str, wire("why a write failed, or why the episode ended early ('' if neither)")]
+    path: Annotated[Str, wire("file holding the frames of a spilled episode ('' otherwise)")]

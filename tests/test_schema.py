@@ -31,6 +31,7 @@ def sample_messages() -> list[m.Message]:
         m.HandCurrent(hand="ry-h1", current=[0.065] * 16, force=[1.0] * 16),
         m.TrackerPose(position=[0.1, 0.2, 0.3], quat=[0, 0, 0, 1], lin_vel=[0, 0, 0], ang_vel=[0, 0, 0],
                       frame="robot_base", valid=True, serial="LHR-1234"),
+        m.RecorderEvent(event="saved", episode=3, frames=900, partial=False, late_slots=2, reason="", path=""),
         m.NodeStatus(node="glove/left", health="ok", counters={"crc_errors": 2}, stats={"loop_hz": 200.0},
                      config_hash="ff", uptime_s=1.5),
         m.CameraImage(frame_index=12, device_ns=400_000_000, width=640, height=480, encoding="jpeg",
@@ -65,7 +66,7 @@ JOINTS = m.GloveJoints(angles=[0.0] * 20, calib_hash="")
     (b"", "malformed"),
     (b"\xc1", "malformed"),
     (msgpack.packb([1, 2, 3]), "not_a_map"),
-    (_mutate(JOINTS, v=m.GloveJoints.VERSION + 1), "version"),
+    (_mutate(JOINTS, v=JOINTS.VERSION + 1), "version"),
     (_mutate(JOINTS, v=True), "version"),
     (_mutate(JOINTS, angles=[0.0] * 19), "length"),
     (_mutate(JOINTS, angles=[0.0] * 19 + [math.nan]), "non_finite"),
@@ -77,7 +78,7 @@ JOINTS = m.GloveJoints(angles=[0.0] * 20, calib_hash="")
     (_mutate(JOINTS, seq=-1), "range"),
     (_mutate(JOINTS, calib_hash=5), "type"),
     (_mutate(JOINTS, extra=1), "unknown_field"),
-    (msgpack.packb({"v": m.GloveJoints.VERSION, "seq": 0}), "missing_field"),
+    (msgpack.packb({"v": JOINTS.VERSION, "seq": 0}), "missing_field"),
 ])
 def test_malformed_payloads_raise_message_error(payload, reason):
     with pytest.raises(MessageError) as info:
