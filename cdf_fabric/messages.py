@@ -1,5 +1,6 @@
 """Every message that crosses the fabric, as typed msgspec schemas.
 
+Version 2 of every schema added the producer id (`pid`) to the header.
 Units are SI (rad, m, N, A, s); keyexprs.md is generated from these classes
 (`python -m cdf_fabric.contract`) and a test checks the document against
 their behaviour.  Declare a new message as
@@ -12,7 +13,21 @@ from typing import Annotated, ClassVar
 
 from .errors import MessageError
 from .joints import GLOVE_JOINTS, HAND_JOINT_COUNTS, HAND_TYPES, LRA_CHANNELS, SERVOS
-from .schema import FLOAT_MAX, Array, Bool, Choice, Float, Int, Map, Message, Str, wire
+from .schema import (
+    FLOAT_MAX,
+    INT64_MAX,
+    MAX_PAYLOAD,
+    Array,
+    Bool,
+    Bytes,
+    Choice,
+    Float,
+    Int,
+    Map,
+    Message,
+    Str,
+    wire,
+)
 
 TWO_PI = 2 * math.pi
 HEALTH_STATES = ("starting", "ok", "degraded", "error", "stopping")
@@ -29,7 +44,7 @@ ServoAngle = Float(-TWO_PI * 8, TWO_PI * 8)
 Byte = Int(0, 255)
 
 
-class GloveRaw(Message, kw_only=True, tag=1):
+class GloveRaw(Message, kw_only=True, tag=2):
     """The 21 position words of the glove board, exactly as read (0x0001)."""
 
     SCHEMA: ClassVar[str] = "glove.raw"
@@ -37,15 +52,19 @@ class GloveRaw(Message, kw_only=True, tag=1):
                      wire("board words: 5 servo + 16 potentiometer, board order", "count")]
 
 
-class GloveJoints(Message, kw_only=True, tag=1):
+REPLAY_DOC = "true when published by `cdf replay` from a recording, not measured now"
+
+
+class GloveJoints(Message, kw_only=True, tag=2):
     """20 operator finger joint angles from the kinematic model."""
 
     SCHEMA: ClassVar[str] = "glove.joints"
     angles: Annotated[Array(Angle, len(GLOVE_JOINTS)), wire("joint angles in GLOVE_JOINTS order", "rad")]
     calib_hash: Annotated[Str, wire("content hash of the calibration in use ('' = uncalibrated)")]
+    replay: Annotated[Bool, wire(REPLAY_DOC)] = False
 
 
-class GloveServo(Message, kw_only=True, tag=1):
+class GloveServo(Message, kw_only=True, tag=2):
     """The five force-feedback servos: measured angle, commanded target, mode."""
 
     SCHEMA: ClassVar[str] = "glove.servo"
@@ -55,7 +74,7 @@ class GloveServo(Message, kw_only=True, tag=1):
     torque: Annotated[Array(Int(0, 1000), len(SERVOS)), wire("PWM torque word written (0 = torque off)", "pwm")]
 
 
-class HapticsCommand(Message, kw_only=True, tag=1):
+class HapticsCommand(Message, kw_only=True, tag=2):
     """What the glove should do per finger: LRA pattern and cable feedback."""
 
     SCHEMA: ClassVar[str] = "haptics.command"
@@ -72,7 +91,7 @@ class HapticsCommand(Message, kw_only=True, tag=1):
     reason: Annotated[Choice("", *RELEASE_REASONS), wire("release reason, '' when not released")]
 
 
-class HapticsRelease(Message, kw_only=True, tag=1):
+class HapticsRelease(Message, kw_only=True, tag=2):
     """A safety release event (published once per release, and logged)."""
 
     SCHEMA: ClassVar[str] = "haptics.release"
@@ -85,7 +104,7 @@ def _check_hand_count(n: int, hand: str) -> None:
         raise MessageError("length", f"{hand} has {HAND_JOINT_COUNTS[hand]} joints, message has {n}")
 
 
-class HandCommand(Message, kw_only=True, tag=1):
+class HandCommand(Message, kw_only=True, tag=2):
     """Joint targets the hand bridge sent (the recorded action)."""
 
     SCHEMA: ClassVar[str] = "hand.command"
@@ -93,6 +112,9 @@ class HandCommand(Message, kw_only=True, tag=1):
     target: Annotated[Array(Angle, HAND_LENGTHS), wire("joint targets in the hand's joint order", "rad")]
     motor: Annotated[Array(Int(0, 4095), (0, 6, 15, 16)),
                      wire("motor position words sent (0..4095); empty for shadow-sim", "count")]
+    holding: Annotated[Bool, wire("true while the bridge holds (glove data stale): the target derives from no "
+                                  "glove sample and src_ns is the time the command was made, not a latency "
+                                  "source")] = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -101,7 +123,7 @@ class HandCommand(Message, kw_only=True, tag=1):
             raise MessageError("length", f"motor has {len(self.motor)} items, target has {len(self.target)}")
 
 
-class HandState(Message, kw_only=True, tag=1):
+class HandState(Message, kw_only=True, tag=2):
     """Measured hand joints, velocities, per-motor status codes and fingertip pressure."""
 
     SCHEMA: ClassVar[str] = "hand.state"
@@ -119,7 +141,7 @@ class HandState(Message, kw_only=True, tag=1):
         _check_hand_count(len(self.position), self.hand)
 
 
-class HandCurrent(Message, kw_only=True, tag=1):
+class HandCurrent(Message, kw_only=True, tag=2):
     """Per-motor current and the fingertip force estimated from it."""
 
     SCHEMA: ClassVar[str] = "hand.current"
@@ -133,7 +155,7 @@ class HandCurrent(Message, kw_only=True, tag=1):
         _check_hand_count(len(self.current), self.hand)
 
 
-class TrackerPose(Message, kw_only=True, tag=1):
+class TrackerPose(Message, kw_only=True, tag=2):
     """A wrist pose from a VIVE tracker, in the frame it names."""
 
     SCHEMA: ClassVar[str] = "tracker.pose"
@@ -144,6 +166,7 @@ class TrackerPose(Message, kw_only=True, tag=1):
     frame: Annotated[Str, wire("frame the pose is expressed in (e.g. tracker_world, robot_base)")]
     valid: Annotated[Bool, wire("false while tracking is lost (the last good pose is repeated)")]
     serial: Annotated[Str, wire("tracker serial number")]
+    replay: Annotated[Bool, wire(REPLAY_DOC)] = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -156,7 +179,7 @@ def _check_unit_quat(quat: list[float], name: str) -> None:
         raise MessageError("range", f"{name} norm is {norm:.6f}, expected 1 within 1e-3")
 
 
-class NodeStatus(Message, kw_only=True, tag=1):
+class NodeStatus(Message, kw_only=True, tag=2):
     """Health and counters of one node, published at 1 Hz."""
 
     SCHEMA: ClassVar[str] = "node.status"
@@ -168,6 +191,67 @@ class NodeStatus(Message, kw_only=True, tag=1):
     uptime_s: Annotated[Float(0.0, FLOAT_MAX), wire("time since the node started", "s")]
 
 
+# Cameras ---------------------------------------------------------------------------------
+IMAGE_ENCODINGS = ("jpeg", "png16")          # color: baseline JPEG 4:2:0; depth: 16-bit grayscale PNG
+MAX_IMAGE_BYTES = 4 * 1024 * 1024            # one encoded image (a 1280x720 depth PNG is about 1 MB)
+MAX_IMAGE_SIDE = 4096
+_MAGIC = {"jpeg": b"\xff\xd8", "png16": b"\x89PNG\r\n\x1a\n"}
+
+
+class CameraImage(Message, kw_only=True, tag=1):
+    """One encoded camera frame (color or depth); `src_ns` is the host capture time."""
+
+    SCHEMA: ClassVar[str] = "camera.image"
+    MAX_PAYLOAD_BYTES: ClassVar[int] = MAX_IMAGE_BYTES + MAX_PAYLOAD
+    frame_index: Annotated[Int(0), wire("the camera's frame counter (gaps = frames lost before the host)")]
+    device_ns: Annotated[Int(0, INT64_MAX), wire("device timestamp (0 when the device has none)", "ns")]
+    width: Annotated[Int(1, MAX_IMAGE_SIDE), wire("image width", "px")]
+    height: Annotated[Int(1, MAX_IMAGE_SIDE), wire("image height", "px")]
+    encoding: Annotated[Choice(*IMAGE_ENCODINGS), wire("jpeg (color, RGB) or png16 (depth, device units)")]
+    data: Annotated[Bytes(MAX_IMAGE_BYTES), wire("the encoded image")]
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not self.data.startswith(_MAGIC[self.encoding]):
+            raise MessageError("bad_image", f"data is not {self.encoding}")
+
+
+class CameraInfo(Message, kw_only=True, tag=1):
+    """What a camera is and how to read its images (served by the camera/{name}/info queryable)."""
+
+    SCHEMA: ClassVar[str] = "camera.info"
+    name: Annotated[Str, wire("camera name, as in the keys")]
+    source: Annotated[Choice("realsense", "uvc", "emulated"), wire("the bridge's source")]
+    model: Annotated[Str, wire("device model (e.g. Intel RealSense D455)")]
+    serial: Annotated[Str, wire("device serial number (uvc: the device path)")]
+    width: Annotated[Int(1, MAX_IMAGE_SIDE), wire("image width", "px")]
+    height: Annotated[Int(1, MAX_IMAGE_SIDE), wire("image height", "px")]
+    fps: Annotated[Float(0.0, 1000.0), wire("frame rate", "Hz")]
+    fx: Annotated[Float(0.0, 1e6), wire("focal length x of the color image (0 = unknown)", "px")]
+    fy: Annotated[Float(0.0, 1e6), wire("focal length y", "px")]
+    cx: Annotated[Float(-1e6, 1e6), wire("principal point x", "px")]
+    cy: Annotated[Float(-1e6, 1e6), wire("principal point y", "px")]
+    distortion: Annotated[Str, wire("distortion model of coeffs (brown_conrady, none, ...)")]
+    coeffs: Annotated[Array(Float(-1e6, 1e6), (0, 4, 5, 8, 12, 14)), wire("distortion coefficients")]
+    depth: Annotated[Bool, wire("true when camera/{name}/depth is published (aligned to color)")]
+    depth_scale: Annotated[Float(0.0, 1.0), wire("metres per depth unit (0 without depth)", "m")]
+    jpeg_quality: Annotated[Int(1, 100), wire("JPEG quality of camera/{name}/color")]
+
+
+RECORDER_EVENTS = ("saved", "failed", "spilled", "lost")
+
+
+class RecorderEvent(Message, kw_only=True, tag=1):
+    """What became of a stopped episode: written, failed (frames kept), spilled to a file, or lost."""
+
+    SCHEMA: ClassVar[str] = "recorder.event"
+    event: Annotated[Choice(*RECORDER_EVENTS), wire("saved, failed (frames kept, retried), spilled, lost")]
+    episode: Annotated[Int(-1), wire("index of the saved episode in the dataset (-1 if not saved)")]
+    frames: Annotated[Int(0), wire("frames of the episode")]
+    partial: Annotated[Bool, wire("the episode ended early (Ctrl-C, a full disk)")]
+    late_slots: Annotated[Int(0), wire("slots sampled more than one period late")]
+    reason: Annotated[Str, wire("why a write failed, or why the episode ended early ('' if neither)")]
+    path: Annotated[Str, wire("file holding the frames of a spilled episode ('' otherwise)")]
 # ---- arms (arm teleop node <-> arm driver), clutch, lift ------------------
 CLUTCH_REASONS = ("start", "operator", "stale_pose", "invalid_pose", "uncalibrated", "no_arm_state",
                   "shutdown", "arm_fault")

@@ -27,6 +27,8 @@ from cryptography.hazmat.primitives import hashes, serialization
 from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
+from .producers import PRODUCER_PREFIX
+
 
 @dataclass(frozen=True)
 class RoleRights:
@@ -131,15 +133,23 @@ def _ns(namespace: str, expr: str) -> str:
     return f"{namespace.strip('/')}/{expr}" if namespace else expr
 
 
+def _producer_token(expr: str) -> str:
+    """Key expression of the producer tokens `producer/<key>/<pid>` of the keys `expr` matches (canonical)."""
+    return f"{PRODUCER_PREFIX}/{expr}" if expr.endswith("**") else f"{PRODUCER_PREFIX}/{expr}/*"
+
+
 def _rules_of(role: str, rights: RoleRights, namespace: str) -> list[dict]:
     def keys(exprs) -> list[str]:
         return [_ns(namespace, e) for e in exprs]
 
+    status = [f"{d}/*/status" for d in rights.devices]
     rules = [
         {"id": f"{role}-own-status", "permission": "allow", "flows": ["ingress"], "messages": ["put", "delete"],
-         "key_exprs": keys(f"{d}/*/status" for d in rights.devices)},
+         "key_exprs": keys(status)},
+        # its node tokens, and the producer tokens of what it may publish (single-producer binding)
         {"id": f"{role}-own-token", "permission": "allow", "flows": ["ingress"], "messages": ["liveliness_token"],
-         "key_exprs": keys(f"live/{d}/*" for d in rights.devices)},
+         "key_exprs": keys([f"live/{d}/*" for d in rights.devices]
+                           + [_producer_token(e) for e in (*status, *rights.publish)])},
     ]
     if rights.publish:
         rules.append({"id": f"{role}-publish", "permission": "allow", "flows": ["ingress"],

@@ -208,12 +208,17 @@ def test_liveliness_tokens_only_for_own_device(lab):
     try:
         tokens.append(lab("monitor").liveliness().declare_token("live/glove/left"))    # someone else's: denied
         tokens.append(lab("monitor").liveliness().declare_token("live/monitor/both"))  # its own: allowed
+        # producer tokens (single-producer binding): only for keys the role may publish
+        tokens.append(lab("glove").liveliness().declare_token("producer/glove/left/joints/77"))
+        tokens.append(lab("monitor").liveliness().declare_token("producer/haptics/left/command/66"))
         deadline = time.monotonic() + 15
         alive: list[str] = []
-        while time.monotonic() < deadline and "live/monitor/both" not in alive:
-            alive = [str(r.ok.key_expr) for r in lab("operator").liveliness().get("live/**", timeout=2.0) if r.ok]
-        assert "live/monitor/both" in alive, "the observer's own token must be visible"
+        want = {"live/monitor/both", "producer/glove/left/joints/77"}
+        while time.monotonic() < deadline and not want <= set(alive):
+            alive = [str(r.ok.key_expr) for r in lab("operator").liveliness().get("**", timeout=2.0) if r.ok]
+        assert want <= set(alive), f"own node and producer tokens must be visible: {alive}"
         assert "live/glove/left" not in alive, "an observer faked a glove bridge's presence"
+        assert "producer/haptics/left/command/66" not in alive, "an observer posed as the haptics producer"
     finally:
         for t in tokens:
             t.undeclare()

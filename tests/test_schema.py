@@ -31,8 +31,14 @@ def sample_messages() -> list[m.Message]:
         m.HandCurrent(hand="ry-h1", current=[0.065] * 16, force=[1.0] * 16),
         m.TrackerPose(position=[0.1, 0.2, 0.3], quat=[0, 0, 0, 1], lin_vel=[0, 0, 0], ang_vel=[0, 0, 0],
                       frame="robot_base", valid=True, serial="LHR-1234"),
+        m.RecorderEvent(event="saved", episode=3, frames=900, partial=False, late_slots=2, reason="", path=""),
         m.NodeStatus(node="glove/left", health="ok", counters={"crc_errors": 2}, stats={"loop_hz": 200.0},
                      config_hash="ff", uptime_s=1.5),
+        m.CameraImage(frame_index=12, device_ns=400_000_000, width=640, height=480, encoding="jpeg",
+                      data=b"\xff\xd8\xff\xe0 jpeg body"),
+        m.CameraInfo(name="head", source="realsense", model="Intel RealSense D455", serial="123", width=640,
+                     height=480, fps=30.0, fx=380.0, fy=380.0, cx=320.0, cy=240.0, distortion="brown_conrady",
+                     coeffs=[0.0] * 5, depth=True, depth_scale=0.001, jpeg_quality=85),
         m.ArmCommand(robot="agibot-like", joints=[0.1] * 7, velocity=[0.0] * 7, engaged=True,
                      target_pos=[0.4, 0.2, 0.9], target_quat=[0, 0, 0, 1], clamped=False),
         m.ArmState(robot="agibot-like", joints=[0.1] * 7, velocity=[0.0] * 7, ee_pos=[0.4, 0.2, 0.9],
@@ -67,7 +73,7 @@ JOINTS = m.GloveJoints(angles=[0.0] * 20, calib_hash="")
     (b"", "malformed"),
     (b"\xc1", "malformed"),
     (msgpack.packb([1, 2, 3]), "not_a_map"),
-    (_mutate(JOINTS, v=2), "version"),
+    (_mutate(JOINTS, v=JOINTS.VERSION + 1), "version"),
     (_mutate(JOINTS, v=True), "version"),
     (_mutate(JOINTS, angles=[0.0] * 19), "length"),
     (_mutate(JOINTS, angles=[0.0] * 19 + [math.nan]), "non_finite"),
@@ -79,7 +85,7 @@ JOINTS = m.GloveJoints(angles=[0.0] * 20, calib_hash="")
     (_mutate(JOINTS, seq=-1), "range"),
     (_mutate(JOINTS, calib_hash=5), "type"),
     (_mutate(JOINTS, extra=1), "unknown_field"),
-    (msgpack.packb({"v": 1, "seq": 0}), "missing_field"),
+    (msgpack.packb({"v": JOINTS.VERSION, "seq": 0}), "missing_field"),
 ])
 def test_malformed_payloads_raise_message_error(payload, reason):
     with pytest.raises(MessageError) as info:
@@ -252,9 +258,33 @@ def test_every_field_is_bounded():
             walk(t.value_type, f"{where} value")
         elif isinstance(t, msgspec.inspect.IntType):
             assert t.ge is not None, f"{where}: int without a lower bound"
+        elif isinstance(t, msgspec.inspect.BytesType):
+            assert t.max_length is not None and t.max_length <= spec.schema.MAX_PAYLOAD_BYTES, f"{where}: bytes"
         else:
             assert isinstance(t, msgspec.inspect.BoolType | msgspec.inspect.LiteralType), f"{where}: {t}"
 
     for spec in STREAMS:
         for f in msgspec.inspect.type_info(spec.schema).fields:
             walk(f.type, f"{spec.schema.SCHEMA}.{f.name}")
+
+
+def test_camera_image_limits():
+    """Images have their own payload limit (far above the 64 KiB of control messages), and bad bytes are dropped."""
+    big = m.CameraImage(frame_index=0, device_ns=0, width=1280, height=720, encoding="png16",
+                        data=b"\x89PNG\r\n\x1a\n" + bytes(2_000_000))
+    assert decode(m.CameraImage, big.encode()).data == big.data
+    too_big = big.to_dict()
+    too_big["data"] = b"\x89PNG\r\n\x1a\n" + bytes(m.MAX_IMAGE_BYTES)
+    with pytest.raises(MessageError) as err:
+        decode(m.CameraImage, msgpack.packb(too_big, use_bin_type=True))
+    assert err.value.reason in ("length", "too_large")
+    wrong = big.to_dict()
+    wrong["encoding"] = "jpeg"
+    with pytest.raises(MessageError) as err:
+        decode(m.CameraImage, msgpack.packb(wrong, use_bin_type=True))
+    assert err.value.reason == "bad_image"
+    as_str = big.to_dict()
+    as_str["data"] = "not bytes"
+    with pytest.raises(MessageError) as err:
+        decode(m.CameraImage, msgpack.packb(as_str, use_bin_type=True))
+    assert err.value.reason == "type"
