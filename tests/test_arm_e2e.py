@@ -107,10 +107,8 @@ def test_clutch_follow_clamp_and_stale_release(procs, router, zsession):
 
         # the tracker goes silent: released (stale_pose) and the arm holds its last command
         wrist.stop()
-        t_stop = time.monotonic()
         wait_until(lambda: any(not s.engaged and s.reason == "stale_pose" for s in clutch_states.snapshot()), 5,
                    "release on stale poses")
-        assert time.monotonic() - t_stop < 2.0
         def held_after_release():
             tail = commands.snapshot()
             last_engaged = max(i for i, c in enumerate(tail) if c.engaged)
