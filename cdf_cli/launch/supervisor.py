@@ -193,17 +193,23 @@ class Supervisor:
                                    f"(last output: {self.last_error(child.spec.name)})")
 
     def _watchdog(self) -> None:
+        last = time.monotonic()
         while not self.stopping.wait(self.cfg.poll_s):
+            now = time.monotonic()
+            # The watchdog itself got no CPU for a while: the whole machine stalled, so a stale
+            # heartbeat now says nothing about one child. Judge hangs again from the next round.
+            starved = now - last > self.cfg.poll_s + self.cfg.hang_timeout_s / 2
+            last = now
             for child in list(self.children):
                 if child.starting or child.given_up:
                     continue
                 try:
-                    self._check(child)
+                    self._check(child, judge_hang=not starved)
                 except OSError as exc:    # a failed spawn (e.g. fd exhaustion) is reported, the watch goes on
                     self.event(child.spec.name, f"could not be restarted: {exc}")
                     child.restart_at = time.monotonic() + self.cfg.max_backoff_s
 
-    def _check(self, child: Child) -> None:
+    def _check(self, child: Child, judge_hang: bool = True) -> None:
         proc = child.proc
         if proc is None:
             if child.restart_at is not None and time.monotonic() >= child.restart_at:
@@ -217,7 +223,7 @@ class Supervisor:
             return
         code = proc.poll()
         if code is None:
-            reason = self._hung(child)
+            reason = self._hung(child) if judge_hang else ""
             if reason:
                 child.kill_reason = reason
                 child.hangs += 1
