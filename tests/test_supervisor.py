@@ -10,7 +10,6 @@ import socket
 import subprocess
 import sys
 import threading
-import time
 
 import pytest
 
@@ -20,6 +19,7 @@ from cdf_fabric.heartbeat import heartbeat_path, read_age_s
 from cdf_fabric.node import NodeIdentity
 
 from .conftest import endpoint, free_port
+from .helpers.wait import wait_until
 
 
 class Out(io.StringIO):
@@ -36,16 +36,6 @@ class Out(io.StringIO):
     def text(self) -> str:
         with self.lock:
             return self.getvalue()
-
-
-def wait_until(cond, timeout: float, what: str):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = cond()
-        if value:
-            return value
-        time.sleep(0.02)
-    raise AssertionError(f"{what} not reached within {timeout} s")
 
 
 @pytest.fixture
@@ -149,7 +139,7 @@ def test_demo_reports_a_crash_and_its_restart_while_running(tmp_path) -> None:
         assert "restarting in" in lines[crash]
         assert not any("summary" in ln for ln in lines[:crash])       # reported live, not only at the end
         demo.send_signal(signal.SIGTERM)
-        assert demo.wait(60) == 0
+        assert demo.wait(60) == 0, "".join(lines[-40:])
         reader.join(5)
         summary = json.loads((tmp_path / "s.json").read_text())
         assert summary["restarts"].get("tracker") == 1 and "tracker" not in summary["given_up"]
