@@ -46,6 +46,12 @@ class DemoConfig:
     summary_path: str | None = None
     zenoh: ZenohConfig = field(default_factory=lambda: ZenohConfig(mode="router"))
     live_period_s: float = 2.0
+    cameras: bool = True
+    camera_size: tuple[int, int] = (320, 240)
+
+
+# the paper's cameras: a RealSense D455 on the head, a D405 on each wrist (emulated here)
+DEMO_CAMERAS = ("head", "left_wrist", "right_wrist")
 
 
 def _client_endpoint(listen: str) -> str:
@@ -170,6 +176,12 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
                            heartbeat=hb("tracker")))
     specs.append(ChildSpec("haptics", cdf_argv("haptics", "--side", "both", *zc), ready="running",
                            heartbeat=hb("haptics")))
+    if cfg.cameras:
+        w, h = cfg.camera_size
+        for name in DEMO_CAMERAS:
+            specs.append(ChildSpec(f"camera-{name}", cdf_argv("camera", "--name", name, "--source", "emulated",
+                                                              "--width", str(w), "--height", str(h), *zc),
+                                   ready=f"-> camera/{name}/color", heartbeat=hb("camera", name)))
     if cfg.web:
         specs.append(ChildSpec("monitor", cdf_argv("monitor", "--web", "--port", str(cfg.web_port), *zc),
                                ready="cdf monitor", heartbeat=hb("monitor")))
@@ -177,9 +189,10 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
         specs.append(ChildSpec("monitor", cdf_argv("monitor", "--save", rrd, *zc), ready="cdf monitor",
                                heartbeat=hb("monitor")))
     if cfg.record:
+        cams: list[str] = []        # the recorder records the cameras once it has video features
         specs.append(ChildSpec("recorder", cdf_argv("record", "--out", cfg.record, "--hands", cfg.hands,
-                                                    "--task", "demo: reach, grasp, release", *zc), ready="ready",
-                               heartbeat=hb("recorder")))
+                                                    "--task", "demo: reach, grasp, release", *cams, *zc),
+                               ready="ready", heartbeat=hb("recorder")))
     return specs
 
 
