@@ -16,6 +16,12 @@ from typing import Any
 from .errors import ConfigError
 
 
+def show(key: object) -> str:
+    """A key or name fit for a one-line message (quoted when it holds control characters)."""
+    text = str(key)
+    return text if text.isprintable() and text.strip() == text and text else repr(text)
+
+
 def _got(value: object) -> str:
     text = repr(value)
     return f"{type(value).__name__} {text if len(text) <= 40 else text[:37] + '...'}"
@@ -77,7 +83,8 @@ def known_keys(data: dict[str, Any], allowed: Iterable[str], where: str) -> None
     """Refuse keys a reader would silently ignore (usually a typo)."""
     unknown = sorted(set(data) - set(allowed))
     if unknown:
-        raise ConfigError(f"{where}: unknown key(s) {', '.join(unknown)} (known: {', '.join(sorted(allowed))})")
+        raise ConfigError(f"{where}: unknown key(s) {', '.join(map(show, unknown))} "
+                          f"(known: {', '.join(sorted(allowed))})")
 
 
 def read_text(path: str | Path, what: str) -> str:

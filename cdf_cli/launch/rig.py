@@ -93,19 +93,20 @@ def parse_rig(data: dict, path: str) -> Rig:
     cc.known_keys(rig, ("name", "namespace"), f"{path}: [rig]")
     hosts: dict[str, dict] = {}
     for host, raw in cc.table(data.get("hosts", {}), f"{path}: [hosts]").items():
-        where = f"{path}: [hosts.{host}]"
+        where = f"{path}: [hosts.{cc.show(host)}]"
         h = cc.table(raw, where)
         cc.known_keys(h, ("connect", "listen"), where)
         hosts[host] = {k: cc.string_list(v, f"{where} {k}") for k, v in h.items()}
     nodes = []
     names = set()
     for i, raw in enumerate(cc.table_list(data.get("nodes", []), f"{path}: nodes")):
-        entry = _node_entry(raw, f"{path}: node {raw.get('name', i + 1)!r}" if isinstance(raw.get("name"), str)
+        entry = _node_entry(raw, f"{path}: node {cc.show(raw['name'])}" if isinstance(raw.get("name"), str)
                             else f"{path}: node #{i + 1}")
         if entry.host not in hosts:
-            raise ConfigError(f"{path}: node {entry.name} runs on unknown host {entry.host!r} (hosts: {sorted(hosts)})")
+            raise ConfigError(f"{path}: node {cc.show(entry.name)} runs on unknown host {entry.host!r} "
+                              f"(hosts: {sorted(hosts)})")
         if entry.name in names:
-            raise ConfigError(f"{path}: node name {entry.name} used twice")
+            raise ConfigError(f"{path}: node name {cc.show(entry.name)} used twice")
         names.add(entry.name)
         nodes.append(entry)
     name = cc.string(rig.get("name", Path(path).stem), f"{path}: [rig] name")
