@@ -56,7 +56,9 @@ class StreamSpec:
         return self.template.split("/")
 
     def key(self, side: str, device: str | None = None) -> str:
-        """The concrete key for one side, or camera name (and device, for status)."""
+        """The concrete key for one side, or camera name (and device, for status); a node-wide stream has one key."""
+        if "{side}" not in self.template and "{name}" not in self.template:
+            return self.template
         if "{name}" in self.template:
             return self.template.format(name=check_name(side))
         if "{device}" in self.template:
@@ -115,12 +117,15 @@ CAMERA_DEPTH = StreamSpec("camera/{name}/depth", m.CameraImage, "camera bridge (
                           "camera rate (30 Hz)", P.BACKGROUND, CC.DROP, False)
 CAMERA_INFO = StreamSpec("camera/{name}/info", m.CameraInfo, "camera bridge (queryable)", "recorder, tools",
                          "on query", P.BACKGROUND, CC.DROP, False)
+RECORDER_EVENT = StreamSpec("recorder/event", m.RecorderEvent, "recorder", "cdf record stop, monitor, operator",
+                            "event (one per stopped episode)", P.INTERACTIVE_HIGH, CC.BLOCK, False)
 NODE_STATUS = StreamSpec("{device}/{side}/status", m.NodeStatus, "every node", "doctor, monitor, launch",
                          "1 Hz", P.DATA_LOW, CC.DROP, False)
 
 STREAMS: tuple[StreamSpec, ...] = (
     GLOVE_RAW, GLOVE_JOINTS, GLOVE_SERVO, HAPTICS_COMMAND, HAPTICS_RELEASE,
-    HAND_COMMAND, HAND_STATE, HAND_CURRENT, TRACKER_POSE, CAMERA_COLOR, CAMERA_DEPTH, CAMERA_INFO, NODE_STATUS,
+    HAND_COMMAND, HAND_STATE, HAND_CURRENT, TRACKER_POSE, CAMERA_COLOR, CAMERA_DEPTH, CAMERA_INFO, RECORDER_EVENT,
+    NODE_STATUS,
 )
 
 # Liveliness tokens: every node declares LIVELINESS_PREFIX/<device>/<side>.
