@@ -189,7 +189,7 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
         specs.append(ChildSpec("monitor", cdf_argv("monitor", "--save", rrd, *zc), ready="cdf monitor",
                                heartbeat=hb("monitor")))
     if cfg.record:
-        cams: list[str] = []        # the recorder records the cameras once it has video features
+        cams = ["--cameras", ",".join(DEMO_CAMERAS)] if cfg.cameras else []
         specs.append(ChildSpec("recorder", cdf_argv("record", "--out", cfg.record, "--hands", cfg.hands,
                                                     "--task", "demo: reach, grasp, release", *cams, *zc),
                                ready="ready", heartbeat=hb("recorder")))
