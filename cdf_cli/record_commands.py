@@ -20,7 +20,9 @@ def _record(args: argparse.Namespace) -> int:
 
     joints = 16 if (args.hands == "ry-h1" and args.sixteen) else HAND_JOINT_COUNTS[args.hands][0]
     cfg = RecorderConfig(out=args.out, fps=args.fps, task=args.task or "teleoperation", duration_s=args.duration,
-                         hand=args.hands, hand_joints=joints, write_delay_s=args.inject_write_delay)
+                         hand=args.hands, hand_joints=joints, write_delay_s=args.inject_write_delay,
+                         cameras=tuple(n for n in (args.cameras or "").split(",") if n), video_codec=args.video_codec,
+                         camera_depth=args.camera_depth)
     return run_recorder(cfg, zenoh_config_from_args(args))
 
 
@@ -48,6 +50,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--timeout", type=float, default=10.0, metavar="S",
                    help="start|stop|status: how long to wait for the recorder's answer, and for a stop's write")
     p.add_argument("--no-wait", action="store_true", help="stop: do not wait for the episode's write to finish")
+    p.add_argument("--cameras", default=None, metavar="NAME[,NAME...]",
+                   help="record these cameras (camera/NAME/color) as video features observation.images.NAME")
+    p.add_argument("--video-codec", choices=("h264", "av1"), default="h264",
+                   help="episode video codec: h264 (libx264, fast; default) or av1 (SVT-AV1, smaller, slower)")
+    p.add_argument("--camera-depth", action="store_true",
+                   help="also keep camera/NAME/depth losslessly beside the episode (cdf_depth/, see docs/cameras.md)")
     p.add_argument("--inject-write-delay", type=float, default=0.0, metavar="S",
                    help="fault injection: every episode write takes S s longer (a slow disk)")
     add_zenoh_args(p)

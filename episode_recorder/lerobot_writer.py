@@ -29,6 +29,7 @@ from cdf_fabric.errors import ConfigError
 from .commit import commit, recover
 
 CODEBASE_VERSION = "v3.0"
+VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
 BOOKKEEPING = ("timestamp", "frame_index", "episode_index", "index", "task_index")
 
 
@@ -51,10 +52,12 @@ class Feature:
     name: str
     names: tuple[str, ...]
     dtype: str = "float32"
+    dims: tuple[int, ...] | None = None      # shape when it is not (len(names),): a video's (h, w, 3)
+    info: dict | None = None                 # a video's `info` block in info.json
 
     @property
-    def shape(self) -> tuple[int]:
-        return (len(self.names),)
+    def shape(self) -> tuple[int, ...]:
+        return self.dims if self.dims is not None else (len(self.names),)
 
 
 # dtype -> (arrow type of one value, huggingface "dtype", numpy type); a feature kind that is not a parquet
@@ -112,7 +115,8 @@ class LeRobotWriter:
         return [f for f in self.features if f.dtype in COLUMN_TYPES]
 
     def info_features(self) -> dict:
-        out = {f.name: {"dtype": f.dtype, "shape": list(f.shape), "names": list(f.names)} for f in self.features}
+        out = {f.name: {"dtype": f.dtype, "shape": list(f.shape), "names": list(f.names),
+                        **({"info": f.info} if f.info is not None else {})} for f in self.features}
         out["timestamp"] = {"dtype": "float32", "shape": [1], "names": None}
         for name in BOOKKEEPING[1:]:
             out[name] = {"dtype": "int64", "shape": [1], "names": None}
@@ -172,7 +176,7 @@ class LeRobotWriter:
         return int(current + 1.5 * frames * row + 2 * meta + 256 * 1024)
 
     def add_episode(self, columns: dict[str, np.ndarray], task: str, partial: bool = False,
-                    extra: dict | None = None) -> int:
+                    extra: dict | None = None, episode_meta: dict | None = None) -> int:
         """Append one episode (feature name -> frames x dims float array). Returns its index.
 
         All or nothing: when any file cannot be written (read-only, disk full), the
@@ -212,6 +216,7 @@ class LeRobotWriter:
             for k, v in _stats(book[name].reshape(-1, 1)).items():
                 row[f"stats/{name}/{k}"] = [int(x) for x in v] if name != "timestamp" and k in ("min", "max", "count") \
                     else v
+        row.update(episode_meta or {})           # video files and image stats (episode_recorder/cameras.py)
         row["meta/episodes/chunk_index"] = 0
         row["meta/episodes/file_index"] = 0
         episodes = [*self.episodes, row]
@@ -232,6 +237,12 @@ class LeRobotWriter:
         for name in [f.name for f in self.columns()] + list(BOOKKEEPING):
             stats[name] = aggregate([{k.rsplit("/", 1)[1]: v for k, v in e.items()
                                       if k.startswith(f"stats/{name}/")} for e in episodes])
+        for name in [f.name for f in self.features if f.dtype == "video"]:
+            per = [{k.rsplit("/", 1)[1]: np.ravel(v).tolist() for k, v in e.items() if k.startswith(f"stats/{name}/")}
+                   for e in episodes]
+            per = [p for p in per if p]
+            if per:   # per channel, as LeRobot keeps image stats: [3, 1, 1]
+                stats[name] = {k: v if k == "count" else [[[x]] for x in v] for k, v in aggregate(per).items()}
             if name in BOOKKEEPING[1:]:
                 for k in ("min", "max"):
                     stats[name][k] = [int(x) for x in stats[name][k]]
@@ -243,7 +254,8 @@ class LeRobotWriter:
                 "total_tasks": len(tasks), "chunks_size": 1000,
                 "data_files_size_in_mb": int(round(self.file_limit_bytes / (1024 * 1024))) or 1,
                 "video_files_size_in_mb": 200, "fps": self.fps, "splits": {"train": f"0:{len(episodes)}"},
-                "data_path": "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet", "video_path": None,
+                "data_path": "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet",
+                "video_path": VIDEO_PATH if any(f.dtype == "video" for f in self.features) else None,
                 "features": self.info_features()}
 
 

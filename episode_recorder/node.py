@@ -37,6 +37,7 @@ from cdf_fabric.pubsub import Latest
 from cdf_fabric.session import ZenohConfig
 from cdf_fabric.streams import RECORDER_EVENT, stream_for_key
 
+from .cameras import CAMERA_FEATURE, EpisodeCameras, camera_features
 from .control import CONTROL_KEY, EVENT_KEY, ControlWorker, event_message, parse_parameters
 from .layout import AGE_STREAMS, extract, features_of, layout
 from .lerobot_writer import LeRobotWriter
@@ -58,6 +59,9 @@ class RecorderConfig:
     hand: str = "ry-h2"
     hand_joints: int = 6
     interactive: bool = True
+    cameras: tuple[str, ...] = ()         # camera names recorded as video features (episode_recorder/cameras.py)
+    video_codec: str = "h264"
+    camera_depth: bool = False
     expected_episode_s: float = 60.0      # free space checked before an open-ended episode starts
     write_delay_s: float = 0.0            # fault injection: every episode write takes this long
 
@@ -100,7 +104,14 @@ class Recorder:
         self.period = 1.0 / cfg.fps
         self.slices = layout(cfg.hand, cfg.hand_joints)
         self.features = features_of(self.slices)
+        self.cameras = EpisodeCameras(node, list(cfg.cameras), cfg.fps, cfg.out, cfg.video_codec,
+                                      cfg.camera_depth) if cfg.cameras else None
+        if self.cameras is not None:
+            self.cameras.query_sizes(node)
+            self.features += camera_features(self.cameras)
         self.writer = LeRobotWriter(cfg.out, cfg.fps, self.features, robot_type=f"cdf-glove+{cfg.hand}")
+        if self.cameras is not None:
+            self.cameras.resume(self.writer.episodes)
         self.check_writable()
         self.latest = {key: Latest() for key in {s.key for s in self.slices} | set(AGE_STREAMS)}
         for key, cell in self.latest.items():
@@ -146,22 +157,28 @@ class Recorder:
                 return "error: already recording"
             now = time.monotonic()
             self.episode = Episode(task or self.cfg.task, now, time.time_ns(),
-                                   {f.name: [] for f in self.features},
+                                   {f.name: [] for f in self.writer.columns()},
                                    end=now + duration_s if duration_s is not None else None,
                                    next_space_check=now + SPACE_CHECK_S)
+            if self.cameras is not None:
+                self.cameras.begin(self.episode.start_ns)
         self.wake.set()
         return f"recording ({self.episode.task!r})"
 
     def stop(self, partial: bool = False, reason: str = "") -> str:
         with self.lock:
             ep, self.episode = self.episode, None
+        if ep is not None and ep.n == 0 and self.cameras is not None:
+            self.cameras.abort()
         if ep is None or ep.n == 0:
             return "error: not recording"
         columns = {name: np.asarray(rows) for name, rows in ep.frames.items()}
+        video_meta, camera_qa = self.cameras.end(ep.n) if self.cameras is not None else ({}, {})
         qa = {"slots": ep.n, "late_slots": ep.late, "max_lateness_s": round(ep.max_lateness_s, 4),
               "max_age_s": {k: round(v, 4) for k, v in ep.max_age_s.items()}}
-        extra = {"qa": qa, "start_ns": ep.start_ns, **({"end_reason": reason} if reason else {})}
-        index = self.saver.submit(Job(columns, ep.task, partial, extra))
+        extra = {"qa": qa, "start_ns": ep.start_ns, **({"end_reason": reason} if reason else {}),
+                 **({"cameras": camera_qa} if camera_qa else {})}
+        index = self.saver.submit(Job(columns, ep.task, partial, extra, episode_meta=video_meta))
         return (f"stopped episode {index}: {ep.n} frames, {ep.late} late slots{f' ({reason})' if reason else ''}; "
                 f"writing, completion on {EVENT_KEY}")
 
@@ -218,7 +235,7 @@ class Recorder:
         return next_slot
 
     def _sample(self, ep: Episode, now: float, lateness: float) -> None:
-        parts: dict[str, list[np.ndarray]] = {f.name: [] for f in self.features}
+        parts: dict[str, list[np.ndarray]] = {f.name: [] for f in self.writer.columns()}
         for s in self.slices:
             value = self.latest[s.key].get()
             width = len(s.names)
@@ -235,6 +252,8 @@ class Recorder:
         parts["observation.age"] = [np.asarray(ages)]
         parts["observation.sample_time"] = [np.asarray([now - ep.t0])]
         parts["observation.late"] = [np.asarray([1.0 if late else 0.0])]
+        if self.cameras is not None:
+            parts[CAMERA_FEATURE] = [self.cameras.sample(ep.n, time.time_ns())]
         for name, chunks in parts.items():
             ep.frames[name].append(np.concatenate(chunks))
 

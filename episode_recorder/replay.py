@@ -28,9 +28,10 @@ from cdf_fabric.joints import GLOVE_JOINTS
 from cdf_fabric.messages import GloveJoints, TrackerPose
 from cdf_fabric.node import Node, NodeIdentity
 from cdf_fabric.session import ZenohConfig, open_session
+from cdf_fabric.streams import CAMERA_COLOR, LIVELINESS_PREFIX, SIDES, TRACKER_POSE
 from cdf_fabric.streams import GLOVE_JOINTS as GLOVE_JOINTS_STREAM
-from cdf_fabric.streams import LIVELINESS_PREFIX, SIDES, TRACKER_POSE
 
+from . import video_replay
 from .layout import POSE_FIELDS
 from .lerobot_writer import EPISODES_FILE, data_file
 
@@ -99,7 +100,9 @@ def run_replay(root: str, episode: int, zenoh_cfg: ZenohConfig, speed: float = 1
     fresh = {key: (ages[:, i] >= 0) & (ages[:, i] < STALE_S) for key, i in age_of.items()}
     glove_sides = [s for s in SIDES if glove_idx[s] and fresh[f"glove/{s}/joints"].any()]
     pose_sides = [s for s in SIDES if pose_idx[s] and fresh[f"tracker/{s}/pose"].any()]
-    keys = [GLOVE_JOINTS_STREAM.key(s) for s in glove_sides] + [TRACKER_POSE.key(s) for s in pose_sides]
+    videos = video_replay.episode_videos(root, info, episode)
+    keys = [GLOVE_JOINTS_STREAM.key(s) for s in glove_sides] + [TRACKER_POSE.key(s) for s in pose_sides] + \
+        [CAMERA_COLOR.key(v.name) for v in videos]
     session = open_session(zenoh_cfg)           # before our own `replay/both` token exists
     try:
         others = live_producers(session, keys)
@@ -113,7 +116,9 @@ def run_replay(root: str, episode: int, zenoh_cfg: ZenohConfig, speed: float = 1
             print(f"cdf replay: --force: publishing beside a live producer ({line})", flush=True)
         glove_pub = {s: node.publisher(GLOVE_JOINTS_STREAM, s) for s in glove_sides}
         pose_pub = {s: node.publisher(TRACKER_POSE, s) for s in pose_sides}
-        print(f"cdf replay: episode {episode}, {len(timestamps)} frames at {info['fps']} fps", flush=True)
+        video_replay.start(node, videos)
+        print(f"cdf replay: episode {episode}, {len(timestamps)} frames at {info['fps']} fps"
+              f"{', cameras ' + ', '.join(v.name for v in videos) if videos else ''}", flush=True)
         t0 = time.monotonic()
         for frame, ts in enumerate(timestamps):
             delay = t0 + ts / speed - time.monotonic()
@@ -134,5 +139,7 @@ def run_replay(root: str, episode: int, zenoh_cfg: ZenohConfig, speed: float = 1
                     pub.put(TrackerPose(position=p[:3], quat=q, lin_vel=[0.0] * 3, ang_vel=[0.0] * 3,
                                         frame="replay", serial="replay", src_ns=now, replay=True,
                                         valid=valid is None or valid_idx[s] is None or valid[frame][valid_idx[s]] > 0.5))
+            video_replay.publish_row(videos, frame, now)
+        video_replay.close(videos)
         print("cdf replay: done", flush=True)
     return 0

@@ -38,6 +38,7 @@ class Job:
     task: str
     partial: bool
     extra: dict = field(default_factory=dict)
+    episode_meta: dict = field(default_factory=dict)     # video files and image stats of the episode
     attempts: int = 0
 
     @property
@@ -115,7 +116,8 @@ class Saver:
         try:
             if self.write_delay_s:
                 time.sleep(self.write_delay_s)      # the injected slow disk, on this worker only
-            index = self.writer.add_episode(job.columns, job.task, partial=job.partial, extra=job.extra)
+            index = self.writer.add_episode(job.columns, job.task, partial=job.partial, extra=job.extra,
+                                            episode_meta=job.episode_meta)
         except Exception as exc:  # noqa: BLE001 - any failure keeps the frames and is reported
             with self._cond:
                 self._busy = None
