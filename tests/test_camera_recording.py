@@ -61,12 +61,17 @@ def test_recorded_videos_align_with_rows_and_survive_an_unplug(procs, router, tm
         q = qa[cam]
         assert q["rows"] == rows and q["missing"] == 0
         assert repeats == q["repeated"], (cam, repeats, q)
-        assert jumps == q["lost"] + q["skipped"], (cam, jumps, q)
+        # every index jump in the video is a frame the QA reports lost or skipped (the QA also counts gaps
+        # that arrive after the episode's last row, so it may report more)
+        assert jumps <= q["lost"] + q["skipped"], (cam, jumps, q)
         capture = _column(table, "observation.cameras", names, f"{cam}.capture_t")
         assert np.all(np.diff(capture) >= 0)
     # every 3 s the wrist camera is gone for 1 s (a 5 s episode holds one such second at least): its rows
     # repeat its last frame, then it comes back
     assert qa["left_wrist"]["repeated"] >= 15 and qa["left_wrist"]["lost"] >= 15, qa["left_wrist"]
+    left = [read_stamp(img).index for _, img in read_video(out / info["video_path"].format(
+        video_key="observation.images.left_wrist", chunk_index=0, file_index=0))]
+    assert max(b - a for a, b in zip(left, left[1:], strict=False)) >= 15, "the unplug shows as a jump in the video"
     assert qa["head"]["repeated"] < qa["left_wrist"]["repeated"]
 
 
