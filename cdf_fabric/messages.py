@@ -103,7 +103,7 @@ def _check_hand_count(n: int, hand: str) -> None:
         raise MessageError("length", f"{hand} has {HAND_JOINT_COUNTS[hand]} joints, message has {n}")
 
 
-class HandCommand(Message, kw_only=True, tag=2):
+class HandCommand(Message, kw_only=True, tag=1):
     """Joint targets the hand bridge sent (the recorded action)."""
 
     SCHEMA: ClassVar[str] = "hand.command"
@@ -111,9 +111,6 @@ class HandCommand(Message, kw_only=True, tag=2):
     target: Annotated[Array(Angle, HAND_LENGTHS), wire("joint targets in the hand's joint order", "rad")]
     motor: Annotated[Array(Int(0, 4095), (0, 6, 15, 16)),
                      wire("motor position words sent (0..4095); empty for shadow-sim", "count")]
-    holding: Annotated[Bool, wire("true while the bridge holds (glove data stale): the target derives from no "
-                                  "glove sample and src_ns is the time the command was made, not a latency "
-                                  "source")] = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -186,22 +183,6 @@ class NodeStatus(Message, kw_only=True, tag=1):
     uptime_s: Annotated[Float(0.0, FLOAT_MAX), wire("time since the node started", "s")]
 
 
-RECORDER_EVENTS = ("saved", "failed", "spilled", "lost")
-
-
-class RecorderEvent(Message, kw_only=True, tag=1):
-    """What became of a stopped episode: written, failed (frames kept), spilled to a file, or lost."""
-
-    SCHEMA: ClassVar[str] = "recorder.event"
-    event: Annotated[Choice(*RECORDER_EVENTS), wire("saved, failed (frames kept, retried), spilled, lost")]
-    episode: Annotated[Int(-1), wire("index of the saved episode in the dataset (-1 if not saved)")]
-    frames: Annotated[Int(0), wire("frames of the episode")]
-    partial: Annotated[Bool, wire("the episode ended early (Ctrl-C, a full disk)")]
-    late_slots: Annotated[Int(0), wire("slots sampled more than one period late")]
-    reason: Annotated[Str, wire("why a write failed, or why the episode ended early ('' if neither)")]
-    path: Annotated[Str, wire("file holding the frames of a spilled episode ('' otherwise)")]
-
-
 # Cameras ---------------------------------------------------------------------------------
 IMAGE_ENCODINGS = ("jpeg", "png16")          # color: baseline JPEG 4:2:0; depth: 16-bit grayscale PNG
 MAX_IMAGE_BYTES = 4 * 1024 * 1024            # one encoded image (a 1280x720 depth PNG is about 1 MB)
@@ -247,3 +228,19 @@ class CameraInfo(Message, kw_only=True, tag=1):
     depth: Annotated[Bool, wire("true when camera/{name}/depth is published (aligned to color)")]
     depth_scale: Annotated[Float(0.0, 1.0), wire("metres per depth unit (0 without depth)", "m")]
     jpeg_quality: Annotated[Int(1, 100), wire("JPEG quality of camera/{name}/color")]
+
+
+RECORDER_EVENTS = ("saved", "failed", "spilled", "lost")
+
+
+class RecorderEvent(Message, kw_only=True, tag=1):
+    """What became of a stopped episode: written, failed (frames kept), spilled to a file, or lost."""
+
+    SCHEMA: ClassVar[str] = "recorder.event"
+    event: Annotated[Choice(*RECORDER_EVENTS), wire("saved, failed (frames kept, retried), spilled, lost")]
+    episode: Annotated[Int(-1), wire("index of the saved episode in the dataset (-1 if not saved)")]
+    frames: Annotated[Int(0), wire("frames of the episode")]
+    partial: Annotated[Bool, wire("the episode ended early (Ctrl-C, a full disk)")]
+    late_slots: Annotated[Int(0), wire("slots sampled more than one period late")]
+    reason: Annotated[Str, wire("why a write failed, or why the episode ended early ('' if neither)")]
+    path: Annotated[Str, wire("file holding the frames of a spilled episode ('' otherwise)")]
