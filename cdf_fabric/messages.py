@@ -103,7 +103,7 @@ def _check_hand_count(n: int, hand: str) -> None:
         raise MessageError("length", f"{hand} has {HAND_JOINT_COUNTS[hand]} joints, message has {n}")
 
 
-class HandCommand(Message, kw_only=True, tag=1):
+class HandCommand(Message, kw_only=True, tag=2):
     """Joint targets the hand bridge sent (the recorded action)."""
 
     SCHEMA: ClassVar[str] = "hand.command"
@@ -111,6 +111,9 @@ class HandCommand(Message, kw_only=True, tag=1):
     target: Annotated[Array(Angle, HAND_LENGTHS), wire("joint targets in the hand's joint order", "rad")]
     motor: Annotated[Array(Int(0, 4095), (0, 6, 15, 16)),
                      wire("motor position words sent (0..4095); empty for shadow-sim", "count")]
+    holding: Annotated[Bool, wire("true while the bridge holds (glove data stale): the target derives from no "
+                                  "glove sample and src_ns is the time the command was made, not a latency "
+                                  "source")] = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
