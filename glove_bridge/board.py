@@ -147,14 +147,15 @@ class GloveBoard:
         request = read_request(address, words, self.cfg.slave)
         return self.transact(request, read_reply_length(words), lambda r: parse_read_reply(r, words, self.cfg.slave))
 
-    def transact(self, request: bytes, reply_len: int, check: Callable[[bytes], T]) -> T:
+    def transact(self, request: bytes, reply_len: int, check: Callable[[bytes], T], retries: int | None = None) -> T:
         """Send a request, read exactly reply_len bytes, validate with `check`; retry on failure.
 
+        `retries` overrides the configured retry count for this transaction.
         `check` raises ValueError for a wrong reply (counted as a CRC or frame
         error).  After the last retry raises DeviceTimeout, ReplyError or DeviceError.
         """
         last: DeviceError | None = None
-        for attempt in range(self.cfg.retries + 1):
+        for attempt in range((self.cfg.retries if retries is None else retries) + 1):
             if attempt:
                 self.counters["retries"] += 1
             try:
@@ -176,7 +177,7 @@ class GloveBoard:
         assert last is not None
         raise last
 
-    def _write_multiple(self, address: int, values: list[int]) -> None:
+    def _write_multiple(self, address: int, values: list[int], retries: int | None = None) -> None:
         required = WRITE_MULTIPLE_COUNTS.get(address)
         if required is not None and len(values) != required:
             raise ValueError(f"register 0x{address:04X} takes exactly {required} values, got {len(values)}")
@@ -187,7 +188,7 @@ class GloveBoard:
             if reply != expected:
                 raise ValueError("bad CRC" if reply[:6] == expected[:6] else f"unexpected echo {reply.hex(' ')}")
 
-        self.transact(request, len(expected), check)
+        self.transact(request, len(expected), check, retries)
 
     def _write_single(self, address: int, value: int) -> None:
         request = write_single_request(address, value, self.cfg.slave)
@@ -208,9 +209,9 @@ class GloveBoard:
         words = self._read(Reg.SERVO_RAW)
         return words[0:10:2], words[1:10:2], words[10]
 
-    def write_servo_targets(self, raw_ticks: list[int]) -> None:
-        """Raw servo targets (no zero offset); turns torque on in position mode (0x0002)."""
-        self._write_multiple(Reg.SERVO_TARGETS, [max(0, min(0xFFFF, int(t))) for t in raw_ticks])
+    def write_servo_targets(self, raw_ticks: list[int], retries: int | None = None) -> None:
+        """Raw servo targets (no zero offset); turns torque on for ALL five servos, position mode (0x0002)."""
+        self._write_multiple(Reg.SERVO_TARGETS, [max(0, min(0xFFFF, int(t))) for t in raw_ticks], retries)
 
     def write_torque(self, pwm: list[int]) -> None:
         """PWM torque per servo, 0 = torque off (0x0045, even registers of 10)."""

@@ -26,7 +26,9 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
@@ -137,13 +139,24 @@ def finger_chain(joints: np.ndarray, finger: str) -> tuple[float, float, float]:
     return float(joints[j[f"{finger}_mcp"]]), float(joints[j[f"{finger}_pip"]]), float(joints[j[f"{finger}_dip"]])
 
 
-class CableFollower:
-    """Servo targets that keep each force-feedback cable at `sigma` of slack."""
+class FingerFit(Protocol):
+    scale: float
+    offset_ticks: float
 
-    def __init__(self, cfg: CableConfig = CableConfig()):
+
+class CableFollower:
+    """Servo targets that keep each force-feedback cable at `sigma` of slack.
+
+    `fit` (from `cdf calibrate cable`) maps the model onto the real glove per
+    finger: ticks = scale x model ticks + offset_ticks.
+    """
+
+    def __init__(self, cfg: CableConfig = CableConfig(), fit: Mapping[str, FingerFit] | None = None):
         self.cfg = cfg
         # Length in the calibrated flat pose without slack: the servo zero.
         self._flat = {f: cable_length((0.0, 0.0, 0.0), cfg.geometry[f], 0.0) for f in FINGERS}
+        self._scale = np.array([fit[f].scale if fit else 1.0 for f in FINGERS])
+        self._offset = np.array([fit[f].offset_ticks if fit else 0.0 for f in FINGERS])
 
     def servo_angles(self, joints: np.ndarray) -> np.ndarray:
         """Eq. 4: servo angle (rad) relative to the servo zero, per finger."""
@@ -154,5 +167,6 @@ class CableFollower:
         return out
 
     def servo_ticks(self, joints: np.ndarray) -> np.ndarray:
-        """Servo targets in ticks relative to the servo zero (4096 ticks per turn)."""
-        return np.rint(self.servo_angles(joints) * SERVO_TICKS_PER_TURN / (2 * math.pi)).astype(np.int64)
+        """Servo targets in ticks relative to the servo zero (4096 ticks per turn), fit applied."""
+        model = self.servo_angles(joints) * SERVO_TICKS_PER_TURN / (2 * math.pi)
+        return np.rint(self._scale * model + self._offset).astype(np.int64)

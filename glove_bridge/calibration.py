@@ -8,6 +8,11 @@ Joints that barely moved in their pose keep scale 1.  PIP is not sensed and
 is recomputed from the calibrated DIP by the coupling (eq. 2).  The file's
 `hash` is the SHA-256 of its canonical content; it travels in every
 `glove/{side}/joints` message and in the bridge's status.
+
+Version 2 adds an optional `cable` section (`cdf calibrate cable`): per
+finger the scale and offset of the cable model, fitted from passive servo
+readings, with the fit's residual.  A file without it is still written and
+read as version 1.
 """
 
 from __future__ import annotations
@@ -27,7 +32,8 @@ from cdf_fabric.joints import FINGERS, GLOVE_COUPLED_JOINTS, GLOVE_JOINT_INDEX, 
 from .kinematics import DEG, KinematicsConfig, pip_from_dip
 
 FORMAT = "cdf-glove-calibration"
-VERSION = 1
+VERSION = 2                      # written when the file holds a cable fit
+READS_VERSIONS = (1, 2)
 MIN_MOTION = 3.0 * DEG           # a joint must move this much in its pose to fit a scale
 RANGE_MARGIN = 15.0 * DEG
 
@@ -52,17 +58,34 @@ class JointCalibration:
 
 
 @dataclass
+class CableCalibration:
+    """One finger's cable fit: passive servo ticks = scale x model ticks + offset_ticks.
+
+    residual_ticks is the RMS error of the fit, samples the points behind it.
+    """
+
+    scale: float = 1.0
+    offset_ticks: float = 0.0
+    residual_ticks: float = 0.0
+    samples: int = 0
+
+
+@dataclass
 class GloveCalibration:
-    """Calibration of one glove; `hash` identifies its content."""
+    """Calibration of one glove; `hash` identifies its content; `cable` is None until fitted."""
 
     side: str
     joints: dict[str, JointCalibration] = field(default_factory=lambda: {n: JointCalibration() for n in GLOVE_JOINTS})
     created: str = ""
     notes: str = ""
+    cable: dict[str, CableCalibration] | None = None
 
     def content(self) -> dict:
-        return {"format": FORMAT, "version": VERSION, "side": self.side,
-                "joints": {n: asdict(self.joints[n]) for n in GLOVE_JOINTS}}
+        out = {"format": FORMAT, "version": 1 if self.cable is None else VERSION, "side": self.side,
+               "joints": {n: asdict(self.joints[n]) for n in GLOVE_JOINTS}}
+        if self.cable is not None:
+            out["cable"] = {f: asdict(self.cable[f]) for f in FINGERS}
+        return out
 
     @property
     def hash(self) -> str:
@@ -106,17 +129,24 @@ def load_calibration(path: str | Path) -> GloveCalibration:
         raise ConfigError(f"cannot read glove calibration {path}: {exc}") from exc
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise ConfigError(f"{path} is not a glove calibration file (format != {FORMAT!r})")
-    if data.get("version") != VERSION:
-        raise ConfigError(f"{path}: calibration version {data.get('version')!r}, this build reads {VERSION}")
+    if data.get("version") not in READS_VERSIONS:
+        raise ConfigError(f"{path}: calibration version {data.get('version')!r}, this build reads {READS_VERSIONS}")
     try:
         joints = {n: JointCalibration(**{k: float(v) for k, v in data["joints"][n].items()}) for n in GLOVE_JOINTS}
+        cable = None
+        if data["version"] >= 2:
+            cable = {f: CableCalibration(**{k: float(v) for k, v in data["cable"][f].items()}) for f in FINGERS}
     except (KeyError, TypeError) as exc:
-        raise ConfigError(f"{path}: joint table incomplete or malformed ({exc})") from exc
+        raise ConfigError(f"{path}: joint or cable table incomplete or malformed ({exc})") from exc
     for name, c in joints.items():
         if not all(math.isfinite(x) for x in (c.scale, c.offset, c.lo, c.hi)) or c.lo >= c.hi:
             raise ConfigError(f"{path}: joint {name} has invalid values {c}")
+    for name, cc in (cable or {}).items():
+        if not all(math.isfinite(x) for x in asdict(cc).values()) or cc.scale <= 0:
+            raise ConfigError(f"{path}: cable fit of {name} has invalid values {cc}")
+        cc.samples = int(cc.samples)
     cal = GloveCalibration(side=str(data.get("side", "")), joints=joints, created=str(data.get("created", "")),
-                           notes=str(data.get("notes", "")))
+                           notes=str(data.get("notes", "")), cable=cable)
     if data.get("hash") != cal.hash:
         raise ConfigError(f"{path}: content hash {data.get('hash')!r} does not match {cal.hash!r} "
                           "(file edited by hand or corrupted); recalibrate")

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from cdf_fabric.caps import CAPS, FF_FOLLOW, FF_LOCK, FF_OFF, LRA_OFF_WORD
 from cdf_fabric.errors import ConfigError, DeviceError
 from cdf_fabric.messages import GloveJoints, GloveRaw, GloveServo, HapticsCommand
 from cdf_fabric.node import Node, NodeIdentity, config_hash
@@ -31,11 +32,10 @@ from .board import BoardConfig, GloveBoard
 from .cable import CableConfig, CableFollower
 from .calibration import GloveCalibration, load_calibration
 from .kinematics import KinematicsConfig, counts_to_joints, words_to_counts
-from .registers import LRA_OFF, SERVO_TICKS_PER_TURN, SERVO_WORDS, WORD_OFFSET
+from .registers import SERVO_TICKS_PER_TURN, SERVO_WORDS, WORD_OFFSET
 
 log = logging.getLogger(__name__)
 TICK_RAD = 2 * np.pi / SERVO_TICKS_PER_TURN
-FF_OFF, FF_FOLLOW, FF_LOCK = 0, 1, 2
 
 
 @dataclass
@@ -45,7 +45,8 @@ class GloveBridgeConfig:
     rate_hz: cycle rate cap (the bus allows ~300-400 full cycles/s at 500 kbaud).
     haptics_timeout_s: a haptics command older than this releases (safe state).
     degraded_after: consecutive failed cycles before health = degraded.
-    torque_pwm: PWM torque limit written for servos that are driven.
+    torque_pwm: PWM torque limit written for servos that are driven (at most the core cap).
+    uncalibrated_follow_pwm: PWM in follow mode while the calibration has no cable fit.
     tension_ticks_per_n: extra cable retraction per newton of requested tension in lock mode.
     refresh_s: re-send LRA and torque words at least this often (a board reset loses them).
     open_wait_s: how long to wait for the port at start-up.
@@ -57,12 +58,19 @@ class GloveBridgeConfig:
     rate_hz: float = 250.0
     haptics_timeout_s: float = 0.2
     degraded_after: int = 5
-    torque_pwm: int = 600
+    torque_pwm: int = CAPS.pwm
+    uncalibrated_follow_pwm: int = 150
     tension_ticks_per_n: float = 40.0
     refresh_s: float = 1.0
     open_wait_s: float = 5.0
     kinematics: KinematicsConfig = field(default_factory=KinematicsConfig)
     cable: CableConfig = field(default_factory=CableConfig)
+
+
+    def __post_init__(self) -> None:
+        for name in ("torque_pwm", "uncalibrated_follow_pwm"):
+            if not 0 < getattr(self, name) <= CAPS.pwm:
+                raise ConfigError(f"{name} must be in 1..{CAPS.pwm} (cdf_fabric.caps), got {getattr(self, name)}")
 
 
 @dataclass
@@ -71,6 +79,7 @@ class Outputs:
 
     lra: list[int] | None = None
     torque: list[int] | None = None
+    targets: list[int | None] | None = None   # driven fingers' raw targets of the last 0x0002
     written_at: float = 0.0
 
 
@@ -87,7 +96,8 @@ class GloveBridge:
             raise ConfigError(f"{cfg.calibration_file} calibrates the {self.calibration.side} glove, "
                               f"not the {cfg.side} one")
         self.calib_hash = self.calibration.hash if cfg.calibration_file else ""
-        self.follower = CableFollower(cfg.cable)
+        self.cable_calibrated = self.calibration.cable is not None
+        self.follower = CableFollower(cfg.cable, self.calibration.cable)
         self.haptics = Latest()
         self.pub_raw = node.publisher(GLOVE_RAW)
         self.pub_joints = node.publisher(GLOVE_JOINTS)
@@ -138,7 +148,7 @@ class GloveBridge:
         targets, torque, lra = self._outputs(follow_ticks, counts)
         software_s, software_cpu_s = time.perf_counter() - t0, time.thread_time() - c0
         try:
-            self._write(targets, torque, lra)
+            self._write(targets, torque, lra, self.servo_zero_raw + counts[list(SERVO_WORDS)])
         except DeviceError as exc:
             self._cycle_failed(exc)
             return
@@ -171,14 +181,18 @@ class GloveBridge:
             self.out = Outputs()
 
     def _outputs(self, follow_ticks: np.ndarray, counts: np.ndarray):
-        """Servo targets (raw, None = not driven), torque words and LRA words for this cycle."""
+        """Servo targets (raw, None = not driven), torque words and LRA words for this cycle.
+
+        Whatever the command asks, tension, PWM and LRA bytes are clamped to
+        the core caps (cdf_fabric.caps) here; each clamp is counted.
+        """
         stamped = self.haptics.get(self.cfg.haptics_timeout_s)
         cmd: HapticsCommand | None = stamped.msg if stamped is not None else None  # type: ignore[assignment]
         if cmd is None or cmd.released or self.node.health == "degraded":
             if cmd is None and any(m != FF_OFF for m in self.modes):
                 self.node.counters["stale_command_releases"] += 1
             self.modes = [FF_OFF] * 5
-            return [None] * 5, [0] * 5, [LRA_OFF] * 6
+            return [None] * 5, [0] * 5, [LRA_OFF_WORD] * 6
         assert self.servo_zero_raw is not None
         targets: list[int | None] = []
         torque: list[int] = []
@@ -191,31 +205,60 @@ class GloveBridge:
                 targets.append(None)
                 torque.append(0)
                 continue
-            rel = follow_ticks[i] if mode == FF_FOLLOW else \
-                self.lock_ticks[i] - self.cfg.tension_ticks_per_n * cmd.ff_tension[i]
+            if mode == FF_FOLLOW:
+                rel = follow_ticks[i]
+                pwm = self.cfg.torque_pwm if self.cable_calibrated else self.cfg.uncalibrated_follow_pwm
+            else:
+                tension = CAPS.tension(cmd.ff_tension[i])
+                if tension != cmd.ff_tension[i]:
+                    self.node.counters["capped_tension"] += 1
+                rel = self.lock_ticks[i] - self.cfg.tension_ticks_per_n * tension
+                pwm = self.cfg.torque_pwm
             targets.append(int(self.servo_zero_raw[i] + rel))
-            torque.append(self.cfg.torque_pwm)
-        lra = [((m & 0xFF) << 8) | (g & 0xFF) for m, g in zip(cmd.lra_mode, cmd.lra_gain, strict=True)]
+            torque.append(CAPS.pwm_word(pwm))
+        lra = [CAPS.lra_word(m, g) for m, g in zip(cmd.lra_mode, cmd.lra_gain, strict=True)]
+        asked = [((m & 0xFF) << 8) | (g & 0xFF) for m, g in zip(cmd.lra_mode, cmd.lra_gain, strict=True)]
+        if lra != asked:
+            self.node.counters["capped_lra"] += 1
         return targets, torque, lra
 
-    def _write(self, targets: list[int | None], torque: list[int], lra: list[int]) -> None:
+    def _write(self, targets: list[int | None], torque: list[int], lra: list[int], held: np.ndarray) -> None:
+        """Write what changed.  `held`: raw ticks where each servo is now (its last read position).
+
+        0x0002 turns every servo on, so it is written only when a driven
+        finger needs a new target (or on refresh), undriven fingers get their
+        own position as target, and the torque words follow at once.
+        """
         now = time.monotonic()
         refresh = now - self.out.written_at > self.cfg.refresh_s
         driven = [t is not None for t in targets]
-        if any(driven):
-            assert self.servo_zero_raw is not None
-            # 0x0002 turns every servo on: undriven ones get their zero and are switched off below.
-            self.board.write_servo_targets([t if t is not None else int(z)
-                                            for t, z in zip(targets, self.servo_zero_raw, strict=True)])
-        if refresh or torque != self.out.torque or (any(driven) and not all(driven)):
+        mixed = any(driven) and not all(driven)
+        last = self.out.targets or [None] * 5
+        if any(driven) and (refresh or any(t is not None and t != w for t, w in zip(targets, last, strict=True))):
+            self.out.targets = None
+            try:
+                # a lost echo is not retried: the torque words must follow without delay
+                self.board.write_servo_targets([t if t is not None else int(h)
+                                                for t, h in zip(targets, held, strict=True)],
+                                               retries=0 if mixed else None)
+                self.out.targets = list(targets)
+            finally:
+                if mixed or torque != self.out.torque or refresh:
+                    self.out.torque = None
+                    self.board.write_torque(torque)
+                    self.out.torque = list(torque)
+        elif refresh or torque != self.out.torque:
+            self.out.torque = None
             self.board.write_torque(torque)
             self.out.torque = list(torque)
+        if self.out.targets is not None:
+            self.out.targets = [w if d else None for w, d in zip(self.out.targets, driven, strict=True)]
         if refresh or lra != self.out.lra:
             self.board.write_lra_words(lra)
             self.out.lra = list(lra)
         if refresh:
             self.out.written_at = now
-        self.safe = not any(driven) and all(w == LRA_OFF for w in lra)
+        self.safe = not any(driven) and all(w == LRA_OFF_WORD for w in lra)
 
     def shutdown(self) -> None:
         """Leave the glove safe: LRAs off, torque off."""
@@ -240,14 +283,21 @@ def open_board(cfg: BoardConfig, wait_s: float) -> GloveBoard:
 def run_glove_bridge(cfg: GloveBridgeConfig, zenoh_cfg: ZenohConfig) -> int:
     """Run the glove bridge until SIGINT/SIGTERM; the glove is left safe on exit."""
     board = open_board(cfg.board, cfg.open_wait_s)
+    if not board.safe_state():     # first writes at every start: whatever a previous run left on
+        log.warning("glove %s: torque off / LRAs off at start not acknowledged; the loop retries", cfg.side)
     digest = config_hash({"side": cfg.side, "board": cfg.board.__dict__, "rate": cfg.rate_hz})
     try:
         with Node(NodeIdentity("glove", cfg.side), zenoh_cfg, config_digest=digest) as node:
             bridge = GloveBridge(cfg, node, board)
             if bridge.calib_hash:
                 node.config_digest = bridge.calib_hash
+            cable = ("cable calibrated" if bridge.cable_calibrated else
+                     f"cable NOT calibrated: follow at low torque, PWM {cfg.uncalibrated_follow_pwm} of "
+                     f"{cfg.torque_pwm}; run `cdf calibrate cable`")
             print(f"cdf glove {cfg.side}: running on {cfg.board.port} "
-                  f"(calibration {bridge.calib_hash or 'none'})", flush=True)
+                  f"(calibration {bridge.calib_hash or 'none'}; {cable})", flush=True)
+            if not bridge.cable_calibrated:
+                log.warning("glove %s: %s", cfg.side, cable)
             try:
                 node.run_loop(cfg.rate_hz, bridge.step)
             finally:

@@ -10,12 +10,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import IntEnum
 
+from cdf_fabric.caps import LRA_OFF_WORD
+
 SLAVE_ADDRESS = 0x01
 DEFAULT_BAUD = 500_000
 WORD_OFFSET = 500          # every position word is reported as value - zero + 500
 SERVO_TICKS_PER_TURN = 4096
 ADC_COUNTS_PER_TURN = 4096  # 12-bit potentiometer ADC over a full turn (0.0879 deg / count)
-LRA_OFF = 0xFFFF            # (mode 0xFF, gain 0xFF)
+LRA_OFF = LRA_OFF_WORD      # (mode 0xFF, gain 0xFF) as one register word; defined by the core
 
 
 class Fn(IntEnum):

@@ -17,10 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cdf_fabric.caps import CAPS, FF_FOLLOW, FF_LOCK, FF_OFF, LRA_OFF, LRA_OFF_BYTE
 from cdf_fabric.messages import HapticsCommand
 
-LRA_OFF = (0xFF, 0xFF)
-FF_OFF, FF_FOLLOW, FF_LOCK = 0, 1, 2
+__all__ = ["FF_FOLLOW", "FF_LOCK", "FF_OFF", "LRA_OFF", "LevelTracker", "PolicyConfig", "command_for",
+           "released_command"]
 
 
 @dataclass(frozen=True)
@@ -31,13 +32,21 @@ class PolicyConfig:
     waveform2: tuple[int, int] = (0x01, 0x7F)
     force_lra: tuple[int, int] = LRA_OFF         # LRA during cable force feedback (Table I: none)
     tension_gain: float = 1.0                    # N of cable tension per N above the force threshold
-    tension_cap_n: float = 3.0
+    tension_cap_n: float = CAPS.tension_n        # may be lowered, never raised past the core cap
     min_waveform_s: float = 0.06                 # a waveform, once started, plays at least this long
 
     def __post_init__(self) -> None:
         t = self.thresholds_n
         if not (0 < t[0] < t[1] < t[2]) or not 0 <= self.hysteresis < 1:
             raise ValueError(f"thresholds must increase and hysteresis be in [0, 1): {t}, {self.hysteresis}")
+        if not 0.0 <= self.tension_cap_n <= CAPS.tension_n:
+            raise ValueError(f"tension_cap_n must be in [0, {CAPS.tension_n}] N (cdf_fabric.caps), "
+                             f"got {self.tension_cap_n}")
+        for name in ("waveform1", "waveform2", "force_lra"):
+            pair = getattr(self, name)
+            if pair != LRA_OFF and CAPS.lra_pair(*pair) != tuple(pair):
+                raise ValueError(f"{name} {pair} is outside the LRA caps (modes {sorted(CAPS.lra_modes)}, "
+                                 f"gain <= 0x{CAPS.lra_gain:02X})")
 
 
 class LevelTracker:
@@ -104,6 +113,6 @@ def command_for(levels: np.ndarray, force: np.ndarray, cfg: PolicyConfig,
 
 def released_command(reason: str, force: np.ndarray) -> HapticsCommand:
     """Safe state: every LRA off, every servo off (torque off, cables relaxed)."""
-    return HapticsCommand(level=[0] * 5, lra_mode=[0xFF] * 6, lra_gain=[0xFF] * 6, ff_mode=[FF_OFF] * 5,
+    return HapticsCommand(level=[0] * 5, lra_mode=[LRA_OFF_BYTE] * 6, lra_gain=[LRA_OFF_BYTE] * 6, ff_mode=[FF_OFF] * 5,
                           ff_tension=[0.0] * 5, force=[float(min(100.0, max(0.0, f))) for f in force],
                           released=True, reason=reason)
