@@ -19,7 +19,7 @@ def _emulate_glove(args: argparse.Namespace) -> int:
                         reconnect_after_s=args.reconnect_after, seed=args.seed),
         hand=OperatorHandConfig(static_pose=args.pose, noise_counts=args.noise, seed=args.seed,
                                 drift_counts_per_min=args.drift),
-        firmware=FirmwareConfig(zero_error_counts=args.zero_error, seed=args.seed),
+        firmware=FirmwareConfig(zero_error_counts=args.zero_error, seed=args.seed, cable_r_s_mm=args.cable_radius_mm),
         pose_sequence=tuple(p for p in (args.pose_sequence or "").split(",") if p),
         trace_writes=args.trace_writes,
     )
@@ -45,6 +45,8 @@ def register_emulators(emulate_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--reconnect-after", type=float, default=None, metavar="S",
                    help="with --disconnect-after: plug back in S seconds later")
     p.add_argument("--seed", type=int, default=1, help="random seed of noise and faults")
+    p.add_argument("--cable-radius-mm", type=float, default=10.0, metavar="MM",
+                   help="true servo flange radius of the emulated glove (the bridge's model assumes 10)")
     p.add_argument("--trace-writes", action="store_true", help="print every write the board receives as JSON")
     p.set_defaults(func=_emulate_glove)
 
@@ -65,7 +67,8 @@ def _add_board_args(p: argparse.ArgumentParser) -> None:
 
 
 def _glove(args: argparse.Namespace) -> int:
-    from glove_bridge.node import GloveBridgeConfig, run_glove_bridge
+    from glove_bridge.node import GloveBridgeConfig
+    from glove_bridge.run import run_glove_bridge
 
     cfg = GloveBridgeConfig(side=args.side, board=_board_config(args), calibration_file=args.calibration,
                             rate_hz=args.rate, haptics_timeout_s=args.haptics_timeout_ms / 1000.0,
@@ -97,10 +100,10 @@ def _calibrate_glove(args: argparse.Namespace) -> int:
     import sys
     import time
 
+    from glove_bridge.board import open_board
     from glove_bridge.calibrate_session import mean_pose, zero_board
     from glove_bridge.calibration import fit_calibration
     from glove_bridge.kinematics import KinematicsConfig
-    from glove_bridge.node import open_board
 
     kin = KinematicsConfig()
     board = open_board(_board_config(args), wait_s=2.0)
@@ -128,6 +131,56 @@ def _calibrate_glove(args: argparse.Namespace) -> int:
     return 0
 
 
+def _calibrate_cable(args: argparse.Namespace) -> int:
+    import sys
+    import time
+
+    import numpy as np
+
+    from glove_bridge.board import open_board
+    from glove_bridge.cable import CableConfig
+    from glove_bridge.cable_calibration import CableRecorder, fit_cable
+    from glove_bridge.calibration import GloveCalibration, load_calibration
+    from glove_bridge.kinematics import KinematicsConfig
+
+    cal = load_calibration(args.calibration) if args.calibration else GloveCalibration(side=args.side)
+    if cal.side not in ("", args.side):
+        print(f"{args.calibration} calibrates the {cal.side} glove, not the {args.side} one", file=sys.stderr)
+        return 2
+    board = open_board(_board_config(args), wait_s=2.0)
+    try:
+        if not any(board.safe_state() for _ in range(5)):
+            print("the board did not acknowledge torque off: check the link, then retry", file=sys.stderr)
+            return 1
+        print("Torque is off: the cables follow your fingers freely.", flush=True)
+        recorder = CableRecorder(board, cal, KinematicsConfig(), CableConfig())
+        recorder.start()
+        try:
+            for name, instruction in CALIBRATION_STEPS:
+                print(f"STEP {name}: {instruction} Move there slowly and hold still.", flush=True)
+                if args.yes:
+                    time.sleep(args.step_delay)
+                else:
+                    print("Press Enter when the pose is held.", flush=True)
+                    if sys.stdin.readline() == "":
+                        print("calibration aborted (no input)", file=sys.stderr)
+                        return 1
+                    time.sleep(args.hold)
+                print(f"  captured {name} ({len(recorder.measured)} steady samples so far)", flush=True)
+        finally:
+            recorder.stop()
+    finally:
+        board.close()
+    cal.cable = fit_cable(np.asarray(recorder.model_ticks), np.asarray(recorder.measured))
+    for finger, fit in cal.cable.items():
+        print(f"  {finger:6s} scale {fit.scale:.3f}  offset {fit.offset_ticks:+.0f} ticks  "
+              f"residual {fit.residual_ticks:.1f} ticks RMS  ({fit.samples} samples)", flush=True)
+    out = args.out or args.calibration or f"glove-{args.side}.calib.json"
+    digest = cal.save(out)
+    print(f"cable calibration saved to {out} (hash {digest})", flush=True)
+    return 0
+
+
 def register_calibration(calibrate_sub: argparse._SubParsersAction) -> None:
     p = calibrate_sub.add_parser("glove", help="guided glove calibration: flat (board zero), fist, spread")
     _add_board_args(p)
@@ -136,3 +189,15 @@ def register_calibration(calibrate_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--yes", action="store_true", help="no prompts: wait --step-delay seconds per step")
     p.add_argument("--step-delay", type=float, default=3.0, metavar="S", help="seconds per step with --yes")
     p.set_defaults(func=_calibrate_glove)
+
+    p = calibrate_sub.add_parser("cable", help="cable calibration: torque off, flat -> fist -> spread, fit the "
+                                               "cable model per finger (after `cdf calibrate glove`)")
+    _add_board_args(p)
+    p.add_argument("--calibration", default=None, metavar="FILE",
+                   help="glove calibration to extend (default: uncalibrated joints)")
+    p.add_argument("--out", default=None, metavar="FILE",
+                   help="output file (default: the --calibration file, else glove-SIDE.calib.json)")
+    p.add_argument("--hold", type=float, default=0.5, metavar="S", help="seconds recorded after each Enter")
+    p.add_argument("--yes", action="store_true", help="no prompts: wait --step-delay seconds per step")
+    p.add_argument("--step-delay", type=float, default=3.0, metavar="S", help="seconds per step with --yes")
+    p.set_defaults(func=_calibrate_cable)

@@ -244,12 +244,26 @@ class GloveBoard:
         self._write_single(Reg.BEEP, 1 if on else 0)
 
     def safe_state(self) -> bool:
-        """LRAs off and torque off; True if both writes were acknowledged."""
+        """Torque off, then LRAs off; True if both writes were acknowledged."""
         ok = True
-        for action in (self.lra_off, lambda: self.write_torque([0] * 5)):
+        for action in (lambda: self.write_torque([0] * 5), self.lra_off):
             try:
                 action()
             except DeviceError as exc:
                 log.warning("safe state write failed: %s", exc)
                 ok = False
         return ok
+
+
+def open_board(cfg: BoardConfig, wait_s: float) -> GloveBoard:
+    """Open the board port, waiting up to wait_s for it to appear."""
+    board = GloveBoard(cfg)
+    deadline = time.monotonic() + wait_s
+    while True:
+        try:
+            board.open()
+            return board
+        except DeviceError:
+            if time.monotonic() >= deadline:
+                raise
+            time.sleep(0.1)

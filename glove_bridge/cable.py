@@ -166,7 +166,10 @@ class CableFollower:
             out[i] = self.cfg.servo_sign[finger] * (length - self._flat[finger]) / self.cfg.r_s
         return out
 
+    def model_ticks(self, joints: np.ndarray) -> np.ndarray:
+        """The model's servo position (ticks, unrounded, no fit) per finger: what `cdf calibrate cable` fits."""
+        return self.servo_angles(joints) * (SERVO_TICKS_PER_TURN / (2 * math.pi))
+
     def servo_ticks(self, joints: np.ndarray) -> np.ndarray:
         """Servo targets in ticks relative to the servo zero (4096 ticks per turn), fit applied."""
-        model = self.servo_angles(joints) * SERVO_TICKS_PER_TURN / (2 * math.pi)
-        return np.rint(self._scale * model + self._offset).astype(np.int64)
+        return np.rint(self._scale * self.model_ticks(joints) + self._offset).astype(np.int64)

@@ -17,15 +17,15 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
 from cdf_fabric.caps import CAPS, FF_FOLLOW, FF_LOCK, FF_OFF, LRA_OFF_WORD
 from cdf_fabric.errors import ConfigError, DeviceError
 from cdf_fabric.messages import GloveJoints, GloveRaw, GloveServo, HapticsCommand
-from cdf_fabric.node import Node, NodeIdentity, config_hash
+from cdf_fabric.node import Node
 from cdf_fabric.pubsub import Latest
-from cdf_fabric.session import ZenohConfig
 from cdf_fabric.streams import GLOVE_JOINTS, GLOVE_RAW, GLOVE_SERVO, HAPTICS_COMMAND
 
 from .board import BoardConfig, GloveBoard
@@ -35,6 +35,14 @@ from .kinematics import KinematicsConfig, counts_to_joints, words_to_counts
 from .registers import SERVO_TICKS_PER_TURN, SERVO_WORDS, WORD_OFFSET
 
 log = logging.getLogger(__name__)
+
+
+class Guard(Protocol):
+    """What the bridge tells its guardian (guardian.GuardianHandle)."""
+
+    def arm(self) -> None: ...
+    def disarm(self) -> None: ...
+
 TICK_RAD = 2 * np.pi / SERVO_TICKS_PER_TURN
 
 
@@ -50,6 +58,7 @@ class GloveBridgeConfig:
     tension_ticks_per_n: extra cable retraction per newton of requested tension in lock mode.
     refresh_s: re-send LRA and torque words at least this often (a board reset loses them).
     open_wait_s: how long to wait for the port at start-up.
+    guardian_timeout_s: the guardian makes the glove safe when the loop's heartbeat is older than this.
     """
 
     side: str
@@ -63,6 +72,7 @@ class GloveBridgeConfig:
     tension_ticks_per_n: float = 40.0
     refresh_s: float = 1.0
     open_wait_s: float = 5.0
+    guardian_timeout_s: float = 0.1
     kinematics: KinematicsConfig = field(default_factory=KinematicsConfig)
     cable: CableConfig = field(default_factory=CableConfig)
 
@@ -108,6 +118,8 @@ class GloveBridge:
         self.modes = [FF_OFF] * 5
         self.out = Outputs()
         self.safe = True
+        self.guardian: Guard | None = None     # armed while anything is torqued or playing
+        self._armed = False
         self._sw_us: list[float] = []
         self._sw_cpu_us: list[float] = []
         node.extra_counters = lambda: {f"board_{k}": v for k, v in board.counters.items()}
@@ -177,6 +189,7 @@ class GloveBridge:
             self.node.publish_status()
         if self.node.health == "degraded" and not self.safe:
             self.safe = self.board.safe_state() or self.safe
+            self._arm(not self.safe)
             self.modes = [FF_OFF] * 5
             self.out = Outputs()
 
@@ -232,6 +245,9 @@ class GloveBridge:
         now = time.monotonic()
         refresh = now - self.out.written_at > self.cfg.refresh_s
         driven = [t is not None for t in targets]
+        hot = any(driven) or any(w != LRA_OFF_WORD for w in lra)
+        if hot:
+            self._arm(True)              # before anything is switched on
         mixed = any(driven) and not all(driven)
         last = self.out.targets or [None] * 5
         if any(driven) and (refresh or any(t is not None and t != w for t, w in zip(targets, last, strict=True))):
@@ -258,50 +274,21 @@ class GloveBridge:
             self.out.lra = list(lra)
         if refresh:
             self.out.written_at = now
-        self.safe = not any(driven) and all(w == LRA_OFF_WORD for w in lra)
+        self.safe = not hot
+        if self.safe:
+            self._arm(False)             # after the safe state was acknowledged
+
+    def _arm(self, on: bool) -> None:
+        if self.guardian is None or on == self._armed:
+            return
+        if on and self.node.heartbeat is not None:
+            self.node.heartbeat.beat(force=True)   # the guardian must not judge an old beat
+        (self.guardian.arm if on else self.guardian.disarm)()
+        self._armed = on
 
     def shutdown(self) -> None:
         """Leave the glove safe: LRAs off, torque off."""
         if self.board.connected:
             self.safe = self.board.safe_state()
-
-
-def open_board(cfg: BoardConfig, wait_s: float) -> GloveBoard:
-    """Open the board port, waiting up to wait_s for it to appear."""
-    board = GloveBoard(cfg)
-    deadline = time.monotonic() + wait_s
-    while True:
-        try:
-            board.open()
-            return board
-        except DeviceError:
-            if time.monotonic() >= deadline:
-                raise
-            time.sleep(0.1)
-
-
-def run_glove_bridge(cfg: GloveBridgeConfig, zenoh_cfg: ZenohConfig) -> int:
-    """Run the glove bridge until SIGINT/SIGTERM; the glove is left safe on exit."""
-    board = open_board(cfg.board, cfg.open_wait_s)
-    if not board.safe_state():     # first writes at every start: whatever a previous run left on
-        log.warning("glove %s: torque off / LRAs off at start not acknowledged; the loop retries", cfg.side)
-    digest = config_hash({"side": cfg.side, "board": cfg.board.__dict__, "rate": cfg.rate_hz})
-    try:
-        with Node(NodeIdentity("glove", cfg.side), zenoh_cfg, config_digest=digest) as node:
-            bridge = GloveBridge(cfg, node, board)
-            if bridge.calib_hash:
-                node.config_digest = bridge.calib_hash
-            cable = ("cable calibrated" if bridge.cable_calibrated else
-                     f"cable NOT calibrated: follow at low torque, PWM {cfg.uncalibrated_follow_pwm} of "
-                     f"{cfg.torque_pwm}; run `cdf calibrate cable`")
-            print(f"cdf glove {cfg.side}: running on {cfg.board.port} "
-                  f"(calibration {bridge.calib_hash or 'none'}; {cable})", flush=True)
-            if not bridge.cable_calibrated:
-                log.warning("glove %s: %s", cfg.side, cable)
-            try:
-                node.run_loop(cfg.rate_hz, bridge.step)
-            finally:
-                bridge.shutdown()
-    finally:
-        board.close()
-    return 0
+        if self.safe:
+            self._arm(False)

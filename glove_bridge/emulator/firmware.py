@@ -81,6 +81,7 @@ class FirmwareConfig:
     zero_samples: int = 16
     seed: int = 7
     servo_speed_ticks_s: float = 4000.0
+    cable_r_s_mm: float = 10.0      # true servo flange radius (what `cdf calibrate cable` must find)
 
 
 @dataclass
@@ -101,7 +102,7 @@ class BoardFirmware:
         self.hand = hand
         self.counters = FirmwareCounters()
         self._rng = np.random.default_rng(cfg.seed)
-        self._follower = CableFollower(CableConfig(sigma=0.0))  # a back-driven cable is taut
+        self._follower = CableFollower(CableConfig(sigma=0.0, r_s=cfg.cable_r_s_mm))  # a back-driven cable is taut
         self.servos = [ServoModel(position=cfg.servo_home, target=cfg.servo_home,
                                   speed_ticks_s=cfg.servo_speed_ticks_s) for _ in FINGERS]
         self.lra = [LRA_OFF] * 6

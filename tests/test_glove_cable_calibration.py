@@ -1,0 +1,75 @@
+"""`cdf calibrate cable` against the emulator (issue 12 item 2), then the bridge using the fit."""
+
+from __future__ import annotations
+
+import re
+import signal
+import subprocess
+
+import pytest
+
+from cdf_fabric.caps import CAPS, FF_FOLLOW
+from glove_bridge.calibration import load_calibration
+from glove_bridge.registers import Reg
+
+from .conftest import wait_for_line
+from .glove_fixtures import start_glove_emulator
+from .test_glove_bridge_e2e import LineLog
+from .test_glove_safety import Keepalive, command, wait_until
+
+TRUE_RADIUS_MM = 9.3     # the emulated glove's flange; the model assumes 10 mm: a 7.5 % scale error
+
+
+def run_cable_calibration(procs, emu, trace, link, out, *extra):
+    cal = procs.cdf("calibrate", "cable", "--side", "left", "--port", link, "--out", str(out), "--hold", "0.4",
+                    *extra, stdin=subprocess.PIPE)
+    for step in ("flat", "fist", "spread"):
+        wait_for_line(cal, f"STEP {step}", timeout=30)
+        if step != "flat":
+            emu.send_signal(signal.SIGUSR1)
+            wait_until(lambda: any(line.startswith(f"pose {step}") for _, line in trace.lines), 10,
+                       f"emulator pose {step}")
+        cal.stdin.write("\n")
+        cal.stdin.flush()
+        wait_for_line(cal, f"captured {step}")
+    return cal
+
+
+def test_cable_calibration_finds_the_flange_scale_and_bridge_uses_it(procs, router, tmp_path, zsession):
+    emu, link = start_glove_emulator(procs, tmp_path, "--pose-sequence", "flat,fist,spread", "--noise", "0.5",
+                                     "--drift", "0", "--cable-radius-mm", str(TRUE_RADIUS_MM), "--trace-writes")
+    trace = LineLog(emu)
+    out = tmp_path / "left.calib.json"
+    cal = run_cable_calibration(procs, emu, trace, link, out)
+    line = wait_for_line(cal, "cable calibration saved", timeout=30)
+    assert cal.wait(10) == 0
+    calibration = load_calibration(out)
+    assert calibration.hash in line and calibration.cable is not None
+    for finger, fit in calibration.cable.items():
+        assert fit.scale == pytest.approx(10.0 / TRUE_RADIUS_MM, abs=0.02), (finger, fit)
+        assert abs(fit.offset_ticks) < 15 and fit.residual_ticks < 10 and fit.samples >= 20, (finger, fit)
+    # the calibration never torques anything: only torque-off and LRA-off writes reached the board
+    assert not trace.writes(Reg.SERVO_TARGETS)
+    assert all(v[0::2] == [0] * 5 for _, v in trace.writes(Reg.TORQUE))
+
+    bridge = procs.cdf("glove", "--side", "left", "--port", link, "--connect", router, "--calibration", str(out),
+                       env={"CDF_HEARTBEAT_DIR": str(tmp_path / "hb")})
+    running = wait_for_line(bridge, "running", timeout=30)
+    assert "cable calibrated" in running and calibration.hash in running
+    keep = Keepalive(zsession(router), command([FF_FOLLOW] * 5))
+    try:
+        torque = wait_until(lambda: [v for _, v in trace.writes(Reg.TORQUE) if any(v)], 10, "follow torque")
+    finally:
+        keep.close()
+    assert torque[-1][0::2] == [CAPS.pwm] * 5       # calibrated cable: follow at full torque
+
+
+def test_cable_calibration_refuses_a_hand_that_did_not_close(procs, tmp_path):
+    emu, link = start_glove_emulator(procs, tmp_path, "--pose-sequence", "flat,flat,spread", "--noise", "0.5",
+                                     "--drift", "0")
+    out = tmp_path / "left.calib.json"
+    cal = procs.cdf("calibrate", "cable", "--side", "left", "--port", link, "--out", str(out), "--yes",
+                    "--step-delay", "0.5")
+    _, err = cal.communicate(timeout=30)
+    assert cal.returncode != 0 and re.search(r"moved only \d+ model ticks", err), err
+    assert not out.exists()
