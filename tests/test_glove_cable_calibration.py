@@ -27,7 +27,7 @@ def run_cable_calibration(procs, emu, trace, link, out, *extra):
         wait_for_line(cal, f"STEP {step}", timeout=30)
         if step != "flat":
             emu.send_signal(signal.SIGUSR1)
-            wait_until(lambda: any(line.startswith(f"pose {step}") for _, line in trace.lines), 10,
+            wait_until(lambda s=step: any(line.startswith(f"pose {s}") for _, line in trace.lines), 10,
                        f"emulator pose {step}")
         cal.stdin.write("\n")
         cal.stdin.flush()
