@@ -38,13 +38,14 @@ from dataclasses import asdict
 from pathlib import Path
 
 from cdf_fabric.errors import DeviceError
-from cdf_fabric.heartbeat import read_age_s
+from cdf_fabric.heartbeat import read_age_s, read_beat_ns
 
 from .board import BoardConfig, GloveBoard
 
 POLL_S = 0.005
 KILL_WAIT_S = 2.0          # a SIGKILLed process is gone within milliseconds; this is a backstop
 OPEN_WAIT_S = 1.0
+SAFE_ATTEMPTS = 5           # each already retries per transaction; a lost safe state is not an option
 
 
 class GuardianHandle:
@@ -108,6 +109,7 @@ def _log(msg: str) -> None:
 
 def make_safe(cfg: BoardConfig, heartbeat: Path) -> bool:
     """Open the port (retrying while the dead bridge's lock goes away) and write torque off + LRAs off."""
+    dead_ns = time.time_ns()
     deadline = time.monotonic() + OPEN_WAIT_S
     board = GloveBoard(cfg)
     while True:
@@ -115,8 +117,8 @@ def make_safe(cfg: BoardConfig, heartbeat: Path) -> bool:
             board.open()
             break
         except DeviceError as exc:
-            age = read_age_s(heartbeat)
-            if age is not None and age < POLL_S * 4:
+            beat = read_beat_ns(heartbeat)
+            if beat is not None and beat > dead_ns:     # beaten since ours died: a restarted bridge
                 _log("a new bridge holds the port and beats: handing over without writing")
                 return True
             if time.monotonic() >= deadline:
@@ -124,7 +126,7 @@ def make_safe(cfg: BoardConfig, heartbeat: Path) -> bool:
                 return False
             time.sleep(POLL_S)
     try:
-        return board.safe_state()
+        return any(board.safe_state() for _ in range(SAFE_ATTEMPTS))   # stops at the first acknowledged pair
     finally:
         board.close()
 
