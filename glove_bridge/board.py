@@ -70,6 +70,9 @@ class GloveBoard:
         self._serial: serial.SerialBase | None = None
         self._last_open_try = 0.0
         self._last_io = 0.0
+        # called before every attempt: the bridge beats its heartbeat here, so a cycle slowed by
+        # retries on a bad link still proves that the loop makes progress
+        self.progress: Callable[[], None] | None = None
 
     # port ------------------------------------------------------------------
     def open(self) -> None:
@@ -112,6 +115,8 @@ class GloveBoard:
 
     # transactions ----------------------------------------------------------
     def _once(self, request: bytes, reply_len: int) -> bytes:
+        if self.progress is not None:
+            self.progress()
         try:
             port = self._ensure_open()
         except DeviceError:

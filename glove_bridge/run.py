@@ -43,6 +43,7 @@ def run_glove_bridge(cfg: GloveBridgeConfig, zenoh_cfg: ZenohConfig) -> int:
             if not bridge.cable_calibrated:
                 log.warning("glove %s: %s", cfg.side, cable)
             bridge.guardian = guardian
+            board.progress = node.beat
             try:
                 node.run_loop(cfg.rate_hz, bridge.step)
             finally:
