@@ -185,7 +185,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--heartbeat", required=True, type=Path)
     p.add_argument("--timeout-s", type=float, default=0.1)
     args = p.parse_args(argv)
-    for sig in (signal.SIGINT, signal.SIGHUP, signal.SIGTSTP):
+    # Its lifetime is the bridge's: whoever stops the process tree stops the bridge, and the
+    # guardian exits right after it (having written the safe state if the bridge could not).
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGTSTP):
         signal.signal(sig, signal.SIG_IGN)
     return guard(args.bridge_pid, BoardConfig(**json.loads(args.board)), args.heartbeat, args.timeout_s)
 
