@@ -72,7 +72,8 @@ def _glove(args: argparse.Namespace) -> int:
 
     cfg = GloveBridgeConfig(side=args.side, board=_board_config(args), calibration_file=args.calibration,
                             rate_hz=args.rate, haptics_timeout_s=args.haptics_timeout_ms / 1000.0,
-                            degraded_after=args.degraded_after, open_wait_s=args.open_wait)
+                            degraded_after=args.degraded_after, open_wait_s=args.open_wait,
+                            guardian_timeout_s=args.guardian_timeout_ms / 1000.0)
     return run_glove_bridge(cfg, zenoh_config_from_args(args))
 
 
@@ -85,6 +86,8 @@ def register_nodes(sub: argparse._SubParsersAction) -> None:
                    help="older haptics commands release (LRAs off, torque off); default 200")
     p.add_argument("--degraded-after", type=int, default=5, help="failed cycles before health=degraded (default 5)")
     p.add_argument("--open-wait", type=float, default=5.0, metavar="S", help="wait S seconds for the port at start")
+    p.add_argument("--guardian-timeout-ms", type=float, default=100.0, metavar="MS",
+                   help="the guardian releases the glove when the loop's heartbeat is older (default 100)")
     add_zenoh_args(p)
     p.set_defaults(func=_glove)
 
