@@ -73,3 +73,41 @@ def test_cable_calibration_refuses_a_hand_that_did_not_close(procs, tmp_path):
     _, err = cal.communicate(timeout=30)
     assert cal.returncode != 0 and re.search(r"moved only \d+ model ticks", err), err
     assert not out.exists()
+
+
+def test_calibration_file_without_cable_stays_version_1_and_with_cable_round_trips(tmp_path):
+    import json
+
+    import numpy as np
+
+    from glove_bridge.cable_calibration import fit_cable
+    from glove_bridge.calibration import GloveCalibration
+
+    plain = GloveCalibration("left")
+    plain.save(tmp_path / "v1.json")
+    assert json.loads((tmp_path / "v1.json").read_text())["version"] == 1
+    assert load_calibration(tmp_path / "v1.json").cable is None
+
+    rng = np.random.default_rng(3)
+    model = np.linspace(0, 2000, 60)[:, None] * np.ones(5)
+    measured = 1.07 * model - 4 + rng.normal(0, 1.0, model.shape)
+    plain.cable = fit_cable(model, measured)
+    digest = plain.save(tmp_path / "v2.json")
+    back = load_calibration(tmp_path / "v2.json")
+    assert back.hash == digest != GloveCalibration("left").hash
+    assert back.cable["index"].scale == pytest.approx(1.07, abs=0.005)
+    assert back.cable["index"].residual_ticks == pytest.approx(1.0, abs=0.3)
+
+
+@pytest.mark.parametrize("scale, noise, match", [(-1.0, 0.0, "other way"), (3.0, 0.0, "outside"),
+                                                  (1.0, 120.0, "RMS error")])
+def test_cable_fit_refuses_bad_data(scale, noise, match):
+    import numpy as np
+
+    from cdf_fabric.errors import ConfigError
+    from glove_bridge.cable_calibration import fit_cable
+
+    model = np.linspace(0, 2000, 60)[:, None] * np.ones(5)
+    measured = scale * model + np.random.default_rng(1).normal(0, noise or 1e-9, model.shape)
+    with pytest.raises(ConfigError, match=match):
+        fit_cable(model, measured)
