@@ -13,7 +13,10 @@ reach it) and talks to the bridge over one pipe, its stdin:
 
 End of file on the pipe without `safe` means the bridge is dead (the kernel
 closes a killed process's pipe at once).  A heartbeat older than the timeout
-while armed means hung: the guardian SIGKILLs the bridge (through a pidfd,
+while armed, with no thread of the bridge runnable (stopped by SIGSTOP,
+blocked, deadlocked), means hung; so does a heartbeat older than
+RUNNABLE_GRACE_S whatever the threads do (a spinning loop, or a machine so
+loaded that the loop cannot run).  Then the guardian SIGKILLs the bridge (through a pidfd,
 so never another process) and waits for its pipe to close.  Only then, with
 the bridge certainly gone and its exclusive lock on the port released, it
 opens the port with the bridge's own settings (so the line is never
@@ -45,6 +48,9 @@ from .board import BoardConfig, GloveBoard
 POLL_S = 0.005
 KILL_WAIT_S = 2.0          # a SIGKILLed process is gone within milliseconds; this is a backstop
 OPEN_WAIT_S = 1.0
+# A bridge whose heartbeat is late but which has a runnable thread is starved by the scheduler
+# (or spinning), not stopped or blocked: it gets this long before it counts as hung.
+RUNNABLE_GRACE_S = 1.0
 SAFE_ATTEMPTS = 5           # each already retries per transaction; a lost safe state is not an option
 
 
@@ -131,7 +137,24 @@ def make_safe(cfg: BoardConfig, heartbeat: Path) -> bool:
         board.close()
 
 
-def guard(bridge_pid: int, cfg: BoardConfig, heartbeat: Path, timeout_s: float) -> int:
+def runnable(pid: int) -> bool:
+    """True if any thread of pid is running or waiting for a CPU (state R): starved or busy, not stuck."""
+    try:
+        tasks = os.listdir(f"/proc/{pid}/task")
+    except OSError:
+        return False
+    for tid in tasks:
+        try:
+            with open(f"/proc/{pid}/task/{tid}/stat", "rb") as f:
+                if f.read().rsplit(b")", 1)[1].split()[0] == b"R":
+                    return True
+        except (OSError, IndexError):
+            continue
+    return False
+
+
+def guard(bridge_pid: int, cfg: BoardConfig, heartbeat: Path, timeout_s: float,
+          runnable_grace_s: float = RUNNABLE_GRACE_S) -> int:
     """Watch the bridge until it ends; make the glove safe unless it did so itself."""
     try:
         pidfd = os.pidfd_open(bridge_pid)
@@ -163,7 +186,7 @@ def guard(bridge_pid: int, cfg: BoardConfig, heartbeat: Path, timeout_s: float) 
                     return 0
         if armed:
             age = read_age_s(heartbeat)
-            if age is None or age > timeout_s:
+            if age is None or (age > timeout_s and (age > runnable_grace_s or not runnable(bridge_pid))):
                 why = f"hung (heartbeat {'missing' if age is None else f'{age * 1000:.0f} ms old'})"
                 signal.pidfd_send_signal(pidfd, signal.SIGKILL)
                 deadline = time.monotonic() + KILL_WAIT_S     # dead = its end of the pipe closed

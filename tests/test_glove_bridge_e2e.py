@@ -143,9 +143,9 @@ def test_lock_mode_holds_cable_length_minus_tension(procs, router, tmp_path, zse
     for _ in range(25):
         pub.put(_command([1, 2, 1, 1, 1], True, tension=1.0))   # index locked, 1 N of tension
         time.sleep(0.02)
-    locked = log.writes(Reg.SERVO_TARGETS, since=t_lock + 0.1)
-    assert locked
-    assert all(v[1] == follow[1] - 40 for _, v in locked), (follow, locked[-1])
+    # a still hand gets a new 0x0002 only when a target changes: here, once, when the index locks
+    locked = log.writes(Reg.SERVO_TARGETS, since=t_lock)
+    assert locked and locked[-1][1][1] == follow[1] - 40, (follow, locked)
     assert all(abs(v[2] - follow[2]) <= 2 for _, v in locked)
     pub.close()
 
