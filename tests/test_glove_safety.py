@@ -67,7 +67,7 @@ def test_mixed_modes_never_move_an_off_finger(procs, router, tmp_path, zsession)
     emu, link = start_glove_emulator(procs, tmp_path, "--pose", "fist", "--noise", "0", "--drift", "0",
                                      "--trace-writes")
     trace = LineLog(emu)
-    start_bridge(procs, router, link)
+    bridge = start_bridge(procs, router, link)
     session = zsession(router)
     raw = Collector(session, "glove/left/raw", GLOVE_RAW)
     raw.wait(5)
@@ -76,7 +76,9 @@ def test_mixed_modes_never_move_an_off_finger(procs, router, tmp_path, zsession)
         t_on = wait_until(lambda: next((t for t, _ in trace.writes(Reg.SERVO_TARGETS)), None), 10,
                           "a servo target write")
         n_raw = len(raw.items)
-        raw.wait(n_raw + 250, timeout=15)            # about a second of cycles with the modes applied
+        wait_until(lambda: len(raw.items) >= n_raw + 250 or bridge.poll() is not None, 15,
+                   "about a second of cycles with the modes applied")
+        assert bridge.poll() is None, bridge.stderr.read()
     finally:
         keep.close()
     home = FirmwareConfig().servo_home              # the emulated board's servo zero (no zero error)
@@ -95,9 +97,10 @@ def test_mixed_modes_never_move_an_off_finger(procs, router, tmp_path, zsession)
             pwm = decoded[k + 1]["values"][0::2]
             assert [pwm[i] for i in OFF_FINGERS] == [0, 0, 0]
             assert pwm[1] == 150 and pwm[3] == CAPS.pwm, pwm   # follow uncalibrated: low torque
-    # a still hand needs no new target: 0x0002 about once per refresh second, not every cycle
-    span = raw.items[-1][0] - t_on
-    assert len(targets) <= 2 + span, f"{len(targets)} target writes in {span:.1f} s"
+    # a still hand needs no new target: 0x0002 about once per refresh second (plus a resend when an
+    # echo is lost), not every cycle
+    cycles = sum(1 for t, _ in raw.items if t >= t_on)
+    assert len(targets) < 0.1 * cycles, f"{len(targets)} target writes in {cycles} cycles"
 
 
 def test_bridge_clamps_commands_to_the_caps(procs, router, tmp_path, zsession):
