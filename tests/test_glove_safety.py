@@ -121,14 +121,18 @@ def test_bridge_clamps_commands_to_the_caps(procs, router, tmp_path, zsession):
                            lra=lra)
         locked = wait_until(lambda: [v for _, v in trace.writes(Reg.SERVO_TARGETS, since=t_lock)
                                      if v[1] != follow[1]], 10, "the locked target")
-        lra_words = wait_until(lambda: [v for _, v in trace.writes(Reg.LRA, since=t_lock)], 10, "LRA words")
+        capped_index = (0x01 << 8) | CAPS.lra_gain
+        lra_words = wait_until(lambda: [v for _, v in trace.writes(Reg.LRA, since=t_lock) if v[1] == capped_index],
+                               10, "the capped index LRA word")
         wait_until(lambda: any(m.counters.get("capped_tension", 0) > 0 for _, m in status.items), 5,
                    "capped_tension in status")
     finally:
         keep.close()
     retraction = follow[1] - locked[-1][1]
     assert retraction == pytest.approx(40 * CAPS.tension_n, abs=2), (follow, locked[-1])
-    assert lra_words[-1][0] == LRA_OFF_WORD and lra_words[-1][1] == (0x01 << 8) | CAPS.lra_gain, lra_words[-1]
+    assert lra_words[-1][0] == LRA_OFF_WORD, lra_words[-1]            # unknown mode 0x37: off
+    assert not [v for _, v in trace.writes(Reg.LRA) if v[1] == 0x01FF or v[0] == 0x3710], "uncapped LRA word"
+    assert not [v for _, v in trace.writes(Reg.SERVO_TARGETS) if follow[1] - v[1] > 40 * CAPS.tension_n + 2]
     final = status.items[-1][1].counters
     assert final.get("capped_lra", 0) > 0
 
