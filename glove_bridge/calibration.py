@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cdf_fabric import config_check as cc
 from cdf_fabric.errors import ConfigError
 from cdf_fabric.joints import FINGERS, GLOVE_COUPLED_JOINTS, GLOVE_JOINT_INDEX, GLOVE_JOINTS
 
@@ -124,33 +125,51 @@ class GloveCalibration:
 def load_calibration(path: str | Path) -> GloveCalibration:
     """Read a calibration file; ConfigError if it is not one, of another version, or edited."""
     try:
-        data = json.loads(Path(path).read_text())
-    except (OSError, ValueError) as exc:
+        data = json.loads(cc.read_text(path, "glove calibration"))
+    except ValueError as exc:       # ConfigError is a ValueError too: re-raise it unchanged
+        if isinstance(exc, ConfigError):
+            raise
         raise ConfigError(f"cannot read glove calibration {path}: {exc}") from exc
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise ConfigError(f"{path} is not a glove calibration file (format != {FORMAT!r})")
-    if data.get("version") not in READS_VERSIONS:
+    if type(data.get("version")) is not int or data.get("version") not in READS_VERSIONS:
         raise ConfigError(f"{path}: calibration version {data.get('version')!r}, this build reads {READS_VERSIONS}")
-    try:
-        joints = {n: JointCalibration(**{k: float(v) for k, v in data["joints"][n].items()}) for n in GLOVE_JOINTS}
-        cable = None
-        if data["version"] >= 2:
-            cable = {f: CableCalibration(**{k: float(v) for k, v in data["cable"][f].items()}) for f in FINGERS}
-    except (KeyError, TypeError) as exc:
-        raise ConfigError(f"{path}: joint or cable table incomplete or malformed ({exc})") from exc
+    table = cc.table(data.get("joints"), f"{path}: joints")
+    joints = {}
+    for n in GLOVE_JOINTS:
+        if n not in table:
+            raise ConfigError(f"{path}: joint table incomplete or malformed (joint {n} missing)")
+        entry = cc.table(table[n], f"{path}: joints.{n}")
+        cc.known_keys(entry, JointCalibration.__dataclass_fields__, f"{path}: joints.{n}")
+        joints[n] = JointCalibration(**{k: cc.number(v, f"{path}: joints.{n}.{k}", finite=False)
+                                        for k, v in entry.items()})
     for name, c in joints.items():
         if not all(math.isfinite(x) for x in (c.scale, c.offset, c.lo, c.hi)) or c.lo >= c.hi:
             raise ConfigError(f"{path}: joint {name} has invalid values {c}")
-    for name, cc in (cable or {}).items():
-        if not all(math.isfinite(x) for x in asdict(cc).values()) or cc.scale <= 0:
-            raise ConfigError(f"{path}: cable fit of {name} has invalid values {cc}")
-        cc.samples = int(cc.samples)
-    cal = GloveCalibration(side=str(data.get("side", "")), joints=joints, created=str(data.get("created", "")),
-                           notes=str(data.get("notes", "")), cable=cable)
+    cable = _load_cable(data, path) if data["version"] >= 2 else None
+    cal = GloveCalibration(side=cc.string(data.get("side", ""), f"{path}: side"), joints=joints,
+                           created=cc.string(data.get("created", ""), f"{path}: created"),
+                           notes=cc.string(data.get("notes", ""), f"{path}: notes"), cable=cable)
     if data.get("hash") != cal.hash:
         raise ConfigError(f"{path}: content hash {data.get('hash')!r} does not match {cal.hash!r} "
                           "(file edited by hand or corrupted); recalibrate")
     return cal
+
+
+def _load_cable(data: dict, path: str | Path) -> dict[str, CableCalibration]:
+    table = cc.table(data.get("cable"), f"{path}: cable")
+    out = {}
+    for f in FINGERS:
+        if f not in table:
+            raise ConfigError(f"{path}: cable table incomplete (finger {f} missing)")
+        entry = cc.table(table[f], f"{path}: cable.{f}")
+        cc.known_keys(entry, CableCalibration.__dataclass_fields__, f"{path}: cable.{f}")
+        fit = CableCalibration(**{k: cc.number(v, f"{path}: cable.{f}.{k}") for k, v in entry.items()})
+        if fit.scale <= 0:
+            raise ConfigError(f"{path}: cable fit of {f} has invalid values {fit}")
+        fit.samples = int(fit.samples)
+        out[f] = fit
+    return out
 
 
 def fit_calibration(side: str, flat: np.ndarray, fist: np.ndarray, spread: np.ndarray) -> GloveCalibration:
