@@ -42,6 +42,7 @@ def stand_in(link: str, hb_path: str) -> int:
     board = open_board(cfg, 5.0)       # waits while the previous sample's guardian still holds the port
     board.safe_state()
     guardian = start_guardian(cfg, hb_path, 0.1)
+    guardian.wait_ready()
     hb = Heartbeat(hb_path)
     guardian.arm()
     board.write_servo_targets([2048] * 5)

@@ -64,6 +64,19 @@ class GuardianHandle:
     def pid(self) -> int:
         return self.proc.pid
 
+    def wait_ready(self, timeout_s: float = 20.0) -> None:
+        """Wait until the guardian watches; DeviceError (and no guardian left behind) if it does not start."""
+        stdout = self.proc.stdout
+        if stdout is None or stdout.closed:
+            return
+        ready, _, _ = select.select([stdout], [], [], timeout_s)
+        line = stdout.readline() if ready else b""
+        stdout.close()
+        if not line.startswith(b"guardian ready"):
+            self.proc.kill()
+            self.proc.wait()
+            raise DeviceError(f"the glove guardian did not start ({line.decode(errors='replace').strip() or 'no reply'})")
+
     def _say(self, word: str) -> None:
         try:
             assert self.proc.stdin is not None
@@ -93,20 +106,12 @@ class GuardianHandle:
             pass   # it exits on its own once it has written; never block the bridge's exit on it
 
 
-def start_guardian(board: BoardConfig, heartbeat: Path, timeout_s: float, ready_s: float = 10.0) -> GuardianHandle:
-    """Start the guardian of this process and wait until it watches; DeviceError if it does not start."""
+def start_guardian(board: BoardConfig, heartbeat: Path, timeout_s: float) -> GuardianHandle:
+    """Start the guardian of this process (call `wait_ready` before torquing anything)."""
     cmd = [sys.executable, "-m", "glove_bridge.guardian", "--bridge-pid", str(os.getpid()),
            "--board", json.dumps(asdict(board)), "--heartbeat", str(heartbeat), "--timeout-s", str(timeout_s)]
-    proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, start_new_session=True)
-    assert proc.stdout is not None
-    ready, _, _ = select.select([proc.stdout], [], [], ready_s)
-    line = proc.stdout.readline() if ready else b""
-    proc.stdout.close()
-    if not line.startswith(b"guardian ready"):
-        proc.kill()
-        proc.wait()
-        raise DeviceError(f"the glove guardian did not start ({line.decode(errors='replace').strip() or 'no reply'})")
-    return GuardianHandle(proc)
+    return GuardianHandle(subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                           start_new_session=True))
 
 
 def _log(msg: str) -> None:

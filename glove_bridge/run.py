@@ -31,7 +31,8 @@ def run_glove_bridge(cfg: GloveBridgeConfig, zenoh_cfg: ZenohConfig) -> int:
     guardian = None
     try:
         guardian = start_guardian(cfg.board, heartbeat_path(identity, zenoh_cfg.namespace), cfg.guardian_timeout_s)
-        with Node(identity, zenoh_cfg, config_digest=digest) as node:
+        with Node(identity, zenoh_cfg, config_digest=digest) as node:   # the guardian starts meanwhile
+            guardian.wait_ready()
             bridge = GloveBridge(cfg, node, board)
             if bridge.calib_hash:
                 node.config_digest = bridge.calib_hash
