@@ -209,20 +209,26 @@ def test_faults_5pct_drop_1pct_corrupt_for_30s(procs, router, tmp_path, zsession
 
 
 def test_unplugged_port_is_reopened(procs, router, tmp_path, zsession):
-    _, link = start_glove_emulator(procs, tmp_path, "--disconnect-after", "2", "--reconnect-after", "1.5")
+    # unplugged 5 s after the emulator starts (the bridge is running well before), for 1.5 s
+    _, link = start_glove_emulator(procs, tmp_path, "--disconnect-after", "5", "--reconnect-after", "1.5")
     bridge = start_bridge(procs, router, link)
     session = zsession(router)
     joints = Collector(session, "glove/left/joints", GLOVE_JOINTS)
     status = Collector(session, "glove/left/status", NODE_STATUS)
-    time.sleep(7)
+    joints.wait(1, timeout=10)
+
+    def resumed_after_gap() -> bool:
+        times = [t for t, _ in joints.items]
+        return any(b - a > 1.0 for a, b in zip(times, times[1:], strict=False)) and \
+            times[-1] > time.monotonic() - 0.5 and bool(status.items) and status.items[-1][1].health == "ok"
+
+    deadline = time.monotonic() + 20
+    while not resumed_after_gap() and time.monotonic() < deadline:
+        time.sleep(0.05)
     assert bridge.poll() is None
+    assert resumed_after_gap(), "expected a gap > 1 s while unplugged, then joints and health ok again"
     healths = [m.health for _, m in status.items]
     assert "degraded" in healths, healths
-    assert healths[-1] == "ok", healths
-    times = [t for t, _ in joints.items]
-    gaps = [b - a for a, b in zip(times, times[1:], strict=False)]
-    assert max(gaps) > 1.0, "expected a gap while unplugged"
-    assert times[-1] > time.monotonic() - 0.5, "joints did not resume after replug"
     assert status.items[-1][1].counters.get("board_reopens", 0) >= 1
 
 
