@@ -71,9 +71,11 @@ def both(pair):
 def test_first_writes_of_a_start_are_torque_off_and_lras_off(procs, router, tmp_path, zsession):
     emu, trace, bridge, _, keep, _, t_start = torqued_bridge(procs, router, tmp_path, zsession)
     keep.close()
-    first = [json.loads(line) for t, line in trace.lines if t >= t_start and line.startswith("{")][:2]
-    assert [d["write"] for d in first] == [Reg.TORQUE, Reg.LRA], first
-    assert first[0]["values"][0::2] == [0] * 5 and first[1]["values"] == [LRA_OFF_WORD] * 6
+    writes = [json.loads(line) for t, line in trace.lines if t >= t_start and line.startswith("{")]
+    k = next(i for i, d in enumerate(writes) if d["write"] == Reg.LRA)
+    # torque off (resent if an echo was lost), then LRAs off: before anything else
+    assert k >= 1 and all(d["write"] == Reg.TORQUE and d["values"][0::2] == [0] * 5 for d in writes[:k]), writes[:k + 1]
+    assert writes[k]["values"] == [LRA_OFF_WORD] * 6
 
 
 def test_sigkill_bridge_guardian_writes_torque_off_and_lras_off(procs, router, tmp_path, zsession):
