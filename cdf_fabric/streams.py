@@ -56,7 +56,9 @@ class StreamSpec:
         return self.template.split("/")
 
     def key(self, side: str, device: str | None = None) -> str:
-        """The concrete key for one side, or camera name (and device, for status)."""
+        """The concrete key for one side, or camera name (and device, for status); a node-wide stream has one key."""
+        if not any(p in self.template for p in ("{side}", "{name}")):
+            return self.template
         if "{name}" in self.template:
             return self.template.format(name=check_name(side))
         if "{device}" in self.template:
@@ -109,6 +111,8 @@ HAND_CURRENT = StreamSpec("hand/{side}/current", m.HandCurrent, "hand bridge", "
                           "hand rate (>= 80 Hz)", P.REAL_TIME, CC.DROP, True)
 TRACKER_POSE = StreamSpec("tracker/{side}/pose", m.TrackerPose, "arm tracker", "arm controller, monitor, recorder",
                           ">= 90 Hz", P.DATA_HIGH, CC.DROP, True)
+RECORDER_EVENT = StreamSpec("recorder/event", m.RecorderEvent, "recorder", "cdf record stop, monitor, operator",
+                            "event (one per stopped episode)", P.INTERACTIVE_HIGH, CC.BLOCK, False)
 CAMERA_COLOR = StreamSpec("camera/{name}/color", m.CameraImage, "camera bridge", "recorder, monitor",
                           "camera rate (30 Hz)", P.BACKGROUND, CC.DROP, False)
 CAMERA_DEPTH = StreamSpec("camera/{name}/depth", m.CameraImage, "camera bridge (--depth)", "recorder, monitor",
@@ -120,7 +124,8 @@ NODE_STATUS = StreamSpec("{device}/{side}/status", m.NodeStatus, "every node", "
 
 STREAMS: tuple[StreamSpec, ...] = (
     GLOVE_RAW, GLOVE_JOINTS, GLOVE_SERVO, HAPTICS_COMMAND, HAPTICS_RELEASE,
-    HAND_COMMAND, HAND_STATE, HAND_CURRENT, TRACKER_POSE, CAMERA_COLOR, CAMERA_DEPTH, CAMERA_INFO, NODE_STATUS,
+    HAND_COMMAND, HAND_STATE, HAND_CURRENT, TRACKER_POSE, RECORDER_EVENT, CAMERA_COLOR, CAMERA_DEPTH, CAMERA_INFO,
+    NODE_STATUS,
 )
 
 # Liveliness tokens: every node declares LIVELINESS_PREFIX/<device>/<side>.
