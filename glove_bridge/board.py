@@ -71,6 +71,9 @@ class GloveBoard:
         self._serial: serial.SerialBase | None = None
         self._last_open_try = 0.0
         self._last_io = 0.0
+        # called before every attempt: the bridge beats its heartbeat here, so a cycle slowed by
+        # retries on a bad link still proves that the loop makes progress
+        self.progress: Callable[[], None] | None = None
 
     # port ------------------------------------------------------------------
     def open(self) -> None:
@@ -113,6 +116,8 @@ class GloveBoard:
 
     # transactions ----------------------------------------------------------
     def _once(self, request: bytes, reply_len: int) -> bytes:
+        if self.progress is not None:
+            self.progress()
         try:
             port = self._ensure_open()
         except DeviceError:
@@ -148,14 +153,15 @@ class GloveBoard:
         request = read_request(address, words, self.cfg.slave)
         return self.transact(request, read_reply_length(words), lambda r: parse_read_reply(r, words, self.cfg.slave))
 
-    def transact(self, request: bytes, reply_len: int, check: Callable[[bytes], T]) -> T:
+    def transact(self, request: bytes, reply_len: int, check: Callable[[bytes], T], retries: int | None = None) -> T:
         """Send a request, read exactly reply_len bytes, validate with `check`; retry on failure.
 
+        `retries` overrides the configured retry count for this transaction.
         `check` raises ValueError for a wrong reply (counted as a CRC or frame
         error).  After the last retry raises DeviceTimeout, ReplyError or DeviceError.
         """
         last: DeviceError | None = None
-        for attempt in range(self.cfg.retries + 1):
+        for attempt in range((self.cfg.retries if retries is None else retries) + 1):
             if attempt:
                 self.counters["retries"] += 1
             try:
@@ -177,7 +183,7 @@ class GloveBoard:
         assert last is not None
         raise last
 
-    def _write_multiple(self, address: int, values: list[int]) -> None:
+    def _write_multiple(self, address: int, values: list[int], retries: int | None = None) -> None:
         required = WRITE_MULTIPLE_COUNTS.get(address)
         if required is not None and len(values) != required:
             raise ValueError(f"register 0x{address:04X} takes exactly {required} values, got {len(values)}")
@@ -188,7 +194,7 @@ class GloveBoard:
             if reply != expected:
                 raise ValueError("bad CRC" if reply[:6] == expected[:6] else f"unexpected echo {reply.hex(' ')}")
 
-        self.transact(request, len(expected), check)
+        self.transact(request, len(expected), check, retries)
 
     def _write_single(self, address: int, value: int) -> None:
         request = write_single_request(address, value, self.cfg.slave)
@@ -209,9 +215,9 @@ class GloveBoard:
         words = self._read(Reg.SERVO_RAW)
         return words[0:10:2], words[1:10:2], words[10]
 
-    def write_servo_targets(self, raw_ticks: list[int]) -> None:
-        """Raw servo targets (no zero offset); turns torque on in position mode (0x0002)."""
-        self._write_multiple(Reg.SERVO_TARGETS, [max(0, min(0xFFFF, int(t))) for t in raw_ticks])
+    def write_servo_targets(self, raw_ticks: list[int], retries: int | None = None) -> None:
+        """Raw servo targets (no zero offset); turns torque on for ALL five servos, position mode (0x0002)."""
+        self._write_multiple(Reg.SERVO_TARGETS, [max(0, min(0xFFFF, int(t))) for t in raw_ticks], retries)
 
     def write_torque(self, pwm: list[int]) -> None:
         """PWM torque per servo, 0 = torque off (0x0045, even registers of 10)."""
@@ -244,12 +250,26 @@ class GloveBoard:
         self._write_single(Reg.BEEP, 1 if on else 0)
 
     def safe_state(self) -> bool:
-        """LRAs off and torque off; True if both writes were acknowledged."""
+        """Torque off, then LRAs off; True if both writes were acknowledged."""
         ok = True
-        for action in (self.lra_off, lambda: self.write_torque([0] * 5)):
+        for action in (lambda: self.write_torque([0] * 5), self.lra_off):
             try:
                 action()
             except DeviceError as exc:
                 log.warning("safe state write failed: %s", exc)
                 ok = False
         return ok
+
+
+def open_board(cfg: BoardConfig, wait_s: float) -> GloveBoard:
+    """Open the board port, waiting up to wait_s for it to appear."""
+    board = GloveBoard(cfg)
+    deadline = time.monotonic() + wait_s
+    while True:
+        try:
+            board.open()
+            return board
+        except DeviceError:
+            if time.monotonic() >= deadline:
+                raise
+            time.sleep(0.1)
