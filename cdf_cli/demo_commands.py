@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
 
@@ -11,7 +12,8 @@ def _demo(args: argparse.Namespace) -> int:
     from .launch.demo import DemoConfig, run_demo
 
     zcfg = zenoh_config_from_args(args)
-    cfg = DemoConfig(duration_s=args.duration, hands=args.hands, web=args.web, web_port=args.port, save=args.save,
+    cfg = DemoConfig(duration_s=args.duration, hands=args.hands, web=args.web, web_port=args.port,
+                     grpc_port=args.grpc_port, web_host=args.web_host, save=args.save,
                      record=args.record, summary_path=args.summary, zenoh=zcfg)
     return run_demo(cfg)
 
@@ -24,6 +26,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     out.add_argument("--web", action="store_true", help="serve the rerun web viewer (see --port)")
     out.add_argument("--save", default=None, metavar="FILE.rrd", help="rerun recording (default: a temp file)")
     p.add_argument("--port", type=int, default=9090, help="web viewer port with --web (default 9090)")
+    p.add_argument("--grpc-port", type=int, default=9876, help="rerun data port with --web (default 9876)")
+    p.add_argument("--web-host", default=os.environ.get("CDF_WEB_HOST"), metavar="HOST",
+                   help="address the printed viewer URL uses (default: env CDF_WEB_HOST, else the host name)")
     p.add_argument("--record", default=None, metavar="DIR", help="also record a LeRobot v3.0 episode to DIR")
     p.add_argument("--summary", default=None, metavar="FILE.json", help="write the end summary as JSON")
     add_zenoh_args(p, default_mode="router")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
 
@@ -12,6 +13,7 @@ def _monitor(args: argparse.Namespace) -> int:
 
     mode = "spawn" if args.spawn else "web" if args.web else "save"
     cfg = MonitorConfig(mode=mode, save_path=args.save or "rig.rrd", web_port=args.port, grpc_port=args.grpc_port,
+                        web_host=args.web_host,
                         duration_s=args.duration, max_hz=args.max_hz, nice=args.nice)
     return run_monitor(cfg, zenoh_config_from_args(args))
 
@@ -24,8 +26,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     out.add_argument("--save", default=None, metavar="FILE.rrd", help="write to an .rrd file (default rig.rrd)")
     p.add_argument("--port", type=int, default=9090, help="web viewer port with --web (default 9090)")
     p.add_argument("--grpc-port", type=int, default=9876, help="rerun data port with --web (default 9876)")
+    p.add_argument("--web-host", default=os.environ.get("CDF_WEB_HOST"), metavar="HOST",
+                   help="address the printed viewer URL uses, for a machine with several "
+                        "(default: env CDF_WEB_HOST, else this machine's host name)")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds")
-    p.add_argument("--max-hz", type=float, default=30.0, help="log each stream at most this often (default 30)")
+    p.add_argument("--max-hz", type=float, default=15.0,
+                   help="log each stream at most this often (default 15: the viewer's data budget)")
     p.add_argument("--nice", type=int, default=10, help="CPU niceness added to the monitor (default 10)")
     add_zenoh_args(p)
     p.set_defaults(func=_monitor)

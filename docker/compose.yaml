@@ -1,125 +1,125 @@
 # The emulated bimanual rig: every node in its own container, one image.
 # Validate without a Docker engine: docker-compose -f docker/compose.yaml config -q
 # Each service runs its host's share of rigs/compose.toml; tests/test_deploy.py runs the very
-# same commands without Docker, so this file cannot drift from the CLI.
+# same commands (and the same health checks) without Docker, and, where an engine can be
+# started, runs this file for real.
+#
+# Environment (all optional):
+#   CDF_BASE_IMAGE   base of the image build (default python:3.11-slim; docker/base-offline.sh
+#                    builds cdf-base:bookworm for machines without a registry)
+#   CDF_ROUTER_BIND  host address the router port is published on (default 127.0.0.1: only
+#                    this machine; any other address needs the TLS router of `cdf certs`,
+#                    see docs/deploy.md)
+#   CDF_VIEWER_BIND  host address the web viewer's two ports are published on (default 0.0.0.0)
+#   CDF_WEB_HOST     the address browsers use to reach this machine, printed in the viewer URL
+#   CDF_ROUTER_PORT, CDF_WEB_PORT, CDF_GRPC_PORT   host ports (defaults 7447, 9090, 9876)
 
 x-node: &node
   image: cdf-teleop:latest
   build:
     context: ..
     dockerfile: docker/Dockerfile
+    args:
+      BASE: ${CDF_BASE_IMAGE:-python:3.11-slim}
   restart: unless-stopped
+  stop_grace_period: 20s
+
+x-health: &health
+  interval: 10s
+  timeout: 8s
+  retries: 3
+  start_period: 30s
 
 services:
   router:
     <<: *node
-    command: ["launch", "/app/rigs/compose.toml", "--host", "router"]
+    command: ["launch", "/etc/cdf/rigs/compose.toml", "--host", "router"]
+    ports:
+      - "${CDF_ROUTER_BIND:-127.0.0.1}:${CDF_ROUTER_PORT:-7447}:7447"
     healthcheck:
+      <<: *health
       test: ["CMD", "cdf", "doctor", "--connect", "tcp/127.0.0.1:7447", "--duration", "2", "--expect", "router/both"]
-      interval: 10s
-      timeout: 8s
-      retries: 3
-      start_period: 10s
   glove-left:
     <<: *node
-    command: ["launch", "/app/rigs/compose.toml", "--host", "glove-left"]
+    command: ["launch", "/etc/cdf/rigs/compose.toml", "--host", "glove-left"]
     depends_on:
       router:
         condition: service_healthy
     healthcheck:
+      <<: *health
       test: ["CMD", "cdf", "doctor", "--connect", "tcp/router:7447", "--duration", "2", "--expect", "glove/left"]
-      interval: 10s
-      timeout: 8s
-      retries: 3
-      start_period: 10s
   glove-right:
     <<: *node
-    command: ["launch", "/app/rigs/compose.toml", "--host", "glove-right"]
+    command: ["launch", "/etc/cdf/rigs/compose.toml", "--host", "glove-right"]
     depends_on:
       router:
         condition: service_healthy
     healthcheck:
+      <<: *health
       test: ["CMD", "cdf", "doctor", "--connect", "tcp/router:7447", "--duration", "2", "--expect", "glove/right"]
-      interval: 10s
-      timeout: 8s
-      retries: 3
-      start_period: 10s
   hand-left:
     <<: *node
-    command: ["launch", "/app/rigs/compose.toml", "--host", "hand-left"]
+    command: ["launch", "/etc/cdf/rigs/compose.toml", "--host", "hand-left"]
     depends_on:
       router:
         condition: service_healthy
     healthcheck:
+      <<: *health
       test: ["CMD", "cdf", "doctor", "--connect", "tcp/router:7447", "--duration", "2", "--expect", "hand/left"]
-      interval: 10s
-      timeout: 8s
-      retries: 3
-      start_period: 10s
   hand-right:
     <<: *node
-    command: ["launch", "/app/rigs/compose.toml", "--host", "hand-right"]
+    command: ["launch", "/etc/cdf/rigs/compose.toml", "--host", "hand-right"]
     depends_on:
       router:
         condition: service_healthy
     healthcheck:
+      <<: *health
       test: ["CMD", "cdf", "doctor", "--connect", "tcp/router:7447", "--duration", "2", "--expect", "hand/right"]
-      interval: 10s
-      timeout: 8s
-      retries: 3
-      start_period: 10s
   tracker:
     <<: *node
-    command: ["launch", "/app/rigs/compose.toml", "--host", "tracker"]
+    command: ["launch", "/etc/cdf/rigs/compose.toml", "--host", "tracker"]
     depends_on:
       router:
         condition: service_healthy
     healthcheck:
+      <<: *health
       test: ["CMD", "cdf", "doctor", "--connect", "tcp/router:7447", "--duration", "2", "--expect", "tracker/both"]
-      interval: 10s
-      timeout: 8s
-      retries: 3
-      start_period: 10s
   haptics:
     <<: *node
-    command: ["launch", "/app/rigs/compose.toml", "--host", "haptics"]
+    command: ["launch", "/etc/cdf/rigs/compose.toml", "--host", "haptics"]
     depends_on:
       router:
         condition: service_healthy
     healthcheck:
+      <<: *health
       test: ["CMD", "cdf", "doctor", "--connect", "tcp/router:7447", "--duration", "2", "--expect", "haptics/both"]
-      interval: 10s
-      timeout: 8s
-      retries: 3
-      start_period: 10s
   monitor:
     <<: *node
-    command: ["launch", "/app/rigs/compose.toml", "--host", "monitor"]
+    command: ["launch", "/etc/cdf/rigs/compose.toml", "--host", "monitor"]
     depends_on:
       router:
         condition: service_healthy
+    environment:
+      CDF_WEB_HOST: ${CDF_WEB_HOST:-localhost}
     ports:
-      - "9090:9090"
+      - "${CDF_VIEWER_BIND:-0.0.0.0}:${CDF_WEB_PORT:-9090}:9090"     # the viewer page
+      - "${CDF_VIEWER_BIND:-0.0.0.0}:${CDF_GRPC_PORT:-9876}:9876"    # the data it reads
     healthcheck:
+      <<: *health
       test: ["CMD", "cdf", "doctor", "--connect", "tcp/router:7447", "--duration", "2", "--expect", "monitor/both"]
-      interval: 10s
-      timeout: 8s
-      retries: 3
-      start_period: 10s
   recorder:
     <<: *node
-    command: ["launch", "/app/rigs/compose.toml", "--host", "recorder"]
+    command: ["launch", "/etc/cdf/rigs/compose.toml", "--host", "recorder"]
     depends_on:
       router:
         condition: service_healthy
+    working_dir: /data          # the rig file's relative --out lands in the volume
+    stop_grace_period: 60s      # a stop mid-episode writes that episode before exiting
     volumes:
       - episodes:/data
     healthcheck:
+      <<: *health
       test: ["CMD", "cdf", "doctor", "--connect", "tcp/router:7447", "--duration", "2", "--expect", "recorder/both"]
-      interval: 10s
-      timeout: 8s
-      retries: 3
-      start_period: 10s
 
 volumes:
   episodes: {}

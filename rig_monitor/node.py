@@ -1,4 +1,4 @@
-"""`cdf monitor [--spawn | --web [--port P] | --save FILE.rrd]`.
+"""`cdf monitor [--spawn | --web [--port P] [--web-host HOST] | --save FILE.rrd]`.
 
 The subscriber callback only counts the sample and, at most `max_hz` times a
 second per key, appends its raw bytes to a bounded queue; decoding,
@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import os
+import sys
 import threading
 import time
 from collections import Counter, deque
@@ -27,7 +28,9 @@ from cdf_fabric.schema import decode
 from cdf_fabric.session import ZenohConfig
 from cdf_fabric.streams import stream_for_key
 
-from .rerun_log import RigLogger, blueprint
+from .layout import blueprint
+from .rerun_log import RigLogger
+from .web import viewer_url
 
 log = logging.getLogger(__name__)
 
@@ -41,9 +44,12 @@ class MonitorConfig:
     save_path: str = "rig.rrd"
     web_port: int = 9090
     grpc_port: int = 9876
+    web_host: str | None = None     # address printed in the viewer URL (default: this machine's name)
+    server_memory_limit: str = "128MiB"   # history the data server keeps for viewers that join late
+    stop_timeout_s: float = 2.0     # a slow viewer may delay the stop this long, then its backlog is dropped
     duration_s: float | None = None
     queue_size: int = 5000
-    max_hz: float = 30.0
+    max_hz: float = 15.0
     nice: int = 10                  # lower the monitor's CPU priority so it yields to the rig
 
 
@@ -80,9 +86,23 @@ def _open_sink(cfg: MonitorConfig) -> str:
     if cfg.mode == "spawn":
         rr.spawn(default_blueprint=bp)
         return "spawned a rerun viewer"
-    uri = rr.serve_grpc(grpc_port=cfg.grpc_port, default_blueprint=bp)
-    rr.serve_web_viewer(web_port=cfg.web_port, open_browser=False, connect_to=uri)
-    return f"web viewer on http://<this-host>:{cfg.web_port} (data {uri})"
+    # the viewer page may be opened under any name of this machine: allow its origin on the web port
+    origins = [f"http://*:{cfg.web_port}", f"https://*:{cfg.web_port}"]
+    rr.serve_grpc(grpc_port=cfg.grpc_port, default_blueprint=bp, server_memory_limit=cfg.server_memory_limit,
+                  cors_allow_origin=origins)
+    rr.serve_web_viewer(web_port=cfg.web_port, open_browser=False)
+    return f"viewer at {viewer_url(cfg.web_host, cfg.web_port, cfg.grpc_port)}"
+
+
+def _disconnect(cfg: MonitorConfig) -> bool:
+    """Close the rerun sink; in web mode give a slow viewer at most stop_timeout_s. False if it timed out."""
+    if cfg.mode != "web":
+        rr.disconnect()              # a file or a local viewer: every row is written, however long it takes
+        return True
+    done = threading.Thread(target=rr.disconnect, name="rerun-disconnect", daemon=True)
+    done.start()
+    done.join(cfg.stop_timeout_s)
+    return not done.is_alive()
 
 
 def run_monitor(cfg: MonitorConfig, zenoh_cfg: ZenohConfig) -> int:
@@ -90,7 +110,7 @@ def run_monitor(cfg: MonitorConfig, zenoh_cfg: ZenohConfig) -> int:
         os.nice(cfg.nice)   # the rig's processes win every contended CPU slice; the monitor drops instead
     where = _open_sink(cfg)
     queue = BoundedQueue(cfg.queue_size)
-    rig_logger = RigLogger(cfg.max_hz)
+    rig_logger = RigLogger()
     period_ns = int(1e9 / cfg.max_hz)
     last_taken: dict[str, int] = {}
     seen: Counter[str] = Counter()
@@ -116,12 +136,13 @@ def run_monitor(cfg: MonitorConfig, zenoh_cfg: ZenohConfig) -> int:
             while not node.stop.is_set() and (end is None or time.monotonic() < end):
                 queue.ready.wait(0.05)
                 for key, payload, recv_ns in queue.drain():
-                    spec = stream_for_key(strip_namespace(key, zenoh_cfg.namespace))
+                    plain = strip_namespace(key, zenoh_cfg.namespace)
+                    spec = stream_for_key(plain)
                     try:
                         if spec is None:
                             raise MessageError("unknown_key", key)
                         msg = decode(spec.schema, payload)
-                        rig_logger.handle(key, msg, recv_ns)
+                        rig_logger.handle(plain, msg, recv_ns)
                     except MessageError as err:
                         node.drops.drop(key, err.reason, str(err))
                     except Exception as exc:  # a logging bug must not stop monitoring of everything else
@@ -133,6 +154,13 @@ def run_monitor(cfg: MonitorConfig, zenoh_cfg: ZenohConfig) -> int:
                     next_stats += 1.0
         finally:
             subscriber.undeclare()
-    rr.disconnect()
+    flushed = _disconnect(cfg)
     print(f"cdf monitor: stopped; logged {rig_logger.logged}, dropped by the monitor {queue.dropped}", flush=True)
+    if not flushed:
+        # rerun's sink would keep this process until the viewer has read everything (and at exit
+        # again): the Zenoh session is closed and nothing else is pending, so leave now.
+        print(f"cdf monitor: a viewer was still reading after {cfg.stop_timeout_s:g} s; its backlog is dropped",
+              flush=True)
+        sys.stderr.flush()
+        os._exit(0)
     return 0

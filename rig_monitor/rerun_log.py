@@ -1,15 +1,21 @@
 """Turning fabric messages into rerun entities.
 
-Layout (per side S):
-  S/glove/joints        20 glove angles (rad), one series each
-  S/hand/command        commanded hand joints; S/hand/state measured
-  S/hand/current        motor currents (A); S/hand/force forces (N) with the Table I thresholds
-  S/haptics/level       Table I level per finger; S/haptics/ff_mode, S/haptics/tension
-  world/S/operator      3D skeleton of the operator's hand (glove kinematics)
-  world/S/robot         the commanded robot hand on the same skeleton, 15 cm beside it
-  world/S/wrist         tracker pose (Transform3D)
-  log/status, log/releases   text logs
-  stats/rate/KEY, stats/latency_ms/KEY   per-stream rate and end-to-end latency (from src_ns)
+Layout (per side S; one entity per quantity, its unit in the name):
+  S/glove/joints_rad                 20 glove angles (rad)
+  S/hand/position_rad/command|measured   commanded and measured hand joints (rad), one plot
+  S/hand/current_A, S/hand/force_N   motor currents (A); forces (N) with the Table I thresholds
+  S/haptics/level, S/haptics/ff_mode, S/haptics/tension_N   per finger
+  S/tracker/valid                    1 while tracking, 0 when lost
+  world/S/operator, world/S/robot    3D skeletons (5 strips each) of the operator's and the commanded robot hand
+  world/S/wrist                      tracker pose (Transform3D)
+  log/alerts                         releases, hand motor faults, nodes turning unhealthy (WARN / ERROR)
+  log/status                         node health changes only (not the 1 Hz status stream)
+  stats/rate_hz/KEY, stats/latency_ms/KEY, stats/monitor_dropped   per data stream, 1 Hz
+
+Data budget (what keeps a software-rendered browser viewer live): each stream
+is logged at most `max_hz` (15) times a second by the caller, 3D skeletons at
+`skeleton_hz` (10) as one entity per hand, stats once a second, status only
+on change: about 24 entities and 400 rows/s for the bimanual rig.
 """
 
 from __future__ import annotations
@@ -27,18 +33,21 @@ from .robot_pose import glove_like
 
 THRESHOLDS_N = (0.1, 0.5, 1.0)
 ROBOT_OFFSET = np.array([0.0, 0.15, 0.0])
+ROBOT_COLOR = [230, 120, 40]
 TIMELINE = "time"
 
 
 class RigLogger:
     """Logs decoded messages to rerun (the caller decimates)."""
 
-    def __init__(self, max_hz: float = 30.0, skeleton_hz: float = 10.0):
+    def __init__(self, skeleton_hz: float = 10.0):
         self.skeleton_period_ns = int(1e9 / skeleton_hz)
         self._last_skeleton: dict[str, int] = {}
         self.logged = 0
         self.latency_ms: dict[str, float] = {}
         self._names_sent: set[str] = set()
+        self._health: dict[str, str] = {}
+        self._motor_faults: dict[str, tuple[int, ...]] = {}
         self._rate_t0 = time.monotonic()
 
     def _series_names(self, entity: str, names: list[str] | tuple[str, ...]) -> None:
@@ -47,11 +56,15 @@ class RigLogger:
             self._names_sent.add(entity)
 
     def _skeleton_due(self, what: str, now_ns: int) -> bool:
-        """3D skeletons are drawn at skeleton_hz (10 Hz): plenty for the eye, a third of the cost."""
         if now_ns - self._last_skeleton.get(what, 0) < self.skeleton_period_ns:
             return False
         self._last_skeleton[what] = now_ns
         return True
+
+    @staticmethod
+    def _skeleton(entity: str, angles, side: str, offset=None, color=None) -> None:
+        strips = [pts if offset is None else pts + offset for pts in finger_polylines(angles, side).values()]
+        rr.log(entity, rr.LineStrips3D(strips, colors=None if color is None else [color] * len(strips)))
 
     def handle(self, key: str, msg: m.Message, recv_ns: int) -> None:
         """Log one (already decimated by the caller) message."""
@@ -61,71 +74,73 @@ class RigLogger:
         side = parts[1] if len(parts) > 1 else "both"
         self.logged += 1
         if isinstance(msg, m.GloveJoints):
-            self._series_names(f"{side}/glove/joints", GLOVE_JOINTS)
-            rr.log(f"{side}/glove/joints", rr.Scalars(msg.angles))
-            if not self._skeleton_due(f"operator/{side}", recv_ns):
-                return
-            for finger, pts in finger_polylines(msg.angles, side).items():
-                rr.log(f"world/{side}/operator/{finger}", rr.LineStrips3D([pts]))
+            self._series_names(f"{side}/glove/joints_rad", GLOVE_JOINTS)
+            rr.log(f"{side}/glove/joints_rad", rr.Scalars(msg.angles))
+            if self._skeleton_due(f"operator/{side}", recv_ns):
+                self._skeleton(f"world/{side}/operator", msg.angles, side)
         elif isinstance(msg, m.HandCommand):
-            self._series_names(f"{side}/hand/command", hand_joint_names(msg.hand, len(msg.target)))
-            rr.log(f"{side}/hand/command", rr.Scalars(msg.target))
+            names = hand_joint_names(msg.hand, len(msg.target))
+            self._series_names(f"{side}/hand/position_rad/command", [f"{n} cmd" for n in names])
+            rr.log(f"{side}/hand/position_rad/command", rr.Scalars(msg.target))
             pose = glove_like(msg.hand, msg.target) if self._skeleton_due(f"robot/{side}", recv_ns) else None
             if pose is not None:       # the commanded robot hand, drawn 15 cm beside the operator's
-                for finger, pts in finger_polylines(pose, side).items():
-                    rr.log(f"world/{side}/robot/{finger}", rr.LineStrips3D([pts + ROBOT_OFFSET], colors=[[230, 120, 40]]))
+                self._skeleton(f"world/{side}/robot", pose, side, ROBOT_OFFSET, ROBOT_COLOR)
         elif isinstance(msg, m.HandState):
-            self._series_names(f"{side}/hand/state", hand_joint_names(msg.hand, len(msg.position)))
-            rr.log(f"{side}/hand/state", rr.Scalars(msg.position))
+            self._series_names(f"{side}/hand/position_rad/measured", hand_joint_names(msg.hand, len(msg.position)))
+            rr.log(f"{side}/hand/position_rad/measured", rr.Scalars(msg.position))
+            self._motor_fault_alerts(side, msg)
         elif isinstance(msg, m.HandCurrent):
             names = hand_joint_names(msg.hand, len(msg.current))
-            self._series_names(f"{side}/hand/current", names)
-            self._series_names(f"{side}/hand/force", [*names, "0.1 N", "0.5 N", "1 N"])
-            rr.log(f"{side}/hand/current", rr.Scalars(msg.current))
-            rr.log(f"{side}/hand/force", rr.Scalars([*msg.force, *THRESHOLDS_N]))
+            self._series_names(f"{side}/hand/current_A", names)
+            self._series_names(f"{side}/hand/force_N", [*names, "0.1 N", "0.5 N", "1 N"])
+            rr.log(f"{side}/hand/current_A", rr.Scalars(msg.current))
+            rr.log(f"{side}/hand/force_N", rr.Scalars([*msg.force, *THRESHOLDS_N]))
         elif isinstance(msg, m.HapticsCommand):
-            for what, values in (("level", msg.level), ("ff_mode", msg.ff_mode), ("tension", msg.ff_tension)):
+            for what, values in (("level", msg.level), ("ff_mode", msg.ff_mode), ("tension_N", msg.ff_tension)):
                 self._series_names(f"{side}/haptics/{what}", FINGERS)
                 rr.log(f"{side}/haptics/{what}", rr.Scalars([float(v) for v in values]))
         elif isinstance(msg, m.HapticsRelease):
-            rr.log("log/releases", rr.TextLog(f"{side}: RELEASE {msg.reason}: {msg.detail}", level="WARN"))
+            rr.log("log/alerts", rr.TextLog(f"{side}: RELEASE {msg.reason}: {msg.detail}", level="WARN"))
         elif isinstance(msg, m.TrackerPose):
             rr.log(f"world/{side}/wrist", rr.Transform3D(translation=msg.position,
                                                          quaternion=rr.Quaternion(xyzw=msg.quat)))
             rr.log(f"{side}/tracker/valid", rr.Scalars([1.0 if msg.valid else 0.0]))
         elif isinstance(msg, m.NodeStatus):
-            level = "INFO" if msg.health == "ok" else "WARN"
-            drops = msg.counters.get("drops", 0)
-            rr.log("log/status", rr.TextLog(f"{msg.node}: {msg.health}, drops {drops}", level=level))
+            self._health_change(msg)
+
+    def _motor_fault_alerts(self, side: str, msg: m.HandState) -> None:
+        """An ERROR line when a motor's status code turns non-zero (and one when all are clear again)."""
+        faults = tuple(i for i, code in enumerate(msg.status) if code)
+        if faults == self._motor_faults.get(side, ()):
+            return
+        self._motor_faults[side] = faults
+        if faults:
+            codes = ", ".join(f"motor {i}: {msg.status[i]}" for i in faults)
+            rr.log("log/alerts", rr.TextLog(f"{side} hand FAULT {codes}", level="ERROR"))
+        else:
+            rr.log("log/alerts", rr.TextLog(f"{side} hand: motor faults cleared", level="INFO"))
+
+    def _health_change(self, msg: m.NodeStatus) -> None:
+        if self._health.get(msg.node) == msg.health:
+            return                   # the 1 Hz status stream is not news; a change is
+        first = msg.node not in self._health
+        self._health[msg.node] = msg.health
+        ok = msg.health == "ok"
+        text = f"{msg.node}: {msg.health}, drops {msg.counters.get('drops', 0)}"
+        rr.log("log/status", rr.TextLog(text, level="INFO" if ok else "WARN"))
+        if not ok or not first:
+            rr.log("log/alerts", rr.TextLog(text, level="INFO" if ok else "WARN"))
 
     def log_stats(self, dropped_by_monitor: int, counts: dict[str, int]) -> None:
-        """Per-stream rate (Hz, every sample counted) over the last window, and the newest latency."""
+        """Per data stream rate (Hz, every sample counted) over the last window, and the newest latency."""
         now = time.monotonic()
         window = max(1e-3, now - self._rate_t0)
         rr.set_time(TIMELINE, timestamp=time.time())
         for key, n in counts.items():
-            rr.log(f"stats/rate/{key}", rr.Scalars([n / window]))
+            if key.endswith("/status"):
+                continue             # 1 Hz by construction; doctor reports it
+            rr.log(f"stats/rate_hz/{key}", rr.Scalars([n / window]))
             if key in self.latency_ms:
                 rr.log(f"stats/latency_ms/{key}", rr.Scalars([self.latency_ms[key]]))
         rr.log("stats/monitor_dropped", rr.Scalars([float(dropped_by_monitor)]))
         self._rate_t0 = now
-
-
-def blueprint():
-    """Default layout: one tab per side (glove, hand, force, haptics, 3D), plus a fabric tab."""
-    import rerun.blueprint as rrb
-
-    def side_tab(side: str):
-        return rrb.Horizontal(
-            rrb.Vertical(rrb.TimeSeriesView(origin=f"{side}/glove", name=f"{side} glove joints"),
-                         rrb.TimeSeriesView(origin=f"{side}/hand", name=f"{side} hand")),
-            rrb.Vertical(rrb.TimeSeriesView(origin=f"{side}/haptics", name=f"{side} haptics"),
-                         rrb.Spatial3DView(origin=f"world/{side}", name=f"{side} operator hand")),
-            name=side)
-
-    return rrb.Blueprint(rrb.Tabs(side_tab("left"), side_tab("right"),
-                                  rrb.Vertical(rrb.TimeSeriesView(origin="stats", name="rates and latency"),
-                                               rrb.TextLogView(origin="log", name="status and releases"),
-                                               name="fabric")))
-
-

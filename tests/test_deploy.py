@@ -89,10 +89,30 @@ def test_compose_file_validates_with_docker_compose():
     assert result.returncode == 0, result.stderr
 
 
+def _volume_targets(service: dict) -> list[str]:
+    return [v.split(":")[1] for v in service.get("volumes", [])]
+
+
+def test_recorder_writes_into_its_volume():
+    """The rig file's relative --out must resolve inside a volume (the image's home is not one)."""
+    compose = yaml.safe_load(COMPOSE.read_text())
+    rig = load_rig(REPO / "rigs" / "compose.toml")
+    service = compose["services"]["recorder"]
+    record = next(spec for spec in host_children(rig, "recorder") if "record" in spec.argv)
+    out = Path(record.argv[record.argv.index("--out") + 1])
+    where = out if out.is_absolute() else Path(service.get("working_dir", "/home/cdf")) / out
+    assert any(where.is_relative_to(t) for t in _volume_targets(service)), \
+        f"recorder writes to {where}, outside its volumes {_volume_targets(service)}"
+    assert "stop_grace_period" in service, "a stop mid-episode needs time to write the episode"
+
+
 def test_compose_services_run_the_same_commands_without_docker(tmp_path):
     compose = yaml.safe_load(COMPOSE.read_text())
     parser = build_parser()
     ep = endpoint(free_port())
+    # the image's rig files live in /etc/cdf/rigs; the emulator links go into this test's folder
+    rig = tmp_path / "compose.toml"
+    rig.write_text((REPO / "rigs" / "compose.toml").read_text().replace("/tmp/cdf-compose-", f"{tmp_path}/link-"))
     procs = []
     expected = []
     try:
@@ -105,9 +125,9 @@ def test_compose_services_run_the_same_commands_without_docker(tmp_path):
             parser.parse_args(health)
             expected.append(health[health.index("--expect") + 1])
             override = ["--listen", ep] if name == "router" else ["--connect", ep]
-            # the image copies the repository to /app; the recorder service works in its /data volume
-            command = [c.replace("/app/", str(REPO) + "/") for c in command]
-            cwd = tmp_path if service.get("working_dir") == "/data" else REPO
+            command = [str(rig) if c == "/etc/cdf/rigs/compose.toml" else c for c in command]
+            cwd = tmp_path / name            # each container has its own (writable) working directory
+            cwd.mkdir()
             proc = subprocess.Popen([sys.executable, "-m", "cdf_cli", *command, *override], cwd=cwd,
                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
             procs.append(proc)

@@ -31,16 +31,19 @@ def test_monitor_rrd_has_every_stream_at_consistent_rates(procs, router, tmp_pat
             static.add(chunk.entity_path)
         else:
             rows[chunk.entity_path] += chunk.num_rows
-    expected = ["/left/glove/joints", "/left/hand/command", "/left/hand/state", "/left/hand/current",
-                "/left/hand/force", "/left/haptics/level", "/left/haptics/ff_mode", "/world/left/operator/index",
-                "/world/left/operator/thumb", "/world/left/robot/index", "/world/left/wrist", "/world/right/wrist", "/log/status",
-                "/stats/rate/glove/left/joints", "/stats/latency_ms/hand/left/current"]
+    expected = ["/left/glove/joints_rad", "/left/hand/position_rad/command", "/left/hand/position_rad/measured",
+                "/left/hand/current_A", "/left/hand/force_N", "/left/haptics/level", "/left/haptics/ff_mode",
+                "/left/haptics/tension_N", "/left/tracker/valid", "/world/left/operator", "/world/left/robot",
+                "/world/left/wrist", "/world/right/wrist", "/log/status",
+                "/stats/rate_hz/glove/left/joints", "/stats/latency_ms/hand/left/current"]
     missing = [e for e in expected if rows[e] == 0]
     assert not missing, f"missing entities: {missing}; have {sorted(rows)}"
-    assert "/left/glove/joints" in static, "series names are logged once, statically"
+    assert "/left/glove/joints_rad" in static, "series names are logged once, statically"
     # 4 s at <= 50 Hz per stream (the glove publishes 250 Hz, the monitor decimates)
-    for entity in ("/left/glove/joints", "/left/hand/command", "/world/left/wrist"):
+    for entity in ("/left/glove/joints_rad", "/left/hand/position_rad/command", "/world/left/wrist"):
         assert 120 <= rows[entity] <= 215, f"{entity}: {rows[entity]} rows"
-    assert 25 <= rows["/world/left/operator/index"] <= 50, "3D skeletons at 10 Hz"
-    assert 3 <= rows["/stats/rate/glove/left/joints"] <= 5
+    assert 25 <= rows["/world/left/operator"] <= 50, "3D skeletons at 10 Hz, one entity per hand"
+    assert 3 <= rows["/stats/rate_hz/glove/left/joints"] <= 5
+    assert not [e for e in rows if e.startswith("/stats/rate_hz/") and e.endswith("/status")], "status is not plotted"
+    assert rows["/log/status"] <= 8, "status lines only on a health change, not one per node per second"
     assert "dropped by the monitor 0" in out

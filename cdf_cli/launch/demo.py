@@ -38,6 +38,8 @@ class DemoConfig:
     hands: str = "ry-h2"
     web: bool = False
     web_port: int = 9090
+    grpc_port: int = 9876
+    web_host: str | None = None
     save: str | None = None
     record: str | None = None
     summary_path: str | None = None
@@ -132,8 +134,10 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
     specs.append(ChildSpec("tracker", cdf_argv("tracker", "--source", "emulated", *zc), ready="running"))
     specs.append(ChildSpec("haptics", cdf_argv("haptics", "--side", "both", *zc), ready="running"))
     if cfg.web:
-        specs.append(ChildSpec("monitor", cdf_argv("monitor", "--web", "--port", str(cfg.web_port), *zc),
-                               ready="cdf monitor"))
+        web = ["--web", "--port", str(cfg.web_port), "--grpc-port", str(cfg.grpc_port)]
+        if cfg.web_host:
+            web += ["--web-host", cfg.web_host]
+        specs.append(ChildSpec("monitor", cdf_argv("monitor", *web, *zc), ready="cdf monitor"))
     elif rrd:
         specs.append(ChildSpec("monitor", cdf_argv("monitor", "--save", rrd, *zc), ready="cdf monitor"))
     if cfg.record:
@@ -166,7 +170,11 @@ def run_demo(cfg: DemoConfig, out=sys.stdout) -> int:
                 supervisor.start(spec)
             out.write(f"cdf demo: {len(supervisor.children)} processes up; fabric at {connect}"
                       f"{' namespace ' + cfg.zenoh.namespace if cfg.zenoh.namespace else ''}. "
-                      "Join with `cdf echo '**' --connect " + connect + "`. Ctrl-C stops.\n\n")
+                      "Join with `cdf echo '**' --connect " + connect + "`. Ctrl-C stops.\n")
+            if cfg.web:
+                from rig_monitor.web import viewer_url
+                out.write(f"cdf demo: viewer at {viewer_url(cfg.web_host, cfg.web_port, cfg.grpc_port)}\n")
+            out.write("\n")
             out.flush()
             watcher = Watcher(connect, cfg.zenoh.namespace)
             recording = False
