@@ -24,9 +24,11 @@ x-node: &node
   restart: unless-stopped
   stop_grace_period: 20s
 
+# Liveness = the heartbeat file the node's loop rewrites (cdf_fabric/heartbeat.py), read
+# by the shell: no Python, no Zenoh session per check. Unhealthy after 3 s without a beat.
 x-health: &health
   interval: 10s
-  timeout: 8s
+  timeout: 3s
   retries: 3
   start_period: 30s
 
@@ -38,7 +40,7 @@ services:
       - "${CDF_ROUTER_BIND:-127.0.0.1}:${CDF_ROUTER_PORT:-7447}:7447"
     healthcheck:
       <<: *health
-      test: ["CMD", "cdf", "doctor", "--connect", "tcp/127.0.0.1:7447", "--duration", "2", "--expect", "router/both"]
+      test: ["CMD-SHELL", "test $$(( $$(date +%s%N) - $$(cat $$CDF_HEARTBEAT_DIR/router.both.hb) )) -lt 3000000000"]
   glove-left:
     <<: *node
     command: ["launch", "/etc/cdf/rigs/compose.toml", "--host", "glove-left"]
@@ -47,7 +49,7 @@ services:
         condition: service_healthy
     healthcheck:
       <<: *health
-      test: ["CMD", "cdf", "doctor", "--connect", "tcp/router:7447", "--duration", "2", "--expect", "glove/left"]
+      test: ["CMD-SHELL", "test $$(( $$(date +%s%N) - $$(cat $$CDF_HEARTBEAT_DIR/glove.left.hb) )) -lt 3000000000"]
   glove-right:
     <<: *node
     command: ["launch", "/etc/cdf/rigs/compose.toml", "--host", "glove-right"]
@@ -56,7 +58,7 @@ services:
         condition: service_healthy
     healthcheck:
       <<: *health
-      test: ["CMD", "cdf", "doctor", "--connect", "tcp/router:7447", "--duration", "2", "--expect", "glove/right"]
+      test: ["CMD-SHELL", "test $$(( $$(date +%s%N) - $$(cat $$CDF_HEARTBEAT_DIR/glove.right.hb) )) -lt 3000000000"]
   hand-left:
     <<: *node
     command: ["launch", "/etc/cdf/rigs/compose.toml", "--host", "hand-left"]
@@ -65,7 +67,7 @@ services:
         condition: service_healthy
     healthcheck:
       <<: *health
-      test: ["CMD", "cdf", "doctor", "--connect", "tcp/router:7447", "--duration", "2", "--expect", "hand/left"]
+      test: ["CMD-SHELL", "test $$(( $$(date +%s%N) - $$(cat $$CDF_HEARTBEAT_DIR/hand.left.hb) )) -lt 3000000000"]
   hand-right:
     <<: *node
     command: ["launch", "/etc/cdf/rigs/compose.toml", "--host", "hand-right"]
@@ -74,7 +76,7 @@ services:
         condition: service_healthy
     healthcheck:
       <<: *health
-      test: ["CMD", "cdf", "doctor", "--connect", "tcp/router:7447", "--duration", "2", "--expect", "hand/right"]
+      test: ["CMD-SHELL", "test $$(( $$(date +%s%N) - $$(cat $$CDF_HEARTBEAT_DIR/hand.right.hb) )) -lt 3000000000"]
   tracker:
     <<: *node
     command: ["launch", "/etc/cdf/rigs/compose.toml", "--host", "tracker"]
@@ -83,7 +85,7 @@ services:
         condition: service_healthy
     healthcheck:
       <<: *health
-      test: ["CMD", "cdf", "doctor", "--connect", "tcp/router:7447", "--duration", "2", "--expect", "tracker/both"]
+      test: ["CMD-SHELL", "test $$(( $$(date +%s%N) - $$(cat $$CDF_HEARTBEAT_DIR/tracker.both.hb) )) -lt 3000000000"]
   haptics:
     <<: *node
     command: ["launch", "/etc/cdf/rigs/compose.toml", "--host", "haptics"]
@@ -92,7 +94,7 @@ services:
         condition: service_healthy
     healthcheck:
       <<: *health
-      test: ["CMD", "cdf", "doctor", "--connect", "tcp/router:7447", "--duration", "2", "--expect", "haptics/both"]
+      test: ["CMD-SHELL", "test $$(( $$(date +%s%N) - $$(cat $$CDF_HEARTBEAT_DIR/haptics.both.hb) )) -lt 3000000000"]
   monitor:
     <<: *node
     command: ["launch", "/etc/cdf/rigs/compose.toml", "--host", "monitor"]
@@ -106,7 +108,7 @@ services:
       - "${CDF_VIEWER_BIND:-0.0.0.0}:${CDF_GRPC_PORT:-9876}:9876"    # the data it reads
     healthcheck:
       <<: *health
-      test: ["CMD", "cdf", "doctor", "--connect", "tcp/router:7447", "--duration", "2", "--expect", "monitor/both"]
+      test: ["CMD-SHELL", "test $$(( $$(date +%s%N) - $$(cat $$CDF_HEARTBEAT_DIR/monitor.both.hb) )) -lt 3000000000"]
   recorder:
     <<: *node
     command: ["launch", "/etc/cdf/rigs/compose.toml", "--host", "recorder"]
@@ -119,7 +121,7 @@ services:
       - episodes:/data
     healthcheck:
       <<: *health
-      test: ["CMD", "cdf", "doctor", "--connect", "tcp/router:7447", "--duration", "2", "--expect", "recorder/both"]
+      test: ["CMD-SHELL", "test $$(( $$(date +%s%N) - $$(cat $$CDF_HEARTBEAT_DIR/recorder.both.hb) )) -lt 3000000000"]
 
 volumes:
   episodes: {}

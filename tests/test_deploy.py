@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import re
 import shutil
 import signal
 import subprocess
@@ -113,28 +115,35 @@ def test_compose_services_run_the_same_commands_without_docker(tmp_path):
     # the image's rig files live in /etc/cdf/rigs; the emulator links go into this test's folder
     rig = tmp_path / "compose.toml"
     rig.write_text((REPO / "rigs" / "compose.toml").read_text().replace("/tmp/cdf-compose-", f"{tmp_path}/link-"))
+    env = {**os.environ, "CDF_HEARTBEAT_DIR": str(tmp_path / "heartbeats")}   # as the image sets it
     procs = []
     expected = []
+    checks: list[tuple[str, str]] = []
     try:
         order = sorted(compose["services"], key=lambda s: s != "router")
         for name in order:
             service = compose["services"][name]
             command = list(service["command"])
             parser.parse_args(command)                         # the CLI accepts the compose command as written
-            health = service["healthcheck"]["test"][2:]        # ["CMD", "cdf", ...]
-            parser.parse_args(health)
-            expected.append(health[health.index("--expect") + 1])
+            health = service["healthcheck"]["test"]
+            assert health[0] == "CMD-SHELL", "health checks are plain shell: no Python, no Zenoh session"
+            checks.append((name, health[1].replace("$$", "$")))      # compose's $$ is a literal $
+            hb_file = re.search(r"/(\w+)\.(\w+)\.hb", checks[-1][1])
+            expected.append(f"{hb_file[1]}/{hb_file[2]}")
             override = ["--listen", ep] if name == "router" else ["--connect", ep]
             command = [str(rig) if c == "/etc/cdf/rigs/compose.toml" else c for c in command]
             cwd = tmp_path / name            # each container has its own (writable) working directory
             cwd.mkdir()
-            proc = subprocess.Popen([sys.executable, "-m", "cdf_cli", *command, *override], cwd=cwd,
+            proc = subprocess.Popen([sys.executable, "-m", "cdf_cli", *command, *override], cwd=cwd, env=env,
                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
             procs.append(proc)
             wait_for_line(proc, "nodes running", timeout=60)
-        # the compose health checks, pointed at the test's router
         result = wait_doctor(ep, expected)
         assert result.returncode == 0, result.stdout
+        # the compose health checks themselves, run by the shell as docker runs them
+        for name, check in checks:
+            ok = subprocess.run(["sh", "-c", check], capture_output=True, text=True, timeout=10, env=env)
+            assert ok.returncode == 0, f"{name} health check failed: {check}: {ok.stderr}"
     finally:
         for proc in reversed(procs):
             proc.send_signal(signal.SIGINT)
