@@ -30,8 +30,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="address the printed viewer URL uses, for a machine with several "
                         "(default: env CDF_WEB_HOST, else this machine's host name)")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds")
-    p.add_argument("--max-hz", type=float, default=15.0,
-                   help="log each stream at most this often (default 15: the viewer's data budget)")
+    p.add_argument("--max-hz", type=float, default=10.0,
+                   help="log each stream at most this often (default 10: the viewer's data budget)")
     p.add_argument("--nice", type=int, default=10, help="CPU niceness added to the monitor (default 10)")
     add_zenoh_args(p)
     p.set_defaults(func=_monitor)

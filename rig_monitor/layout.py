@@ -17,13 +17,16 @@ from .rerun_log import TIMELINE
 
 PLOT_WINDOW_S = 10.0     # plots show the last 10 s: cheap to draw in a software-rendered browser
 
-# (entity under <side>/, plot title): one quantity, one unit per plot
+# (entity under <side>/, plot title): one quantity, one unit per plot. The "hands" tab shows
+# the first table; the second is one tab further (a hidden tab costs the viewer nothing).
 SIDE_PLOTS = (
     ("glove/joints_rad", "glove joints (rad)"),
     ("hand/position_rad", "hand joints: command vs measured (rad)"),
-    ("hand/current_A", "motor current (A)"),
     ("hand/force_N", "fingertip force (N), Table I thresholds"),
     ("haptics/level", "haptic level (Table I, 0-3)"),
+)
+SIDE_DETAIL_PLOTS = (
+    ("hand/current_A", "motor current (A)"),
     ("haptics/ff_mode", "servo mode (0 off, 1 follow, 2 lock)"),
     ("haptics/tension_N", "extra cable tension (N)"),
     ("tracker/valid", "tracker valid (0/1)"),
@@ -37,25 +40,32 @@ def _window():
 
 def plot(origin: str, name: str) -> rrb.TimeSeriesView:
     """A time-series view of one quantity over the last PLOT_WINDOW_S seconds."""
-    return rrb.TimeSeriesView(origin=origin, name=name, time_ranges=_window())
+    # no legend: it would cover most of a small plot (series names show on hover)
+    return rrb.TimeSeriesView(origin=origin, name=name, time_ranges=_window(), plot_legend=rrb.PlotLegend(visible=False))
+
+
+def _plots(side: str, table) -> list[rrb.TimeSeriesView]:
+    return [plot(f"{side}/{entity}", f"{side} {title}") for entity, title in table]
 
 
 def side_column(side: str) -> rrb.Vertical:
-    """One hand: its 3D view (operator skeleton, commanded robot hand, wrist) over its plots."""
-    plots = [plot(f"{side}/{entity}", f"{side} {title}") for entity, title in SIDE_PLOTS]
+    """One hand: its 3D view (operator skeleton, commanded robot hand, wrist) over its main plots."""
     return rrb.Vertical(rrb.Spatial3DView(origin=f"world/{side}", name=f"{side} hand (3D)"),
-                        rrb.Grid(*plots, grid_columns=2), row_shares=[1, 2], name=side)
+                        rrb.Grid(*_plots(side, SIDE_PLOTS), grid_columns=2), row_shares=[1, 1], name=side)
 
 
 def blueprint(extra_tabs: Sequence[rrb.Container | rrb.View] = ()) -> rrb.Blueprint:
-    """Default layout: "hands" (both sides + alerts), "fabric" (rates, latency, status), then `extra_tabs`."""
+    """Default layout: "hands" (both sides + alerts), "currents, servos, tracking", "fabric" (rates,
+    latency, health changes), then `extra_tabs`."""
     hands = rrb.Vertical(
         rrb.Horizontal(side_column("left"), side_column("right")),
         rrb.TextLogView(origin="log/alerts", name="ALERTS: releases, faults, unhealthy nodes"),
         row_shares=[5, 1], name="hands")
+    detail = rrb.Horizontal(*[rrb.Grid(*_plots(side, SIDE_DETAIL_PLOTS), grid_columns=1, name=side)
+                              for side in ("left", "right")], name="currents, servos, tracking")
     fabric = rrb.Vertical(
         rrb.Horizontal(plot("stats/rate_hz", "stream rate (Hz)"), plot("stats/latency_ms", "end-to-end latency (ms)")),
         rrb.Horizontal(plot("stats/monitor_dropped", "dropped by the monitor (count)"),
                        rrb.TextLogView(origin="log/status", name="node health changes")),
         name="fabric")
-    return rrb.Blueprint(rrb.Tabs(hands, fabric, *extra_tabs), collapse_panels=True)
+    return rrb.Blueprint(rrb.Tabs(hands, detail, fabric, *extra_tabs), collapse_panels=True)

@@ -49,7 +49,7 @@ class MonitorConfig:
     stop_timeout_s: float = 2.0     # a slow viewer may delay the stop this long, then its backlog is dropped
     duration_s: float | None = None
     queue_size: int = 5000
-    max_hz: float = 15.0
+    max_hz: float = 10.0
     nice: int = 10                  # lower the monitor's CPU priority so it yields to the rig
 
 

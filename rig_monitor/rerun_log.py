@@ -13,9 +13,9 @@ Layout (per side S; one entity per quantity, its unit in the name):
   stats/rate_hz/KEY, stats/latency_ms/KEY, stats/monitor_dropped   per data stream, 1 Hz
 
 Data budget (what keeps a software-rendered browser viewer live): each stream
-is logged at most `max_hz` (15) times a second by the caller, 3D skeletons at
+is logged at most `max_hz` (10) times a second by the caller, 3D skeletons at
 `skeleton_hz` (10) as one entity per hand, stats once a second, status only
-on change: about 24 entities and 400 rows/s for the bimanual rig.
+on change: about 24 entities and 300 rows/s for the bimanual rig.
 """
 
 from __future__ import annotations

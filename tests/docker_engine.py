@@ -56,11 +56,14 @@ class HostState:
 
 def restore_host(before: HostState) -> None:
     """Remove dockerd's iptables rules, chains and bridges; put policies and ip forwarding back."""
+    before_rules = dict(before.rules)
     for table in ("filter", "nat"):
         lines = _run("iptables", "-t", table, "-S").stdout.splitlines()
-        for line in lines:                       # rules in built-in chains that jump into DOCKER*
-            if line.startswith("-A ") and "DOCKER" in line and not line.split()[1].startswith("DOCKER"):
-                _run("iptables", "-t", table, "-D", *line.split()[1:])
+        for line in lines:                # rules added to built-in chains for docker0, br-* or DOCKER*
+            words = line.split()
+            if line.startswith("-A ") and not words[1].startswith("DOCKER") and line not in before_rules[table] \
+                    and any(w.startswith(("DOCKER", "docker0", "br-")) for w in words):
+                _run("iptables", "-t", table, "-D", *words[1:])
         chains = [line.split()[1] for line in lines if line.startswith("-N ") and line.split()[1].startswith("DOCKER")]
         for chain in chains:
             _run("iptables", "-t", table, "-F", chain)
@@ -115,8 +118,11 @@ class Engine:
                 tail = self.log.read_text()[-1500:]
                 self.stop()
                 raise EngineUnavailable(f"dockerd exited {self.proc.returncode}: {tail}")
-            if self.docker("version", check=False, timeout=10).returncode == 0:
-                return time.monotonic() - t0
+            try:
+                if self.docker("version", check=False, timeout=10).returncode == 0:
+                    return time.monotonic() - t0
+            except subprocess.TimeoutExpired:
+                pass             # the socket exists before the API answers
             time.sleep(0.2)      # polling the engine's socket until it answers (bounded by the deadline)
         self.stop()
         raise EngineUnavailable(f"dockerd did not answer within {timeout_s:.0f} s: {self.log.read_text()[-1500:]}")
@@ -140,10 +146,10 @@ class Engine:
                 self.proc.wait(10)
         if self.before is not None:
             restore_host(self.before)
-        data = self.root / "data"
-        if data.exists():
-            _run("umount", "-R", str(data / "overlay2"), timeout=30)   # nothing should be left mounted; be sure
-            shutil.rmtree(data, ignore_errors=True)
+        for mounted in (self.root / "data", self.root / "exec"):    # dockerd bind-mounts its own roots
+            if mounted.exists() and os.path.ismount(mounted):
+                _run("umount", "-R", str(mounted), timeout=30)
+        shutil.rmtree(self.root, ignore_errors=True)
         if self._lock is not None:
             self._lock.close()
             self._lock = None

@@ -13,6 +13,7 @@ import re
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -33,8 +34,9 @@ STREAMS = {**{f"glove/{s}/{k}": 50.0 for s in ("left", "right") for k in ("raw",
            **{f"haptics/{s}/command": 20.0 for s in ("left", "right")},
            **{f"tracker/{s}/pose": 45.0 for s in ("left", "right")}}
 
-pytestmark = pytest.mark.skipif(os.environ.get("CDF_DOCKER_TEST") != "1",
-                                reason="runs a Docker engine for minutes: set CDF_DOCKER_TEST=1 (.ci/run does)")
+pytestmark = [pytest.mark.skipif(os.environ.get("CDF_DOCKER_TEST") != "1",
+                                 reason="runs a Docker engine for minutes: set CDF_DOCKER_TEST=1 (.ci/run does)"),
+              pytest.mark.timeout(1800)]
 
 
 def _until(what: str, check, timeout_s: float, every_s: float = 1.0):
@@ -119,13 +121,17 @@ def _episodes(dataset: Path) -> int:
     return json.loads(info.read_text())["total_episodes"] if info.exists() else 0
 
 
-def test_compose_rig_runs_for_real(tmp_path):
-    engine = Engine(tmp_path / "engine")
+def test_compose_rig_runs_for_real():
+    # not under pytest's tmp_path: another pytest session on the machine may prune it while the engine runs
+    engine = Engine(Path(tempfile.mkdtemp(prefix="cdf-test-docker-")))
     timing: dict[str, float] = {}
     try:
         timing["engine start"] = engine.start()
     except EngineUnavailable as why:
         pytest.skip(f"no Docker engine can start here: {why}")
+    except BaseException:
+        engine.stop()
+        raise
     ports = {"CDF_ROUTER_PORT": free_port(), "CDF_WEB_PORT": free_port(), "CDF_GRPC_PORT": free_port()}
     rig = Rig(engine, "cdftest", ports)
     try:

@@ -1,0 +1,94 @@
+"""Open a rerun web viewer URL in headless Chromium (Debian's, driven by Playwright) and report.
+
+    python -m tests.helpers.viewer_probe URL --seconds S --screenshot FILE.png
+
+Prints one JSON line: when the viewer opened its data stream (`ReadMessages`),
+when the first data arrived, the bytes the viewer had read at each 5 s
+checkpoint, and whether the screenshot was taken.  The bytes are counted by
+wrapping the page's `fetch` (the viewer reads its gRPC-web stream through it),
+so they are what the viewer itself consumed, not merely what the socket got.
+Runs as its own process so it can be started inside another network namespace.
+"""
+
+from __future__ import annotations
+
+import argparse
+import base64
+import json
+import time
+
+from playwright.sync_api import sync_playwright
+
+CHROMIUM = "/usr/bin/chromium"
+# As root in a container-like machine: no sandbox, no GPU (WebGL2 runs on SwiftShader), and no
+# background connections to Google's services (refused here, and noise).
+FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+         "--disable-sync", "--no-first-run", "--disable-quic", "--disable-default-apps"]
+
+COUNT_STREAM = """
+window.__cdf = {bytes: 0, first: null, last: null, streams: 0};
+const cdfFetch = window.fetch.bind(window);
+window.fetch = async (input, init) => {
+  const resp = await cdfFetch(input, init);
+  const url = typeof input === 'string' ? input : (input && input.url) || String(input);
+  if (!url.includes('ReadMessages') || !resp.body) return resp;
+  const s = window.__cdf;
+  s.streams++;
+  const counter = new TransformStream({transform(chunk, ctl) {
+    s.bytes += chunk.byteLength; const t = Date.now(); if (s.first === null) s.first = t; s.last = t;
+    ctl.enqueue(chunk);
+  }});
+  return new Response(resp.body.pipeThrough(counter), {status: resp.status, statusText: resp.statusText,
+                                                        headers: resp.headers});
+};
+"""
+
+
+def probe(url: str, seconds: float, screenshot: str | None, user_data_dir: str,
+          connect_timeout_s: float = 120.0) -> dict:
+    """Load `url`; once data arrives (within connect_timeout_s) watch `seconds` more; report."""
+    report: dict = {"url": url, "checkpoints": []}
+    with sync_playwright() as p:
+        ctx = p.chromium.launch_persistent_context(user_data_dir, executable_path=CHROMIUM, headless=True,
+                                                   args=FLAGS, viewport={"width": 1024, "height": 640})
+        try:
+            ctx.add_init_script(COUNT_STREAM)
+            page = ctx.pages[0] if ctx.pages else ctx.new_page()
+            cdp = ctx.new_cdp_session(page)
+            t0 = time.time()
+            page.goto(url, timeout=60_000)
+            watch_until = None
+            while True:
+                page.wait_for_timeout(5000)
+                state = page.evaluate("window.__cdf") or {}
+                now = time.time()
+                report["checkpoints"].append({"t_s": round(now - t0, 1), "bytes": state.get("bytes", 0)})
+                report["streams"] = state.get("streams", 0)
+                if state.get("first") is not None:
+                    report["first_data_s"] = round(state["first"] / 1000 - t0, 1)
+                    report["last_data_age_s"] = round(now - state["last"] / 1000, 1)
+                    watch_until = watch_until or now + seconds        # from the first data on, watch `seconds`
+                if (watch_until and now >= watch_until) or now - t0 > connect_timeout_s + seconds:
+                    break
+            if screenshot:
+                shot = cdp.send("Page.captureScreenshot", {"format": "png"})     # the viewer's canvas as drawn
+                with open(screenshot, "wb") as f:
+                    f.write(base64.b64decode(shot["data"]))
+                report["screenshot"] = screenshot
+        finally:
+            ctx.close()
+    return report
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("url")
+    ap.add_argument("--seconds", type=float, default=30.0)
+    ap.add_argument("--screenshot", default=None)
+    ap.add_argument("--user-data-dir", required=True)
+    args = ap.parse_args()
+    print(json.dumps(probe(args.url, args.seconds, args.screenshot, args.user_data_dir)), flush=True)
+
+
+if __name__ == "__main__":
+    main()
