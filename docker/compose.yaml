@@ -95,6 +95,15 @@ services:
     healthcheck:
       <<: *health
       test: ["CMD-SHELL", "test $$(( $$(date +%s%N) - $$(cat $$CDF_HEARTBEAT_DIR/haptics.both.hb) )) -lt 3000000000"]
+  cameras:
+    <<: *node
+    command: ["launch", "/etc/cdf/rigs/compose.toml", "--host", "cameras"]
+    depends_on:
+      router:
+        condition: service_healthy
+    healthcheck:
+      <<: *health
+      test: ["CMD-SHELL", "test $$(( $$(date +%s%N) - $$(cat $$CDF_HEARTBEAT_DIR/camera.head.hb) )) -lt 3000000000"]
   monitor:
     <<: *node
     command: ["launch", "/etc/cdf/rigs/compose.toml", "--host", "monitor"]

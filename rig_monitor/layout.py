@@ -13,6 +13,7 @@ from collections.abc import Sequence
 
 import rerun.blueprint as rrb
 
+from .images import camera_views
 from .rerun_log import TIMELINE
 
 PLOT_WINDOW_S = 10.0     # plots show the last 10 s: cheap to draw in a software-rendered browser
@@ -68,4 +69,5 @@ def blueprint(extra_tabs: Sequence[rrb.Container | rrb.View] = ()) -> rrb.Bluepr
         rrb.Horizontal(plot("stats/monitor_dropped", "dropped by the monitor (count)"),
                        rrb.TextLogView(origin="log/status", name="node health changes")),
         name="fabric")
-    return rrb.Blueprint(rrb.Tabs(hands, detail, fabric, *extra_tabs), collapse_panels=True)
+    cameras = rrb.Horizontal(*camera_views("left"), camera_views("right")[0], name="cameras")  # left wrist, head, right wrist
+    return rrb.Blueprint(rrb.Tabs(hands, detail, cameras, fabric, *extra_tabs), collapse_panels=True)

@@ -10,6 +10,7 @@ Layout (per side S; one entity per quantity, its unit in the name):
   world/S/wrist                      tracker pose (Transform3D)
   log/alerts                         releases, hand motor faults, nodes turning unhealthy (WARN / ERROR)
   log/status                         node health changes only (not the 1 Hz status stream)
+  cameras/NAME/color    camera images (EncodedImage, 5 Hz), cameras/NAME/depth (DepthImage, 2 Hz); see images.py
   stats/rate_hz/KEY, stats/latency_ms/KEY, stats/monitor_dropped   per data stream, 1 Hz
 
 Data budget (what keeps a software-rendered browser viewer live): each stream
@@ -29,6 +30,7 @@ from cdf_fabric import messages as m
 from cdf_fabric.hand_skeleton import finger_polylines
 from cdf_fabric.joints import FINGERS, GLOVE_JOINTS, hand_joint_names
 
+from .images import log_image
 from .robot_pose import glove_like
 
 THRESHOLDS_N = (0.1, 0.5, 1.0)
@@ -105,6 +107,8 @@ class RigLogger:
             rr.log(f"world/{side}/wrist", rr.Transform3D(translation=msg.position,
                                                          quaternion=rr.Quaternion(xyzw=msg.quat)))
             rr.log(f"{side}/tracker/valid", rr.Scalars([1.0 if msg.valid else 0.0]))
+        elif isinstance(msg, m.CameraImage):
+            log_image(side, parts[2], msg)
         elif isinstance(msg, m.NodeStatus):
             self._health_change(msg)
 
