@@ -20,7 +20,8 @@ def _record(args: argparse.Namespace) -> int:
 
     joints = 16 if (args.hands == "ry-h1" and args.sixteen) else HAND_JOINT_COUNTS[args.hands][0]
     cfg = RecorderConfig(out=args.out, fps=args.fps, task=args.task or "teleoperation", duration_s=args.duration,
-                         hand=args.hands, hand_joints=joints, write_delay_s=args.inject_write_delay,
+                         hand=args.hands, hand_joints=joints, arm_joints=args.arm_joints,
+                         write_delay_s=args.inject_write_delay,
                          cameras=tuple(n for n in (args.cameras or "").split(",") if n), video_codec=args.video_codec,
                          camera_depth=args.camera_depth)
     return run_recorder(cfg, zenoh_config_from_args(args))
@@ -47,6 +48,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--hands", choices=("ry-h2", "ry-h1", "shadow-sim"), default="ry-h2",
                    help="robot hand type of the rig (fixes the action layout; default ry-h2)")
     p.add_argument("--sixteen", action="store_true", help="RY-H1 with the optional 16th motor")
+    p.add_argument("--arm-joints", type=int, default=0, choices=range(0, 17), metavar="N",
+                   help="also record both arms' N joints (arm/{side}/state, arm/{side}/command) and the lift "
+                        "(lift/both/*): 7 for the shipped agibot-like robot (default 0: no arms)")
     p.add_argument("--timeout", type=float, default=10.0, metavar="S",
                    help="start|stop|status: how long to wait for the recorder's answer, and for a stop's write")
     p.add_argument("--no-wait", action="store_true", help="stop: do not wait for the episode's write to finish")

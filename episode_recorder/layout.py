@@ -33,9 +33,24 @@ class Slice:
     key: str            # stream key the values come from
     names: tuple[str, ...]
     extract: str        # how to read the message: glove | pose | hand_position | hand_target | force | haptics | valid
+    #                     | arm_joints | lift
 
 
-def layout(hand: str, hand_joints: int) -> list[Slice]:
+def arm_slices(arm_joints: int) -> list[Slice]:
+    """Both arms' joints (state and action) and the one lift, the paper's 14 + 1 layout for 7-joint arms.
+
+    Joint i is the robot file's i-th joint of that arm (its `[arms.SIDE] joints` order, as on the wire).
+    """
+    names = tuple(f"j{i}" for i in range(arm_joints))
+    slices = [Slice(feature, key.format(side=side), tuple(f"{side}.arm.{n}" for n in names), "arm_joints")
+              for feature, key in (("observation.state", "arm/{side}/state"), ("action", "arm/{side}/command"))
+              for side in SIDES]
+    slices += [Slice("observation.state", "lift/both/state", ("both.lift.position",), "lift"),
+               Slice("action", "lift/both/command", ("both.lift.position",), "lift")]
+    return slices
+
+
+def layout(hand: str, hand_joints: int, arm_joints: int = 0) -> list[Slice]:
     hj = hand_joint_names(hand, hand_joints)
     haptic_fields = tuple(f"{what}.{f}" for what in ("level", "ff_mode", "ff_tension") for f in FINGERS)
     # (feature, stream, name prefix, field names, extractor), each for both sides in turn
@@ -49,8 +64,9 @@ def layout(hand: str, hand_joints: int) -> list[Slice]:
         ("observation.haptics", "haptics/{side}/command", "haptics", haptic_fields, "haptics"),
         ("observation.valid", "tracker/{side}/pose", "tracker", ("valid",), "valid"),
     )
-    return [Slice(feature, key.format(side=side), tuple(f"{side}.{prefix}.{n}" for n in names), kind)
-            for feature, key, prefix, names, kind in table for side in SIDES]
+    slices = [Slice(feature, key.format(side=side), tuple(f"{side}.{prefix}.{n}" for n in names), kind)
+              for feature, key, prefix, names, kind in table for side in SIDES]
+    return slices + (arm_slices(arm_joints) if arm_joints else [])
 
 
 def features_of(slices: list[Slice]) -> list[Feature]:
@@ -79,6 +95,10 @@ def extract(kind: str, msg, width: int) -> np.ndarray:
         values = [*msg.level, *msg.ff_mode, *msg.ff_tension]
     elif kind == "valid":
         values = [1.0 if msg.valid else 0.0]
+    elif kind == "arm_joints":
+        values = msg.joints
+    elif kind == "lift":
+        values = [msg.position]
     else:
         raise ValueError(kind)
     arr = np.asarray(values, dtype=np.float64)

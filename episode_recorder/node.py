@@ -58,6 +58,7 @@ class RecorderConfig:
     duration_s: float | None = None
     hand: str = "ry-h2"
     hand_joints: int = 6
+    arm_joints: int = 0                   # joints per arm recorded with the lift (0 = no arms in the layout)
     interactive: bool = True
     cameras: tuple[str, ...] = ()         # camera names recorded as video features (episode_recorder/cameras.py)
     video_codec: str = "h264"
@@ -102,7 +103,7 @@ class Recorder:
         self.cfg = cfg
         self.node = node
         self.period = 1.0 / cfg.fps
-        self.slices = layout(cfg.hand, cfg.hand_joints)
+        self.slices = layout(cfg.hand, cfg.hand_joints, cfg.arm_joints)
         self.features = features_of(self.slices)
         self.cameras = EpisodeCameras(node, list(cfg.cameras), cfg.fps, cfg.out, cfg.video_codec,
                                       cfg.camera_depth) if cfg.cameras else None

@@ -121,3 +121,35 @@ def test_clutch_follow_clamp_and_stale_release(procs, router, zsession):
         assert refused.returncode == 1 and "stale_pose" in refused.stdout
     finally:
         wrist.stop()
+
+
+def test_tracker_to_arm_to_emulated_arm_to_recorder(procs, router, tmp_path):
+    """Real processes: tracker -> arm teleop (zenoh backend) -> emulated arm driver -> recorder (14 + 1 layout)."""
+    import json
+
+    import pyarrow.parquet as pq
+
+    tracker = procs.cdf("tracker", "--source", "emulated", "--connect", router)
+    driver = procs.cdf("emulate", "arm", "--side", "left", "--connect", router)
+    # a generous pose timeout: this test is about the data path, not the stale release (tested above)
+    teleop = procs.cdf("arm", "--side", "left", "--backend", "zenoh", "--allow-uncalibrated", "--pose-timeout-ms",
+                       "1000", "--connect", router)
+    for proc in (tracker, driver, teleop):
+        wait_for_line(proc, "running", timeout=30)
+    wait_until(lambda: clutch(router, "on").returncode == 0, 20, "the clutch to engage")
+    out = tmp_path / "ds"
+    rec = procs.cdf("record", "--out", str(out), "--fps", "30", "--duration", "3", "--arm-joints", "7",
+                    "--connect", router)
+    assert rec.wait(60) == 0, rec.stderr.read()
+    info = json.loads((out / "meta" / "info.json").read_text())
+    state_names = info["features"]["observation.state"]["names"]
+    action_names = info["features"]["action"]["names"]
+    arm_state = [n for n in state_names if ".arm." in n or ".lift." in n]
+    assert len(arm_state) == 15 and len([n for n in action_names if ".arm." in n or ".lift." in n]) == 15, \
+        "14 arm joints + 1 lift in observation.state and in action"
+    table = pq.read_table(next((out / "data").rglob("*.parquet"))).to_pydict()
+    state = np.array(table["observation.state"])
+    moving = state[:, state_names.index("left.arm.j0")]
+    assert np.ptp(moving) > 1e-3, "the recorded left arm follows the moving wrist"
+    lift = state[:, state_names.index("both.lift.position")]
+    assert np.allclose(lift, 0.10, atol=1e-3), "the lift holds its home height, recorded once"
