@@ -24,7 +24,9 @@ AGE_STREAMS = tuple(f"{kind}/{side}/{stream}" for side in SIDES for kind, stream
 # Filled by the recorder's clock, not by a stream: the real time each frame was sampled (seconds
 # since the episode's first slot; `timestamp` is the slot, on the fps grid) and 1 when that was
 # more than one period after the slot (a late slot, recorded with the newest values).
-TIMING_FEATURES = (("observation.sample_time", ("sample_time_s",)), ("observation.late", ("late",)))
+# One feature of two names: LeRobot's loader reads a one-name feature as a scalar column, which the
+# writer's fixed-size list columns are not (it refuses to load the dataset).
+TIMING_FEATURES = (("observation.timing", ("sample_time_s", "late")),)
 
 
 @dataclass(frozen=True)

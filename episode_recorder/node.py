@@ -3,8 +3,8 @@
 Every stream of the layout is sampled onto one clock: slot k of an episode is
 due at t0 + k / fps and no slot is ever skipped. A slot sampled more than one
 period late (an overrun, a stalled machine) is still recorded, with the newest
-values, flagged in `observation.late`; the real sample time goes into
-`observation.sample_time`, so `timestamp` stays on the fps grid and says the
+values, flagged in `observation.timing` (`late`); the real sample time goes into
+`observation.timing` (`sample_time_s`), so `timestamp` stays on the fps grid and says the
 truth. Each stream's last valid value is recorded with its age
 (`observation.age`, seconds; -1 = never seen).
 
@@ -95,7 +95,7 @@ class Episode:
 
     @property
     def n(self) -> int:
-        return len(self.frames["observation.late"])
+        return len(self.frames["observation.timing"])
 
 
 class Recorder:
@@ -251,8 +251,7 @@ class Recorder:
         ep.late += late
         ep.max_lateness_s = max(ep.max_lateness_s, lateness)
         parts["observation.age"] = [np.asarray(ages)]
-        parts["observation.sample_time"] = [np.asarray([now - ep.t0])]
-        parts["observation.late"] = [np.asarray([1.0 if late else 0.0])]
+        parts["observation.timing"] = [np.asarray([now - ep.t0, 1.0 if late else 0.0])]
         if self.cameras is not None:
             parts[CAMERA_FEATURE] = [self.cameras.sample(ep.n, time.time_ns())]
         for name, chunks in parts.items():

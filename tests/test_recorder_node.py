@@ -55,8 +55,8 @@ def test_a_stalled_recorder_keeps_every_slot_on_the_grid(procs, router, tmp_path
     d = _data(out)
     assert len(d["timestamp"]) == 90, "3 s of wall time at 30 fps: every slot, none squeezed out"
     assert np.allclose(np.diff(d["timestamp"]), 1 / 30, atol=1e-4), "timestamps on the fps grid (LeRobot's check)"
-    sample_t = d["observation.sample_time"][:, 0]
-    late = d["observation.late"][:, 0]
+    sample_t = d["observation.timing"][:, 0]
+    late = d["observation.timing"][:, 1]
     assert np.all(np.diff(sample_t) >= 0) and np.max(np.diff(sample_t)) >= 0.9, "the stall is in the sample times"
     assert late.sum() >= 25, f"the ~30 slots of the stall are flagged late ({late.sum()})"
     lag = sample_t - d["timestamp"]
