@@ -120,7 +120,7 @@ def run_profile(profile_name: str, transport: str, seconds: float, tmp: str) -> 
                         ready="probe ready")
         procs += [robot_probe, op_probe]
         time.sleep(seconds)            # the measurement window
-        died = [p.proc.args[5] for p in procs if p.proc.poll() is not None]
+        died = [" ".join(p.proc.args[7:9]) for p in procs if p.proc.poll() is not None]
         holds = counters_from_status(status, "stale_holds")
         n_releases = sum(1 for line in releases.lines if '"haptics.release"' in line)
         hand_cmd = probe_summary(robot_probe.stop())["latency_ms"].get("hand/left/command", [])
