@@ -13,10 +13,12 @@ reach it) and talks to the bridge over one pipe, its stdin:
 
 End of file on the pipe without `safe` means the bridge is dead (the kernel
 closes a killed process's pipe at once).  A heartbeat older than the timeout
-while armed, with no thread of the bridge runnable (stopped by SIGSTOP,
-blocked, deadlocked), means hung; so does a heartbeat older than
-RUNNABLE_GRACE_S whatever the threads do (a spinning loop, or a machine so
-loaded that the loop cannot run).  Then the guardian SIGKILLs the bridge (through a pidfd,
+while armed, with every thread of the bridge stopped (SIGSTOP, a debugger),
+means hung; so does a heartbeat older than GRACE_S whatever the threads do
+(deadlocked, stuck in a call, spinning, or a machine so loaded that the loop
+cannot run).  A bridge that is only waiting, in a sleep or for a reply from a
+board that is itself late, is not killed within GRACE_S: killing it would not
+make the glove safer than its own timeouts do, and a restart costs seconds.  Then the guardian SIGKILLs the bridge (through a pidfd,
 so never another process) and waits for its pipe to close.  Only then, with
 the bridge certainly gone and its exclusive lock on the port released, it
 opens the port with the bridge's own settings (so the line is never
@@ -48,9 +50,9 @@ from .board import BoardConfig, GloveBoard
 POLL_S = 0.005
 KILL_WAIT_S = 2.0          # a SIGKILLed process is gone within milliseconds; this is a backstop
 OPEN_WAIT_S = 1.0
-# A bridge whose heartbeat is late but which has a runnable thread is starved by the scheduler
-# (or spinning), not stopped or blocked: it gets this long before it counts as hung.
-RUNNABLE_GRACE_S = 1.0
+# A bridge whose heartbeat is late but which is not stopped (waiting for a late board reply, starved
+# by the scheduler, or stuck) gets this long before it counts as hung.
+GRACE_S = 1.0
 SAFE_ATTEMPTS = 5           # each already retries per transaction; a lost safe state is not an option
 
 
@@ -142,24 +144,24 @@ def make_safe(cfg: BoardConfig, heartbeat: Path) -> bool:
         board.close()
 
 
-def runnable(pid: int) -> bool:
-    """True if any thread of pid is running or waiting for a CPU (state R): starved or busy, not stuck."""
+def stopped(pid: int) -> bool:
+    """True if every thread of pid is stopped (state T or t: SIGSTOP, a debugger) or the process is a zombie."""
     try:
         tasks = os.listdir(f"/proc/{pid}/task")
     except OSError:
-        return False
+        return True
+    states = []
     for tid in tasks:
         try:
             with open(f"/proc/{pid}/task/{tid}/stat", "rb") as f:
-                if f.read().rsplit(b")", 1)[1].split()[0] == b"R":
-                    return True
+                states.append(f.read().rsplit(b")", 1)[1].split()[0])
         except (OSError, IndexError):
             continue
-    return False
+    return all(state in (b"T", b"t", b"Z") for state in states)
 
 
 def guard(bridge_pid: int, cfg: BoardConfig, heartbeat: Path, timeout_s: float,
-          runnable_grace_s: float = RUNNABLE_GRACE_S) -> int:
+          grace_s: float = GRACE_S) -> int:
     """Watch the bridge until it ends; make the glove safe unless it did so itself."""
     try:
         pidfd = os.pidfd_open(bridge_pid)
@@ -191,7 +193,7 @@ def guard(bridge_pid: int, cfg: BoardConfig, heartbeat: Path, timeout_s: float,
                     return 0
         if armed:
             age = read_age_s(heartbeat)
-            if age is None or (age > timeout_s and (age > runnable_grace_s or not runnable(bridge_pid))):
+            if age is None or (age > timeout_s and (age > grace_s or stopped(bridge_pid))):
                 why = f"hung (heartbeat {'missing' if age is None else f'{age * 1000:.0f} ms old'})"
                 signal.pidfd_send_signal(pidfd, signal.SIGKILL)
                 deadline = time.monotonic() + KILL_WAIT_S     # dead = its end of the pipe closed
