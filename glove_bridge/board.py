@@ -70,6 +70,7 @@ class GloveBoard:
         self._serial: serial.SerialBase | None = None
         self._last_open_try = 0.0
         self._last_io = 0.0
+        self.answered = False     # a valid reply has arrived at this baud rate since start
 
     # port ------------------------------------------------------------------
     def open(self) -> None:
@@ -138,9 +139,17 @@ class GloveBoard:
         self.recent_frames.append(("rx", reply))
         if len(reply) < reply_len:
             self.counters["timeouts"] += 1
-            raise DeviceTimeout(f"no complete reply from the glove board on {self.cfg.port} "
-                                f"({len(reply)}/{reply_len} bytes in {self.cfg.reply_timeout_s * 1000:.0f} ms)")
+            raise DeviceTimeout(f"no complete reply from the glove board on {self.cfg.port} at {self.cfg.baud} "
+                                f"baud ({len(reply)}/{reply_len} bytes in {self.cfg.reply_timeout_s * 1000:.0f} ms)"
+                                f"{self._baud_hint()}")
         return reply
+
+    def _baud_hint(self) -> str:
+        """Until the board has answered once, a wrong --baud is as likely as power or wiring."""
+        if self.answered:
+            return ""
+        return (f": no valid reply yet at {self.cfg.baud} baud: check --baud (the released board runs at "
+                f"{DEFAULT_BAUD}), then power and the RS485 wiring")
 
     def _read(self, address: int) -> list[int]:
         words = READS[address].words
@@ -163,11 +172,12 @@ class GloveBoard:
                     result = check(reply)
                 except ValueError as exc:
                     self.counters["crc_errors" if "CRC" in str(exc) else "frame_errors"] += 1
-                    raise ReplyError(f"bad reply from the glove board: {exc}") from exc
+                    raise ReplyError(f"bad reply from the glove board: {exc}{self._baud_hint()}") from exc
             except DeviceError as exc:
                 last = exc
                 continue
             self.consecutive_failures = 0
+            self.answered = True
             return result
         self.consecutive_failures += 1
         self.counters["failures"] += 1

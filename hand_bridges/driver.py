@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import time
 from collections import Counter
 from dataclasses import dataclass
@@ -10,6 +11,8 @@ import numpy as np
 
 from .ruiyan import REPLY_ID_OFFSET, Instr, Reply, Status, control_payload, decode_reply_data, simple_payload
 from .transport import HandTransport
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -29,6 +32,7 @@ class HandDriver:
         self.cfg = cfg
         self.counters: Counter[str] = Counter()
         self.last: dict[int, Reply] = {}
+        self.answered = False     # some motor has sent a valid reply since start
 
     def _line_time(self, frames: int) -> float:
         return frames * 13 * 10.0 / self.cfg.baud
@@ -66,6 +70,15 @@ class HandDriver:
         self.counters["cycles"] += 1
         if missing:
             self.counters["reply_timeouts"] += len(missing)
+        if got:
+            self.answered = True
+        elif not self.answered and self.counters["silent_cycles"] % 200 == 0:
+            log.error("no valid reply from any of %d motors on %s at %d baud: check --baud (Ruiyan hands "
+                      "ship at 460800 or 115200), then power and the RS485 wiring",
+                      len(expected), getattr(getattr(self.transport, "cfg", None), "port", self.transport.name),
+                      self.cfg.baud)
+        if not got:
+            self.counters["silent_cycles"] += 1
         self.last.update(got)
         return [got.get(motor) for motor, _ in frames]
 

@@ -69,9 +69,18 @@ def frame(can_id: int, data: bytes) -> bytes:
 
 
 def control_payload(position: int, velocity: int, current_limit: int) -> bytes:
-    """Instruction 0xAA: target position (0..4095), velocity (0.001 stroke/s), current limit."""
-    position = max(0, min(POSITION_MAX, int(position)))
-    return struct.pack("<BHHHB", Instr.CONTROL, position, int(velocity) & 0xFFFF, int(current_limit) & 0xFFFF, 0)
+    """Instruction 0xAA: target position (0..4095), velocity (0.001 stroke/s), current limit (u16).
+
+    Out-of-range values raise ValueError instead of being clamped or wrapped:
+    the lab's `int(p * 4096)` gives 4096 for a fully closed finger, a word the
+    protocol does not define (what the emulator does with it: docs/hands.md).
+    """
+    fields = {"position": (position, POSITION_MAX), "velocity": (velocity, 0xFFFF),
+              "current limit": (current_limit, 0xFFFF)}
+    for name, (value, top) in fields.items():
+        if not 0 <= int(value) <= top:
+            raise ValueError(f"Ruiyan {name} {value} outside 0..{top}")
+    return struct.pack("<BHHHB", Instr.CONTROL, int(position), int(velocity), int(current_limit), 0)
 
 
 def simple_payload(instr: Instr) -> bytes:

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import signal
 import struct
-import time
 
 import pytest
 from pymodbus.client import ModbusSerialClient
 from pymodbus.exceptions import ModbusException
 
 from glove_bridge import rtu
+from glove_bridge.emulator.firmware import BoardFirmware
+from glove_bridge.emulator.operator_hand import OperatorHand, OperatorHandConfig
 from glove_bridge.registers import Reg, signed_offset_word
 
 from .conftest import wait_for_line
@@ -116,22 +117,19 @@ def test_inverted_channel_and_wrap(procs, tmp_path):
         client.close()
 
 
-def test_servo_words_refresh_at_50hz(procs, tmp_path):
-    _, link = start_glove_emulator(procs, tmp_path, "--pose", "flat", "--noise", "0", "--drift", "0")
-    client = RawClient(link)
-    try:
-        client.ask(rtu.write_multiple_request(Reg.SERVO_TARGETS, [4000] * 5), expect=8)  # slew up
-        samples = []
-        t_end = time.monotonic() + 0.3
-        while time.monotonic() < t_end:
-            words = rtu.parse_read_reply(client.ask(rtu.read_request(1, 21), expect=47), 21)
-            samples.append((time.monotonic(), words[0]))
-        changes = [t for (t, w), (_, w0) in zip(samples[1:], samples, strict=False) if w != w0]
-        assert len(samples) > 3 * len(changes), "servo word must repeat between 20 ms polls"
-        gaps = [b - a for a, b in zip(changes, changes[1:], strict=False)]
-        assert changes and min(gaps) > 0.012, gaps
-    finally:
-        client.close()
+def test_servo_words_refresh_at_50hz():
+    """Emulator time, not wall time: the servo word changes only at the board's 20 ms servo polls."""
+    board = BoardFirmware(OperatorHand(OperatorHandConfig(static_pose="flat", noise_counts=0.0,
+                                                          drift_counts_per_min=0.0)))
+    assert board.handle(rtu.write_multiple_request(Reg.SERVO_TARGETS, [4000] * 5), 0.0) is not None  # slew up
+    samples = []
+    for ms in range(1, 300):
+        reply = board.handle(rtu.read_request(1, 21), ms / 1000.0)
+        samples.append((ms, rtu.parse_read_reply(reply, 21)[0]))
+    changes = [t for (t, w), (_, w0) in zip(samples[1:], samples, strict=False) if w != w0]
+    assert len(changes) >= 10, "the servo must be seen moving"
+    gaps = [b - a for a, b in zip(changes, changes[1:], strict=False)]
+    assert min(gaps) >= 20, gaps
 
 
 def test_pymodbus_stock_client_and_raw_client_agree(flat_board):

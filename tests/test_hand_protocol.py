@@ -34,7 +34,7 @@ def test_control_command_layout():
     assert f[:4] == bytes([0xA5, 3, 0, 8])
     assert f[4:12] == bytes([0xAA, 0xFF, 0x0F, 0xB8, 0x0B, 0xE8, 0x03, 0x00])
     assert f[12] == sum(f[:12]) & 0xFF
-    assert ruiyan.control_payload(9999, 0, 0)[1:3] == (4095).to_bytes(2, "little")  # clamped
+
 
 
 replies = st.builds(ruiyan.Reply, motor=st.integers(1, 16), instr=st.sampled_from([0xAA, 0xA0, 0xA5]),

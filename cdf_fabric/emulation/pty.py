@@ -5,6 +5,12 @@ protocol, `frame_length(buffer) -> int | None` says when a request is
 complete (None: wait for the inter-frame gap).  The PTY's slave side is
 symlinked at the requested path, so a driver opens it like any serial port
 and cannot tell it from a USB-RS485 adapter.
+
+The line rate is real: the device reads the baud rate the client set on the
+slave side, and when it differs from the modelled rate both directions go
+through `uart.reframe`, so the device decodes the client's request as its
+UART would (garbage, hence almost always silence and never a command) and the
+client decodes the device's reply as garbage.
 """
 
 from __future__ import annotations
@@ -21,6 +27,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from .uart import client_baud, reframe
 
 log = logging.getLogger(__name__)
 
@@ -45,6 +53,7 @@ class LinkConfig:
     disconnect_after_s: float | None = None
     reconnect_after_s: float | None = None
     seed: int = 3
+    honour_client_baud: bool = True
 
 
 @dataclass
@@ -54,6 +63,7 @@ class LinkCounters:
     dropped: int = 0
     corrupted: int = 0
     disconnects: int = 0
+    baud_mismatch_chunks: int = 0   # request chunks the client sent at a rate other than the device's
 
 
 class PtyDevice:
@@ -72,6 +82,7 @@ class PtyDevice:
         self._t0 = time.monotonic()
         self._master: int | None = None
         self._slave: int | None = None
+        self._client_baud: int | None = None    # set while answering a client at another rate
 
     def now(self) -> float:
         return time.monotonic() - self._t0
@@ -132,7 +143,7 @@ class PtyDevice:
                     chunk = b""   # no slave open right now: nothing to read
                     time.sleep(0.01)
                 if chunk:
-                    buf += chunk
+                    buf += self._received(chunk)
                     last_rx = time.monotonic()
             # cut every complete frame; anything else waits for the inter-frame gap
             frames = []
@@ -147,6 +158,21 @@ class PtyDevice:
                 buf = b""
             if frames:
                 self._answer(frames)
+
+    def _received(self, chunk: bytes) -> bytes:
+        """What the device's UART decodes from a chunk the client wrote at its own rate."""
+        self._client_baud = None
+        if not self.cfg.honour_client_baud or self._slave is None:
+            return chunk
+        baud = client_baud(self._slave)
+        if baud is None or baud == self.cfg.baud:
+            return chunk
+        self._client_baud = baud
+        self.counters.baud_mismatch_chunks += 1
+        if self.counters.baud_mismatch_chunks == 1:
+            log.warning("client on %s runs at %d baud, the device at %d: both sides see garbage",
+                        self.cfg.link, baud, self.cfg.baud)
+        return reframe(chunk, baud, self.cfg.baud)
 
     def _answer(self, frames: list[bytes]) -> None:
         """Reply to requests that arrived together, after the line time of all of them and their replies.
@@ -173,6 +199,8 @@ class PtyDevice:
             self.counters.replies += 1
         if not out:
             return
+        if self._client_baud is not None:
+            out = reframe(out, self.cfg.baud, self._client_baud)
         wait = wire_bytes * 10.0 / self.cfg.baud + self.cfg.processing_s * len(frames) + self.cfg.delay_ms / 1000.0
         _sleep_precise(wait)
         try:

@@ -9,7 +9,14 @@ or no reply at all); a motor in fault holds still until 0xA5 clears it.
 
 Inferred units (sources disagree or are silent, so configurable): current
 counts are current_unit_a amperes (default 1 mA); reply velocity counts are
-10 position counts/s; pressure is 400 ADC counts per newton.
+10 position counts/s; pressure is 400 ADC counts per newton.  The reported
+velocity is the motor's modelled velocity at the instant of the request.
+
+Position words above 4095 (the lab's host sends int(p * 4096) = 4096 for a
+fully closed finger) are undefined in the vendor table; the emulator
+saturates them to 4095 and counts them (`out_of_range`).  Chosen because the
+lab's hands close fully on 4096, which a 12-bit wrap (4096 -> 0, fully open)
+would not do.
 """
 
 from __future__ import annotations
@@ -91,6 +98,7 @@ class EmulatedHand:
         self._now = 0.0
         self.requests = 0
         self.ignored = 0
+        self.out_of_range = 0      # 0xAA position words above 4095 (saturated to 4095)
 
     def advance(self, now: float) -> None:
         for m, (code, after) in list(self._pending_faults.items()):
@@ -107,7 +115,6 @@ class EmulatedHand:
                 s.velocity = 0.0
                 continue
             speed = max(1.0, s.velocity_cmd) * 1e-3 * POSITION_MAX
-            before = s.position
             step = max(-speed * dt, min(speed * dt, s.target - s.position))
             s.position = min(POSITION_MAX, max(0.0, s.position + step))
             push = 0.0
@@ -115,7 +122,7 @@ class EmulatedHand:
                 s.position = s.block
             if s.block is not None and s.position >= s.block - 0.5 and s.target > s.block:
                 push = s.target - s.block
-            s.velocity = (s.position - before) / dt
+            s.velocity = self._velocity_now(s, speed)
             touching = push > 0
             if touching != s.touching:
                 s.touching = touching
@@ -123,6 +130,19 @@ class EmulatedHand:
                     self.cfg.on_contact(self._motor_of(s), touching)
             current_ma = self.cfg.free_current_ma + self.cfg.push_ma_per_count * push
             s.current = min(s.current_limit, current_ma / unit_ma)
+
+    @staticmethod
+    def _velocity_now(s: MotorState, speed: float) -> float:
+        """The motor's velocity at this instant (counts/s): full speed towards an unreached target, else 0.
+
+        Not the average since the previous request: a motor that arrived and
+        stopped reports 0, one still travelling reports its speed.
+        """
+        gap = s.target - s.position
+        blocked = s.block is not None and s.position >= s.block - 0.5 and gap > 0
+        if abs(gap) < 1e-6 or blocked:
+            return 0.0
+        return speed if gap > 0 else -speed
 
     def _motor_of(self, state: MotorState) -> int:
         return next(m for m, s in self.motors.items() if s is state)
@@ -155,6 +175,8 @@ class EmulatedHand:
         if instr == Instr.CONTROL:
             s.controls += 1
             _, position, velocity, current_limit, _ = struct.unpack("<BHHHB", data)
+            if position > POSITION_MAX:
+                self.out_of_range += 1     # saturated, see the module doc
             if s.status == Status.OK or s.status == Status.OVER_TEMPERATURE_WARNING:
                 s.target = float(min(POSITION_MAX, position))
                 s.velocity_cmd = float(velocity)

@@ -48,6 +48,7 @@ def run_hand_emulator(cfg: HandEmulatorProcessConfig) -> int:
         reporter = threading.Thread(target=report, daemon=True)
         reporter.start()
     device.serve()
-    summary = {**asdict(device.counters), "requests": hand.requests, "ignored": hand.ignored}
+    summary = {**asdict(device.counters), "requests": hand.requests, "ignored": hand.ignored,
+               "out_of_range": hand.out_of_range}
     print(f"cdf emulate hand: stopped {json.dumps(summary)}", file=sys.stderr, flush=True)
     return 0
