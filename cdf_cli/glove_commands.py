@@ -30,8 +30,8 @@ def register_emulators(emulate_sub: argparse._SubParsersAction) -> None:
     p = emulate_sub.add_parser("glove", help="emulate a CDF glove control board on a pseudo-terminal")
     p.add_argument("--link", required=True, metavar="PATH", help="symlink to create for the emulated port")
     p.add_argument("--baud", type=int, default=500_000, help="modelled line rate (default 500000)")
-    p.add_argument("--pose", default=None, help="hold one static pose (flat, fist, pinch, grasp, spread) "
-                                                "instead of cycling motions")
+    p.add_argument("--pose", default=None, help="hold one static pose (flat, fist, pinch, grasp, spread; hook and "
+                                                "press break the PIP-DIP coupling) instead of cycling motions")
     p.add_argument("--pose-sequence", default=None, metavar="P1,P2,..",
                    help="hold P1; each SIGUSR1 moves to the next pose (scripted calibration)")
     p.add_argument("--noise", type=float, default=0.6, help="per-channel noise, counts std (default 0.6)")

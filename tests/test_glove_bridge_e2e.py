@@ -11,14 +11,16 @@ import time
 import numpy as np
 import pytest
 
+from cdf_fabric.joints import GLOVE_JOINT_INDEX
 from cdf_fabric.messages import HapticsCommand
 from cdf_fabric.pubsub import Publisher, Subscription
 from cdf_fabric.streams import GLOVE_JOINTS, GLOVE_SERVO, HAPTICS_COMMAND, NODE_STATUS
-from glove_bridge.emulator.operator_hand import named_poses
+from glove_bridge.emulator.operator_hand import UNCOUPLED_POSES, named_poses
 from glove_bridge.registers import LRA_OFF, Reg
 
 from .conftest import wait_for_line
 from .glove_fixtures import start_glove_emulator
+from .helpers.glove_budget import BUDGET_FLEXION_DEG, closed_form
 
 
 class Collector:
@@ -64,15 +66,22 @@ def start_bridge(procs, router, link, *extra):
     return bridge
 
 
-def test_scripted_pose_round_trip_within_half_degree(procs, router, tmp_path, zsession):
-    _, link = start_glove_emulator(procs, tmp_path, "--pose", "fist", "--noise", "0", "--drift", "0")
+@pytest.mark.parametrize("pose", ["fist", "hook"])
+def test_scripted_pose_round_trip_within_error_budget(procs, router, tmp_path, zsession, pose):
+    """Over the real PTY, against the emulator's own geometry: the error test_glove_physics predicts."""
+    _, link = start_glove_emulator(procs, tmp_path, "--pose", pose, "--noise", "0", "--drift", "0")
     start_bridge(procs, router, link)
     joints = Collector(zsession(router), "glove/left/joints", GLOVE_JOINTS)
-    msgs = joints.wait(20)
-    truth = named_poses()["fist"]
-    err = np.max(np.abs(np.asarray(msgs[-1].angles) - truth))
-    assert math.degrees(err) < 0.5, f"max joint error {math.degrees(err):.3f} deg"
-    assert msgs[-1].src_ns > 0 and msgs[-1].calib_hash == ""
+    msg = joints.wait(20)[19]
+    truth = named_poses()[pose]
+    expected = closed_form(truth)          # the model's own error against the geometry, in-process
+    err = np.degrees(np.abs(np.asarray(msg.angles) - truth))
+    assert np.max(np.abs(np.asarray(msg.angles) - expected)) < math.radians(0.2), "PTY path adds no error"
+    if pose in UNCOUPLED_POSES:
+        assert err[GLOVE_JOINT_INDEX["index_dip"]] > 10, "a broken coupling must show as DIP error"
+    else:
+        assert np.max(err) <= BUDGET_FLEXION_DEG, f"max joint error {np.max(err):.2f} deg"
+    assert msg.src_ns > 0 and msg.calib_hash == ""
 
 
 def test_moving_hand_tracks_script(procs, router, tmp_path, zsession):

@@ -102,7 +102,7 @@ def test_eq3_dip_with_coupling_by_hand():
 
 @pytest.mark.parametrize("pose", ["flat", "fist", "pinch", "grasp", "spread"])
 def test_inverse_model_round_trip(pose):
-    joints = named_poses(KIN)[pose]
+    joints = named_poses()[pose]
     counts = joints_to_counts(joints, KIN)
     words = [500] * 21
     for w, c in counts.items():
@@ -156,7 +156,7 @@ def test_unrolled_chain_equals_eq7_matrices(theta):
 
 # calibration -------------------------------------------------------------
 def _poses_scaled(scale: float):
-    poses = named_poses(KIN)
+    poses = named_poses()
     return poses["flat"], poses["fist"] * scale, poses["spread"] * scale
 
 
@@ -170,7 +170,7 @@ def test_fit_recovers_scale():
 
 
 def test_fit_refuses_a_fist_that_did_not_move():
-    flat = named_poses(KIN)["flat"]
+    flat = named_poses()["flat"]
     with pytest.raises(ConfigError, match="fist"):
         fit_calibration("left", flat, flat, flat)
 

@@ -30,7 +30,6 @@ import numpy as np
 
 from cdf_fabric.joints import FINGERS
 
-from ..cable import CableConfig, CableFollower
 from ..registers import (
     INVERTED_WORDS,
     LRA_OFF,
@@ -101,7 +100,6 @@ class BoardFirmware:
         self.hand = hand
         self.counters = FirmwareCounters()
         self._rng = np.random.default_rng(cfg.seed)
-        self._follower = CableFollower(CableConfig(sigma=0.0))  # a back-driven cable is taut
         self.servos = [ServoModel(position=cfg.servo_home, target=cfg.servo_home,
                                   speed_ticks_s=cfg.servo_speed_ticks_s) for _ in FINGERS]
         self.lra = [LRA_OFF] * 6
@@ -126,7 +124,7 @@ class BoardFirmware:
         """Move the servos to time `now` (s) and refresh the 50 Hz servo snapshot."""
         dt = max(0.0, now - self._now)
         if dt > 0:
-            taut = self._follower.servo_ticks(self.hand.joints(now))
+            taut = self.hand.physics.servo_backdrive_ticks(self.hand.joints(now))   # a back-driven cable is taut
             for i, servo in enumerate(self.servos):
                 servo.step(dt, self.zeros[SERVO_WORDS[i]] + taut[i])
         self._now = now

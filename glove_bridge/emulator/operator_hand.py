@@ -3,8 +3,15 @@
 Motions cycle open -> fist -> open -> pinch -> open -> grasp (or hold one
 static pose).  Each channel gets white noise and a slow drift, since the paper
 names encoder drift and zero-offset fluctuation as limitations.  Counts come
-from the inverse of the bridge's kinematic model, so a bridge with the same
-model recovers the scripted joints.
+from the glove's physics (`glove_physics`), never from the bridge's model, so
+a bridge recovers the scripted joints only as well as its model matches the
+geometry.
+
+Every pose states PIP itself.  Most follow the natural PIP-DIP synergy the
+paper's eq. 2 is fitted to (PIP deg = (DIP deg + 0.230) / 0.989, a fact about
+hands, restated here); `hook` and `press` break it as real fingers do (a hook
+grip flexes PIP with DIP half bent; pressing a fingertip on a surface
+hyperextends DIP while PIP bends).
 """
 
 from __future__ import annotations
@@ -16,37 +23,50 @@ import numpy as np
 
 from cdf_fabric.joints import FINGERS, GLOVE_JOINT_INDEX, GLOVE_JOINTS
 
-from ..kinematics import DEG, KinematicsConfig, joints_to_counts, pip_from_dip
+from .glove_physics import DEG, GlovePhysics
+
+
+def natural_pip_deg(dip_deg: float) -> float:
+    """PIP (deg) of a finger moving freely, from its DIP (deg): the synergy of the paper's eq. 2."""
+    return (dip_deg + 0.230) / 0.989
 
 
 def _pose(mcp: dict[str, float], dip: dict[str, float], split: dict[str, float], thumb: dict[str, float],
-          cfg: KinematicsConfig) -> np.ndarray:
-    """A 20-joint pose (rad) from degrees per finger; PIP from DIP by the coupling."""
+          pip: dict[str, float] | None = None) -> np.ndarray:
+    """A 20-joint pose (rad) from degrees per finger; PIP natural unless given."""
     out = np.zeros(len(GLOVE_JOINTS))
     j = GLOVE_JOINT_INDEX
+    pip = pip or {}
     for f in FINGERS[1:]:
         out[j[f"{f}_mcp"]] = mcp.get(f, 0.0) * DEG
         out[j[f"{f}_dip"]] = dip.get(f, 0.0) * DEG
-        out[j[f"{f}_pip"]] = pip_from_dip(out[j[f"{f}_dip"]], cfg)
+        out[j[f"{f}_pip"]] = pip.get(f, natural_pip_deg(dip.get(f, 0.0))) * DEG
         out[j[f"{f}_mcp_split"]] = split.get(f, 0.0) * DEG
     for name, deg in thumb.items():
         out[j[f"thumb_{name}"]] = deg * DEG
     return out
 
 
-def named_poses(cfg: KinematicsConfig | None = None) -> dict[str, np.ndarray]:
-    cfg = cfg or KinematicsConfig()
-    """The scripted key poses (rad): flat, fist, pinch, grasp, spread."""
+# Poses whose PIP breaks the natural synergy (the bridge's eq. 2 cannot see it).
+UNCOUPLED_POSES = ("hook", "press")
+
+
+def named_poses() -> dict[str, np.ndarray]:
+    """The scripted key poses (rad): flat, fist, pinch, grasp, spread, and the uncoupled hook and press."""
     long = FINGERS[1:]
     return {
-        "flat": _pose({}, {}, {}, {}, cfg),
-        "fist": _pose({f: 85.0 for f in long}, {f: 70.0 for f in long}, {}, {"tm_bend": 30.0, "mcp": 45.0, "ip": 50.0}, cfg),
+        "flat": _pose({}, {}, {}, {}),
+        "fist": _pose({f: 85.0 for f in long}, {f: 70.0 for f in long}, {}, {"tm_bend": 30.0, "mcp": 45.0, "ip": 50.0}),
         "pinch": _pose({"index": 45.0, "middle": 10.0}, {"index": 40.0, "middle": 8.0}, {},
-                       {"tm_bend": 35.0, "tm_split": 25.0, "mcp": 25.0, "ip": 30.0}, cfg),
+                       {"tm_bend": 35.0, "tm_split": 25.0, "mcp": 25.0, "ip": 30.0}),
         "grasp": _pose({f: 50.0 for f in long}, {f: 35.0 for f in long}, {"index": 3.0, "pinky": -3.0},
-                       {"tm_bend": 25.0, "tm_split": 30.0, "mcp": 20.0, "ip": 25.0}, cfg),
+                       {"tm_bend": 25.0, "tm_split": 30.0, "mcp": 20.0, "ip": 25.0}),
         "spread": _pose({}, {}, {"index": 12.0, "middle": 0.0, "ring": -10.0, "pinky": -18.0},
-                        {"tm_split": 35.0}, cfg),
+                        {"tm_split": 35.0}),
+        "hook": _pose({f: 5.0 for f in long}, {f: 40.0 for f in long}, {}, {"mcp": 10.0, "ip": 20.0},
+                      pip={f: 90.0 for f in long}),
+        "press": _pose({"index": 40.0, "middle": 30.0}, {"index": -15.0, "middle": -10.0}, {},
+                       {"tm_bend": 20.0, "mcp": 20.0, "ip": -10.0}, pip={"index": 45.0, "middle": 35.0}),
     }
 
 
@@ -68,10 +88,10 @@ class OperatorHandConfig:
 class OperatorHand:
     """Joint angles of the scripted operator at any time, and the resulting counts."""
 
-    def __init__(self, cfg: OperatorHandConfig | None = None, kin: KinematicsConfig | None = None):
+    def __init__(self, cfg: OperatorHandConfig | None = None, physics: GlovePhysics | None = None):
         self.cfg = cfg = cfg or OperatorHandConfig()
-        self.kin = kin = kin or KinematicsConfig()
-        self.poses = named_poses(kin)
+        self.physics = physics or GlovePhysics()
+        self.poses = named_poses()
         if cfg.static_pose is not None and cfg.static_pose not in self.poses:
             raise ValueError(f"unknown pose {cfg.static_pose!r}; known: {sorted(self.poses)}")
         self._rng = np.random.default_rng(cfg.seed)
@@ -93,7 +113,7 @@ class OperatorHand:
 
     def counts(self, t: float, noisy: bool = True) -> dict[int, float]:
         """Counts per potentiometer word (relative to the flat pose) at time t."""
-        counts = joints_to_counts(self.joints(t), self.kin)
+        counts = self.physics.counts(self.joints(t))
         if not noisy:
             return counts
         out = {}

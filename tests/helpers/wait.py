@@ -57,3 +57,20 @@ class Lines:
         found = wait_until(lambda: self.matching(needle), timeout, f"a line with {needle!r}",
                            detail=lambda: self.snapshot()[-5:])
         return found[0]
+
+
+def wait_live(session, node: str, timeout: float = 15.0) -> None:
+    """Wait until the liveliness token of `node` ("device/side") is visible on the fabric.
+
+    A node declares its token after installing its signal handlers, so a live
+    token also means the node is ready for SIGINT / SIGTERM.
+    """
+    from cdf_fabric.streams import LIVELINESS_PREFIX
+
+    key = f"{LIVELINESS_PREFIX}/{node}"
+
+    def live() -> bool:
+        return any(str(reply.ok.key_expr) == key for reply in session.liveliness().get(key, timeout=1.0)
+                   if reply.ok is not None)
+
+    wait_until(live, timeout, f"liveliness of {node}", interval=0.05)

@@ -1,0 +1,25 @@
+"""The glove model's error budget against the emulator's geometry (docs/glove.md), and the model applied to it."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from glove_bridge.emulator.glove_physics import GlovePhysics
+from glove_bridge.kinematics import KinematicsConfig, counts_to_joints
+
+DEG = math.pi / 180
+BUDGET_FLEXION_DEG = 2.5        # coupled motion, any flexion joint, uncalibrated closed form
+BUDGET_DIRECT_DEG = 0.1         # split and TM encoders: quantisation only
+COUPLING_DIP_GAIN = 0.52        # DIP error per degree of PIP off the natural synergy
+PHYSICS = GlovePhysics()
+KIN = KinematicsConfig()
+
+
+def closed_form(joints: np.ndarray) -> np.ndarray:
+    """The bridge's model applied to the counts the geometry produces (rounded as the ADC does)."""
+    counts = np.zeros(21)
+    for word, c in PHYSICS.counts(joints).items():
+        counts[word] = round(c)
+    return counts_to_joints(counts, KIN)
