@@ -33,10 +33,17 @@ def endpoint(port: int) -> str:
 
 
 class Procs:
-    """Starts child processes and guarantees none outlives the test."""
+    """Starts child processes; at teardown stops those still running and reports any that leak.
 
-    def __init__(self) -> None:
+    A child still running when the test ends gets SIGTERM (every `cdf` node
+    and emulator exits on it).  It leaks if it still runs 20 s later (a bound
+    generous enough for a loaded 2-core machine) and needs SIGKILL, or if it
+    leaves processes of its own behind (orphans): both fail the test.
+    """
+
+    def __init__(self, term_timeout_s: float = 20.0) -> None:
         self.children: list[subprocess.Popen] = []
+        self.term_timeout_s = term_timeout_s
 
     def start(self, args: list[str], **kw) -> subprocess.Popen:
         env = dict(os.environ, PYTHONUNBUFFERED="1")
@@ -53,19 +60,35 @@ class Procs:
         return self.start([PY, str(REPO / "tests" / "helpers" / f"{name}.py"), *args], **kw)
 
     def cleanup(self) -> list[str]:
+        """Stop every child; the descriptions of those that leaked (needed SIGKILL, or left orphans)."""
+        import psutil
+
         leaked = []
+        descendants: list[psutil.Process] = []
         for proc in self.children:
             if proc.poll() is None:
-                leaked.append(" ".join(map(str, proc.args)))
-                proc.send_signal(signal.SIGTERM)
                 try:
-                    proc.wait(timeout=3)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
-                    proc.wait()
+                    descendants += psutil.Process(proc.pid).children(recursive=True)
+                except psutil.NoSuchProcess:
+                    pass
+                proc.send_signal(signal.SIGTERM)
+        for proc in self.children:
+            try:
+                proc.wait(timeout=self.term_timeout_s)
+            except subprocess.TimeoutExpired:
+                leaked.append(f"ignored SIGTERM: {' '.join(map(str, proc.args))}")
+                proc.kill()
+                proc.wait()
             for stream in (proc.stdout, proc.stderr):
                 if stream:
                     stream.close()
+        _, alive = psutil.wait_procs(descendants, timeout=self.term_timeout_s)
+        for orphan in alive:
+            try:
+                leaked.append(f"orphan left running: pid {orphan.pid} {' '.join(orphan.cmdline()[:6])}")
+                orphan.kill()
+            except psutil.Error:
+                pass
         return leaked
 
 
@@ -73,7 +96,8 @@ class Procs:
 def procs() -> Iterator[Procs]:
     p = Procs()
     yield p
-    p.cleanup()
+    leaked = p.cleanup()
+    assert not leaked, f"test leaked child processes: {leaked}"
 
 
 @pytest.fixture
@@ -81,11 +105,11 @@ def router(procs: Procs) -> Iterator[str]:
     """A `cdf router` process on a free loopback port; yields its endpoint."""
     ep = endpoint(free_port())
     proc = procs.cdf("router", "--listen", ep)
-    wait_for_line(proc, "listening", timeout=10)
+    wait_for_line(proc, "listening")
     yield ep
 
 
-def wait_for_line(proc: subprocess.Popen, needle: str, timeout: float = 10.0) -> str:
+def wait_for_line(proc: subprocess.Popen, needle: str, timeout: float = 30.0) -> str:
     """Read proc's stdout until a line contains needle; fail with its stderr otherwise."""
     deadline = time.monotonic() + timeout
     lines: list[str] = []
@@ -141,4 +165,4 @@ def zsession():
         s.close()
 
 
-from .glove_fixtures import flat_board  # noqa: E402,F401  (fixture shared by the glove tests)
+from .helpers.glove import flat_board  # noqa: E402,F401  (fixture shared by the glove tests)

@@ -12,7 +12,7 @@ from cdf_fabric.emulation.uart import reframe
 from glove_bridge import rtu
 
 from .conftest import wait_for_line
-from .glove_fixtures import start_glove_emulator
+from .helpers.glove import start_glove_emulator
 from .helpers.wait import Lines, wait_until
 
 
@@ -71,7 +71,7 @@ def test_glove_bridge_at_wrong_baud_says_check_baud_and_writes_nothing(procs, ro
 def test_hand_bridge_at_wrong_baud_says_check_baud_and_applies_no_command(procs, router, tmp_path):
     link = str(tmp_path / "hand")
     emulator = procs.cdf("emulate", "hand", "ry-h2", "--link", link, "--report-s", "0.1")
-    wait_for_line(emulator, "ready", timeout=15)
+    wait_for_line(emulator, "ready")
     reports = Lines(emulator.stdout)
     bridge = procs.cdf("hand", "ry-h2", "--side", "left", "--port", link, "--baud", "115200",
                        "--connect", router)

@@ -13,56 +13,21 @@ import pytest
 
 from cdf_fabric.joints import GLOVE_JOINT_INDEX
 from cdf_fabric.messages import HapticsCommand
-from cdf_fabric.pubsub import Publisher, Subscription
+from cdf_fabric.pubsub import Publisher
 from cdf_fabric.streams import GLOVE_JOINTS, GLOVE_SERVO, HAPTICS_COMMAND, NODE_STATUS
 from glove_bridge.emulator.operator_hand import UNCOUPLED_POSES, named_poses
 from glove_bridge.registers import LRA_OFF, Reg
 
 from .conftest import wait_for_line
-from .glove_fixtures import start_glove_emulator
+from .helpers.fabric import Collector, LineLog
+from .helpers.glove import start_glove_emulator
 from .helpers.glove_budget import BUDGET_FLEXION_DEG, closed_form
-
-
-class Collector:
-    """Keeps every valid message of one key, with arrival time."""
-
-    def __init__(self, session, key, spec):
-        self.items: list[tuple[float, object]] = []
-        self.sub = Subscription(session, key, lambda m, k, t: self.items.append((time.monotonic(), m)), spec=spec)
-
-    def wait(self, n: int, timeout: float = 10.0):
-        deadline = time.monotonic() + timeout
-        while len(self.items) < n and time.monotonic() < deadline:
-            time.sleep(0.02)
-        assert len(self.items) >= n, f"only {len(self.items)} of {n} on {self.sub.key_expr}"
-        return [m for _, m in self.items]
-
-
-class LineLog:
-    """Collects a process's stdout lines with arrival times (for --trace-writes)."""
-
-    def __init__(self, proc):
-        self.lines: list[tuple[float, str]] = []
-        self.thread = threading.Thread(target=self._read, args=(proc,), daemon=True)
-        self.thread.start()
-
-    def _read(self, proc):
-        for line in proc.stdout:
-            self.lines.append((time.monotonic(), line))
-
-    def writes(self, address: int, since: float = 0.0) -> list[tuple[float, list[int]]]:
-        out = []
-        for t, line in list(self.lines):
-            if t >= since and line.startswith("{"):
-                d = json.loads(line)
-                if d.get("write") == address:
-                    out.append((t, d["values"]))
-        return out
+from .helpers.wait import wait_until
 
 
 def start_bridge(procs, router, link, *extra):
     bridge = procs.cdf("glove", "--side", "left", "--port", link, "--connect", router, *extra)
-    wait_for_line(bridge, "running", timeout=15)
+    wait_for_line(bridge, "running")
     return bridge
 
 
@@ -113,24 +78,32 @@ def test_haptics_applied_then_stale_command_releases(procs, router, tmp_path, zs
     session = zsession(router)
     servo = Collector(session, "glove/left/servo", GLOVE_SERVO)
     pub = Publisher(session, HAPTICS_COMMAND, "haptics/left/command")
-    time.sleep(0.5)
     t_start = time.monotonic()
-    for _ in range(50):                       # 1 s of 50 Hz keepalive: follow on every finger, index LRA on
-        pub.put(_command([1, 1, 1, 1, 1], True))
-        time.sleep(0.02)
+
+    def keepalive_until(condition, what):          # 50 Hz keepalive: follow on every finger, index LRA on
+        def step():
+            pub.put(_command([1, 1, 1, 1, 1], True))
+            return condition()
+        return wait_until(step, 10, what, interval=0.02)
+
+    keepalive_until(lambda: len(log.writes(Reg.SERVO_TARGETS, since=t_start)) > 50,
+                    "servo targets following the finger every cycle")
     t_last = time.monotonic()
     lra = log.writes(Reg.LRA, since=t_start)
     assert any(v[1] == 0x0136 and v[0] == LRA_OFF for _, v in lra), lra[-3:]
-    targets = log.writes(Reg.SERVO_TARGETS, since=t_start)
-    assert len(targets) > 50, "servo targets must follow the finger every cycle"
     assert any(m.mode == [1, 1, 1, 1, 1] for _, m in servo.items)
-    time.sleep(1.0)                             # command goes stale (> 200 ms)
-    lra_off = [t for t, v in log.writes(Reg.LRA, since=t_last) if v == [LRA_OFF] * 6]
-    torque_off = [t for t, v in log.writes(Reg.TORQUE, since=t_last) if v[0::2] == [0] * 5]
-    assert lra_off and torque_off, "stale command must set LRAs off and torque off"
-    assert lra_off[0] - t_last < 1.0 and torque_off[0] - t_last < 1.0
-    assert not log.writes(Reg.SERVO_TARGETS, since=max(lra_off[0], torque_off[0]) + 0.05)
-    assert servo.items[-1][1].mode == [0] * 5 and servo.items[-1][1].torque == [0] * 5
+
+    def released():                                 # the command goes stale (> 200 ms)
+        lra_off = [t for t, v in log.writes(Reg.LRA, since=t_last) if v == [LRA_OFF] * 6]
+        torque_off = [t for t, v in log.writes(Reg.TORQUE, since=t_last) if v[0::2] == [0] * 5]
+        return (lra_off[0], torque_off[0]) if lra_off and torque_off else None
+
+    t_lra_off, t_torque_off = wait_until(released, 1.0, "stale command: LRAs off and torque off")
+    t_released = max(t_lra_off, t_torque_off)
+    wait_until(lambda: servo.since(t_released + 0.05), 5, "servo state after the release")
+    assert not log.writes(Reg.SERVO_TARGETS, since=t_released + 0.05)
+    after = servo.since(t_released + 0.05)[-1]
+    assert after.mode == [0] * 5 and after.torque == [0] * 5
     pub.close()
     bridge.send_signal(signal.SIGTERM)
     assert bridge.wait(5) == 0
@@ -143,17 +116,16 @@ def test_lock_mode_holds_cable_length_minus_tension(procs, router, tmp_path, zse
     start_bridge(procs, router, link)
     session = zsession(router)
     pub = Publisher(session, HAPTICS_COMMAND, "haptics/left/command")
-    time.sleep(0.5)
-    for _ in range(25):
-        pub.put(_command([1, 1, 1, 1, 1], False))
-        time.sleep(0.02)
-    follow = log.writes(Reg.SERVO_TARGETS)[-1][1]
+
+    def publish_until(command, condition, what):    # 50 Hz keepalive until the board shows the effect
+        return wait_until(lambda: (pub.put(command), condition())[1], 10, what, interval=0.02)
+
+    follow = publish_until(_command([1, 1, 1, 1, 1], False), lambda: log.writes(Reg.SERVO_TARGETS),
+                           "servo targets in follow mode")[-1][1]
     t_lock = time.monotonic()
-    for _ in range(25):
-        pub.put(_command([1, 2, 1, 1, 1], True, tension=1.0))   # index locked, 1 N of tension
-        time.sleep(0.02)
-    locked = log.writes(Reg.SERVO_TARGETS, since=t_lock + 0.1)
-    assert locked
+    locked = publish_until(_command([1, 2, 1, 1, 1], True, tension=1.0),   # index locked, 1 N of tension
+                           lambda: len(log.writes(Reg.SERVO_TARGETS, since=t_lock + 0.1)) >= 5 and
+                           log.writes(Reg.SERVO_TARGETS, since=t_lock + 0.1), "servo targets in lock mode")
     assert all(v[1] == follow[1] - 40 for _, v in locked), (follow, locked[-1])
     assert all(abs(v[2] - follow[2]) <= 2 for _, v in locked)
     pub.close()
@@ -175,7 +147,7 @@ def test_shutdown_leaves_torque_and_lras_off(procs, router, tmp_path, zsession):
     t = threading.Thread(target=keepalive)
     t.start()
     try:
-        time.sleep(1.0)
+        wait_until(lambda: log.writes(Reg.SERVO_TARGETS), 10, "servo targets while the keepalive runs")
         t_term = time.monotonic()
         bridge.send_signal(signal.SIGTERM)
         assert bridge.wait(5) == 0
@@ -183,9 +155,12 @@ def test_shutdown_leaves_torque_and_lras_off(procs, router, tmp_path, zsession):
         stop.set()
         t.join()
         pub.close()
-    time.sleep(0.2)
-    after = [(t, json.loads(line)) for t, line in log.lines if t >= t_term and line.startswith("{")]
-    assert after, "bridge wrote nothing on shutdown"
+
+    def shutdown_writes():
+        return [(t, json.loads(line)) for t, line in list(log.lines) if t >= t_term and line.startswith("{")]
+
+    after = wait_until(lambda: (w := shutdown_writes()) and {Reg.LRA, Reg.TORQUE} <= {d["write"] for _, d in w}
+                       and w, 5, "LRA and torque writes on shutdown", detail=shutdown_writes)
     last_lra = [d["values"] for _, d in after if d["write"] == Reg.LRA][-1]
     last_torque = [d["values"] for _, d in after if d["write"] == Reg.TORQUE][-1]
     assert last_lra == [LRA_OFF] * 6 and last_torque[0::2] == [0] * 5
@@ -198,7 +173,7 @@ def test_faults_5pct_drop_1pct_corrupt_for_30s(procs, router, tmp_path, zsession
     session = zsession(router)
     joints = Collector(session, "glove/left/joints", GLOVE_JOINTS)
     status = Collector(session, "glove/left/status", NODE_STATUS)
-    time.sleep(30)
+    joints.wait(7000, timeout=120)         # a fixed amount of work, not of time (its rate: bench/glove_loop.py)
     assert bridge.poll() is None, "bridge died under faults"
     bridge.send_signal(signal.SIGTERM)
     assert bridge.wait(5) == 0
@@ -207,8 +182,6 @@ def test_faults_5pct_drop_1pct_corrupt_for_30s(procs, router, tmp_path, zsession
     summary = json.loads(emu.stderr.read().split("stopped ", 1)[1])
     final = status.wait(1)[-1]
     c = final.counters
-    rate = len(joints.items) / 30.0
-    assert rate > 100, f"rate fell to {rate:.0f} Hz"
     assert summary["dropped"] > 100 and summary["corrupted"] > 20
     tolerance = max(3, int(0.03 * summary["dropped"]))
     assert abs(c.get("board_timeouts", 0) - summary["dropped"]) <= tolerance, (c, summary)
@@ -223,16 +196,17 @@ def test_unplugged_port_is_reopened(procs, router, tmp_path, zsession):
     session = zsession(router)
     joints = Collector(session, "glove/left/joints", GLOVE_JOINTS)
     status = Collector(session, "glove/left/status", NODE_STATUS)
-    time.sleep(7)
+    degraded = status.wait_for(lambda m: m.health == "degraded", timeout=15, what="a degraded status")
+    t_degraded = next(t for t, m in list(status.items) if m is degraded)
+    recovered = wait_until(lambda: next((m for t, m in list(status.items) if t > t_degraded and m.health == "ok"
+                                         and m.counters.get("board_reopens", 0) >= 1), None),
+                           15, "an ok status after the replug, with a reopen counted")
+    assert recovered.counters["board_reopens"] >= 1
+    wait_until(lambda: joints.since(t_degraded), 5, "joints resuming after the replug")
     assert bridge.poll() is None
-    healths = [m.health for _, m in status.items]
-    assert "degraded" in healths, healths
-    assert healths[-1] == "ok", healths
-    times = [t for t, _ in joints.items]
+    times = [t for t, _ in list(joints.items)]
     gaps = [b - a for a, b in zip(times, times[1:], strict=False)]
     assert max(gaps) > 1.0, "expected a gap while unplugged"
-    assert times[-1] > time.monotonic() - 0.5, "joints did not resume after replug"
-    assert status.items[-1][1].counters.get("board_reopens", 0) >= 1
 
 
 @pytest.mark.parametrize("flag", ["--port"])

@@ -11,8 +11,8 @@ from cdf_fabric.streams import GLOVE_JOINTS, NODE_STATUS
 from glove_bridge.calibration import load_calibration
 
 from .conftest import wait_for_line
-from .glove_fixtures import start_glove_emulator
-from .test_glove_bridge_e2e import Collector
+from .helpers.fabric import Collector
+from .helpers.glove import start_glove_emulator
 
 
 def test_guided_calibration_then_bridge_reports_hash(procs, router, tmp_path, zsession):

@@ -15,7 +15,7 @@ from glove_bridge.emulator.operator_hand import OperatorHand, OperatorHandConfig
 from glove_bridge.registers import Reg, signed_offset_word
 
 from .conftest import wait_for_line
-from .glove_fixtures import RawClient, start_glove_emulator
+from .helpers.glove import RawClient, start_glove_emulator
 
 
 @pytest.mark.parametrize("address, words", [(0x0001, 21), (0x0003, 5), (0x0005, 5), (0x0006, 5), (0x0080, 11)])

@@ -2,46 +2,24 @@
 
 from __future__ import annotations
 
-import json
 import signal
-import threading
 import time
 
 import numpy as np
 import pytest
 
+from cdf_fabric.joints import GLOVE_JOINT_INDEX
 from cdf_fabric.streams import HAND_COMMAND, HAND_STATE, NODE_STATUS
 from glove_bridge.emulator.operator_hand import named_poses
 from hand_bridges.models import RY_H2
 from hand_bridges.retarget import load_retargeter
 
 from .conftest import wait_for_line
-from .glove_fixtures import start_glove_emulator
-from .test_glove_bridge_e2e import Collector
-
-
-def start_hand_emulator(procs, tmp_path, hand="ry-h2", *extra):
-    link = str(tmp_path / f"hand-{hand}")
-    proc = procs.cdf("emulate", "hand", hand, "--link", link, "--report-s", "0.1", *extra)
-    wait_for_line(proc, "ready", timeout=15)
-    return proc, link
-
-
-class Reports:
-    """Motor snapshots the hand emulator prints (--report-s)."""
-
-    def __init__(self, proc):
-        self.items: list[dict] = []
-        threading.Thread(target=self._read, args=(proc,), daemon=True).start()
-
-    def _read(self, proc):
-        for line in proc.stdout:
-            if line.startswith("{"):
-                self.items.append(json.loads(line)["motors"])
-
-    def positions(self) -> np.ndarray:
-        last = self.items[-1]
-        return np.array([last[str(m)][0] for m in sorted(map(int, last))])
+from .helpers.fabric import Collector
+from .helpers.glove import start_glove_emulator
+from .helpers.glove_budget import closed_form
+from .helpers.hand import Reports, start_hand_emulator
+from .helpers.wait import wait_until
 
 
 def rig(procs, router, tmp_path, pose="grasp", hand="ry-h2", hand_extra=(), bridge_extra=()):
@@ -57,10 +35,10 @@ def rig(procs, router, tmp_path, pose="grasp", hand="ry-h2", hand_extra=(), brid
 def test_emulated_hand_follows_static_operator_pose(procs, router, tmp_path):
     _, bridge, hand_emu = rig(procs, router, tmp_path, pose="grasp")
     reports = Reports(hand_emu)
-    time.sleep(3.0)
-    expected = RY_H2.joints_to_motors(load_retargeter(RY_H2, "left")(named_poses()["grasp"]), "left")
-    got = reports.positions()
-    assert np.max(np.abs(got - expected)) <= 15, f"hand {got} vs expected {expected} (counts)"
+    # what the glove bridge reads for the scripted grasp (its model's error included), retargeted
+    expected = RY_H2.joints_to_motors(load_retargeter(RY_H2, "left")(closed_form(named_poses()["grasp"])), "left")
+    wait_until(lambda: np.max(np.abs(reports.positions() - expected)) <= 15, 15, "hand at the retargeted grasp",
+               interval=0.1, detail=lambda: (reports.positions(), expected))
     bridge.send_signal(signal.SIGTERM)
     assert bridge.wait(5) == 0
 
@@ -75,15 +53,18 @@ def test_hand_tracks_moving_operator(procs, router, tmp_path, zsession):
     session = zsession(router)
     command = Collector(session, "hand/left/command", HAND_COMMAND)
     state = Collector(session, "hand/left/state", HAND_STATE)
-    time.sleep(6.0)
-    targets = np.array([m.target for _, m in command.items[-600:]])
+    command.wait(800, timeout=30)          # a fixed amount of work (the loop's rate: bench/hand_loop.py)
+    state.wait(800, timeout=30)
+    commands = [m for _, m in list(command.items)[-600:]]
+    targets = np.array([m.target for m in commands])
     assert np.ptp(targets[:, 2]) > np.radians(40), "index target did not move"
-    # measured position tracks the commanded target within a few degrees (motor speed limit)
-    pairs = list(zip(command.items[-600:], state.items[-600:], strict=False))
-    err = [np.abs(np.asarray(s.position) - np.asarray(c.target)) for (_, c), (_, s) in pairs]
+    # measured position tracks the commanded target within a few degrees (motor speed limit); a cycle
+    # publishes its command and its state once each, so the two share a sequence number
+    states = {m.seq: m for _, m in list(state.items)}
+    pairs = [(c, states[c.seq]) for c in commands if c.seq in states]
+    assert len(pairs) > 500, f"only {len(pairs)} command/state pairs"
+    err = [np.abs(np.asarray(s.position) - np.asarray(c.target)) for c, s in pairs]
     assert np.degrees(np.median(np.max(err, axis=1))) < 5.0
-    rate = len(command.items) / 6.0
-    assert rate > 100, f"hand loop at {rate:.0f} Hz"
 
 
 def test_stale_glove_holds_position(procs, router, tmp_path, zsession):
@@ -91,15 +72,15 @@ def test_stale_glove_holds_position(procs, router, tmp_path, zsession):
     session = zsession(router)
     command = Collector(session, "hand/left/command", HAND_COMMAND)
     status = Collector(session, "hand/left/status", NODE_STATUS)
-    time.sleep(1.5)
+    command.wait_for(lambda m: np.degrees(m.target[2]) > 60, timeout=15, what="a closed-hand command")
     glove.send_signal(signal.SIGTERM)
     assert glove.wait(5) == 0
     t_stop = time.monotonic()
-    time.sleep(1.5)
-    held = [m.target for t, m in command.items if t > t_stop + 0.3]
-    assert held and all(h == held[0] for h in held), "targets must be constant while holding"
+    status.wait_for(lambda m: m.counters.get("stale_holds", 0) >= 1, timeout=10, what="a stale hold counted")
+    wait_until(lambda: len(command.since(t_stop + 0.3)) >= 50, 10, "commands while holding")
+    held = [m.target for m in command.since(t_stop + 0.3)]
+    assert all(h == held[0] for h in held), "targets must be constant while holding"
     assert np.degrees(held[0][2]) > 60, "held where the hand was (closed), not reset to open"
-    assert status.items[-1][1].counters.get("stale_holds", 0) >= 1
 
 
 def test_faulted_motor_stops_being_driven_and_is_reported(procs, router, tmp_path, zsession):
@@ -108,16 +89,20 @@ def test_faulted_motor_stops_being_driven_and_is_reported(procs, router, tmp_pat
     session = zsession(router)
     state = Collector(session, "hand/left/state", HAND_STATE)
     status = Collector(session, "hand/left/status", NODE_STATUS)
-    time.sleep(3.5)
-    before = reports.items[-1]
-    time.sleep(1.0)
-    after = reports.items[-1]
+    state.wait_for(lambda m: m.status[2] == 5, timeout=15, what="motor 3 reported over-current")
+    t_fault = time.monotonic()
+    before = reports.latest(after=t_fault + 0.2)         # the bridge has seen the fault for a while
+
+    def driven_on():
+        r = reports.latest()
+        return r if r["4"][3] - before["4"][3] > 50 else None
+
+    after = wait_until(driven_on, 10, "healthy motors driven on", interval=0.05)
     assert after["3"][2] == 5
     assert after["3"][3] - before["3"][3] <= 2, "motor in fault must no longer get 0xAA commands"
-    assert after["4"][3] - before["4"][3] > 50, "healthy motors keep being driven"
-    assert state.items[-1][1].status[2] == 5
-    assert status.items[-1][1].health == "degraded"
-    assert status.items[-1][1].counters.get("fault_over_current", 0) == 1
+    fault = status.wait_for(lambda m: m.counters.get("fault_over_current", 0) >= 1, timeout=5,
+                            what="the fault counted in the status")
+    assert fault.health == "degraded" and fault.counters["fault_over_current"] == 1
     bridge.send_signal(signal.SIGTERM)
     assert bridge.wait(5) == 0
 
@@ -127,10 +112,11 @@ def test_silent_motor_reported_as_no_reply(procs, router, tmp_path, zsession):
     session = zsession(router)
     state = Collector(session, "hand/left/state", HAND_STATE)
     status = Collector(session, "hand/left/status", NODE_STATUS)
-    time.sleep(2.0)
-    assert state.items[-1][1].status[3] == 250 and state.items[-1][1].status[2] == 0
-    assert status.items[-1][1].counters.get("bus_reply_timeouts", 0) > 10
-    assert status.items[-1][1].health == "degraded"
+    silent = state.wait_for(lambda m: m.status[3] == 250, timeout=15, what="motor 4 reported as no reply")
+    assert silent.status[2] == 0
+    counted = status.wait_for(lambda m: m.counters.get("bus_reply_timeouts", 0) > 10, timeout=10,
+                              what="reply timeouts counted")
+    assert counted.health == "degraded"
 
 
 def test_shadow_sim_targets(procs, router, tmp_path, zsession):
@@ -142,4 +128,5 @@ def test_shadow_sim_targets(procs, router, tmp_path, zsession):
     command = Collector(zsession(router), "hand/left/command", HAND_COMMAND).wait(50)
     last = command[-1]
     assert last.hand == "shadow-sim" and len(last.target) == 24 and last.motor == []
-    assert np.degrees(last.target[5]) == pytest.approx(70.0, abs=1.0)    # FFJ1 = DIP
+    dip = closed_form(named_poses()["fist"])[GLOVE_JOINT_INDEX["index_dip"]]     # as the glove reads it
+    assert np.degrees(last.target[5]) == pytest.approx(np.degrees(dip), abs=1.0)    # FFJ1 = DIP

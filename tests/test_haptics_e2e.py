@@ -13,9 +13,9 @@ from cdf_fabric.streams import GLOVE_SERVO, HAPTICS_COMMAND, HAPTICS_RELEASE, NO
 from glove_bridge.registers import LRA_OFF, Reg
 
 from .conftest import wait_for_line
-from .glove_fixtures import start_glove_emulator
-from .test_glove_bridge_e2e import Collector, LineLog
-from .test_hand_bridge_e2e import start_hand_emulator
+from .helpers.fabric import Collector, LineLog
+from .helpers.glove import start_glove_emulator
+from .helpers.hand import start_hand_emulator
 
 
 def full_rig(procs, router, tmp_path, haptics_args=(), objects=("index:0.4",)):

@@ -7,8 +7,8 @@ from collections import Counter
 from rerun.chunk import RrdReader
 
 from .conftest import wait_for_line
-from .glove_fixtures import start_glove_emulator
-from .test_hand_bridge_e2e import start_hand_emulator
+from .helpers.glove import start_glove_emulator
+from .helpers.hand import start_hand_emulator
 
 
 def test_monitor_rrd_has_every_stream_at_consistent_rates(procs, router, tmp_path):

@@ -17,8 +17,8 @@ from cdf_fabric.streams import HAND_COMMAND
 from episode_recorder.lerobot_writer import Feature, LeRobotWriter
 
 from .conftest import endpoint, free_port, wait_for_line
-from .glove_fixtures import start_glove_emulator
-from .test_glove_bridge_e2e import Collector
+from .helpers.fabric import Collector
+from .helpers.glove import start_glove_emulator
 
 REF = Path(__file__).resolve().parents[2] / "shared" / "reference" / "lerobot-v3-sample"
 

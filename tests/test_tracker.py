@@ -19,7 +19,7 @@ from cdf_fabric.errors import ConfigError
 from cdf_fabric.streams import TRACKER_POSE
 
 from .conftest import wait_for_line
-from .test_glove_bridge_e2e import Collector
+from .helpers.fabric import Collector
 
 RNG = np.random.default_rng(42)
 

@@ -55,18 +55,25 @@ class Crossing:
     exit_mm: float
     skin: float
 
+    def __post_init__(self) -> None:
+        # per-crossing constants, computed once: this runs for every channel of every board request
+        reach = math.hypot(self.h, self.exit_mm)                       # |OP| = |OQ|
+        object.__setattr__(self, "_reach", reach)
+        object.__setattr__(self, "_spread0", math.pi - 2.0 * math.atan2(self.h, self.exit_mm))  # angle POQ, straight
+        object.__setattr__(self, "_tangent", math.sqrt(max(0.0, reach * reach - self.skin * self.skin)))
+        object.__setattr__(self, "_wrap_from", 2.0 * math.acos(min(1.0, self.skin / reach)))
+        object.__setattr__(self, "_straight", 2.0 * reach * math.sin(self._spread0 / 2.0))
+
     def length(self, theta: float) -> float:
         """Cable length (mm) from P to Q at flexion theta (rad)."""
-        reach = math.hypot(self.h, self.exit_mm)            # |OP| = |OQ|
-        spread = math.pi - 2.0 * math.atan2(self.h, self.exit_mm) + theta   # angle POQ
-        if reach * math.cos(spread / 2.0) >= self.skin:    # the chord clears the skin
-            return 2.0 * reach * math.sin(spread / 2.0)
-        tangent = math.sqrt(reach * reach - self.skin * self.skin)
-        return 2.0 * tangent + self.skin * (spread - 2.0 * math.acos(self.skin / reach))
+        spread = self._spread0 + theta                                   # angle POQ
+        if self._reach * math.cos(spread / 2.0) >= self.skin:          # the chord clears the skin
+            return 2.0 * self._reach * math.sin(spread / 2.0)
+        return 2.0 * self._tangent + self.skin * (spread - self._wrap_from)
 
     def travel(self, theta: float) -> float:
         """Extra cable (mm) the crossing takes at flexion theta, relative to the straight joint."""
-        return self.length(theta) - self.length(0.0)
+        return self.length(theta) - self._straight
 
 
 def effective_radius(c: Crossing, range_rad: float, samples: int = 61) -> float:
