@@ -10,6 +10,7 @@ from collections import Counter
 from rerun.chunk import RrdReader
 
 from .conftest import endpoint, free_port
+from .helpers.procs import kill_tree
 
 
 def test_demo_runs_the_whole_rig(tmp_path):
@@ -59,8 +60,7 @@ def test_demo_stops_cleanly_on_sigterm_without_orphans(tmp_path):
         out, _ = demo.communicate(timeout=60)
         assert demo.returncode == 0, out[-2000:]
         assert "summary" in out
-        time.sleep(0.5)
-        assert not [p for p in children if p.is_running() and p.status() != psutil.STATUS_ZOMBIE], "orphans left"
+        _, alive = psutil.wait_procs(children, timeout=5)
+        assert not [p for p in alive if p.status() != psutil.STATUS_ZOMBIE], "orphans left"
     finally:
-        if demo.poll() is None:
-            demo.kill()
+        kill_tree(demo)

@@ -17,6 +17,7 @@ from cdf_cli.launch.rig import host_children, load_rig
 from cdf_cli.main import build_parser
 
 from .conftest import endpoint, free_port, wait_for_line
+from .helpers.procs import kill_tree
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -71,11 +72,10 @@ def test_launch_supervises_restarts_and_stops_cleanly(tmp_path):
         children = psutil.Process(launch.pid).children(recursive=True)
         launch.send_signal(signal.SIGINT)
         assert launch.wait(30) == 0
-        time.sleep(0.5)
-        assert not [p for p in children if p.is_running() and p.status() != psutil.STATUS_ZOMBIE], "orphans left"
+        _, alive = psutil.wait_procs(children, timeout=5)
+        assert not [p for p in alive if p.status() != psutil.STATUS_ZOMBIE], "orphans left"
     finally:
-        if launch.poll() is None:
-            launch.kill()
+        kill_tree(launch)
 
 
 COMPOSE = REPO / "docker" / "compose.yaml"

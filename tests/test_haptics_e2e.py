@@ -16,6 +16,7 @@ from .conftest import wait_for_line
 from .helpers.fabric import Collector, LineLog
 from .helpers.glove import start_glove_emulator
 from .helpers.hand import start_hand_emulator
+from .helpers.wait import wait_until
 
 
 def full_rig(procs, router, tmp_path, haptics_args=(), objects=("index:0.4",)):
@@ -37,29 +38,30 @@ def test_contact_drives_lra_then_servo_lock_then_releases(procs, router, tmp_pat
     session = zsession(router)
     commands = Collector(session, "haptics/left/command", HAPTICS_COMMAND)
     servo = Collector(session, "glove/left/servo", GLOVE_SERVO)
-    time.sleep(1.5)
-    assert all(m.level == [0] * 5 and not m.released for _, m in commands.items[-10:]), "flat hand: no feedback"
+    servo.wait(1)
+    flat = commands.wait(10)
+    assert all(m.level == [0] * 5 and not m.released for m in flat[-10:]), "flat hand: no feedback"
     t_fist = time.monotonic()
     glove_emu.send_signal(signal.SIGUSR1)            # operator closes the hand onto the object
-    time.sleep(2.0)
-    levels = [m.level[1] for t, m in commands.items if t > t_fist]
-    assert 3 in levels, f"index never reached cable force feedback: {sorted(set(levels))}"
-    lra_index = [v[1] for t, v in writes.writes(Reg.LRA, since=t_fist)]
-    assert any(w != LRA_OFF for w in lra_index), "the glove never received an LRA waveform for the index"
+    commands.wait_for(lambda m: m.level[1] == 3, timeout=15, what="index cable force feedback (level 3)")
+    wait_until(lambda: any(v[1] != LRA_OFF for _, v in writes.writes(Reg.LRA, since=t_fist)), 10,
+               "an LRA waveform for the index on the glove")
     assert all(v[0] == LRA_OFF for _, v in writes.writes(Reg.LRA, since=t_fist)), "thumb touched nothing"
-    locked = [m for t, m in servo.items if t > t_fist and m.mode[1] == 2]
-    assert locked, "index servo never locked"
+    wait_until(lambda: [m for m in servo.since(t_fist) if m.mode[1] == 2], 10, "the index servo locked")
     # while locked, the index target written to the board stays put (cable length at contact, minus tension)
-    t_lock = next(t for t, m in servo.items if t > t_fist and m.mode[1] == 2)
+    t_lock = next(t for t, m in list(servo.items) if t > t_fist and m.mode[1] == 2)
+    wait_until(lambda: len(writes.writes(Reg.SERVO_TARGETS, since=t_lock + 0.3)) >= 20, 10,
+               "servo targets while locked")
     index_targets = [v[1] for t, v in writes.writes(Reg.SERVO_TARGETS, since=t_lock + 0.3)]
-    assert index_targets and max(index_targets) - min(index_targets) <= 2 * 40, index_targets[:5]
+    assert max(index_targets) - min(index_targets) <= 2 * 40, index_targets[:5]
     t_open = time.monotonic()
     glove_emu.send_signal(signal.SIGUSR1)            # operator opens the hand: contact ends
-    time.sleep(1.5)
-    after = [m for t, m in commands.items if t > t_open + 1.0]
-    assert after and all(m.level == [0] * 5 and m.ff_mode == [1] * 5 for m in after)
+    wait_until(lambda: len(commands.since(t_open + 1.0)) >= 10 and servo.since(t_open + 1.0), 15,
+               "commands and servo state a second after opening")
+    after = commands.since(t_open + 1.0)
+    assert all(m.level == [0] * 5 and m.ff_mode == [1] * 5 for m in after)
     assert writes.writes(Reg.LRA, since=t_open)[-1][1] == [LRA_OFF] * 6
-    assert servo.items[-1][1].mode[1] == 1, "back to transparent following"
+    assert servo.since(t_open + 1.0)[-1].mode[1] == 1, "back to transparent following"
     for proc in (haptics, hand, glove):
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(5) == 0
@@ -74,20 +76,21 @@ def test_manual_release_and_resume(procs, router, tmp_path, zsession):
     session = zsession(router)
     commands = Collector(session, "haptics/left/command", HAPTICS_COMMAND)
     events = _release_events(session)
-    time.sleep(1.0)
+    commands.wait(5)
     out = subprocess.run([sys.executable, "-m", "cdf_cli", "haptics", "release", "--side", "left",
                           "--connect", router], capture_output=True, text=True, timeout=20)
     assert out.returncode == 0 and "left: manual" in out.stdout, out.stdout + out.stderr
-    time.sleep(0.3)
-    assert events.items and events.items[-1][1].reason == "manual"
-    assert commands.items[-1][1].released and commands.items[-1][1].reason == "manual"
-    time.sleep(0.5)
-    assert commands.items[-1][1].released, "manual release must latch"
+    events.wait_for(lambda m: m.reason == "manual", timeout=5, what="a manual release event")
+    t_released = time.monotonic()
+    commands.wait_for(lambda m: m.released and m.reason == "manual", timeout=5, what="a released command")
+    wait_until(lambda: len(commands.since(t_released)) >= 20, 10, "commands after the release")
+    assert all(m.released for m in commands.since(t_released)), "manual release must latch"
     out = subprocess.run([sys.executable, "-m", "cdf_cli", "haptics", "resume", "--side", "left",
                           "--connect", router], capture_output=True, text=True, timeout=20)
     assert out.returncode == 0 and "left: active" in out.stdout
-    time.sleep(0.3)
-    assert not commands.items[-1][1].released
+    t_resumed = time.monotonic()
+    wait_until(lambda: commands.since(t_resumed) and not commands.since(t_resumed)[-1].released, 5,
+               "an active command after the resume")
 
 
 def test_release_on_stale_hand_data(procs, router, tmp_path, zsession):
@@ -95,28 +98,28 @@ def test_release_on_stale_hand_data(procs, router, tmp_path, zsession):
     session = zsession(router)
     commands = Collector(session, "haptics/left/command", HAPTICS_COMMAND)
     events = _release_events(session)
-    time.sleep(1.0)
-    assert not commands.items[-1][1].released
+    commands.wait(5)
+    assert not commands.latest().released
     t_kill = time.monotonic()
     hand.send_signal(signal.SIGKILL)
-    time.sleep(1.0)
-    stale = [t for t, m in events.items if m.reason == "stale_hand" and t > t_kill]
-    assert stale and stale[0] - t_kill < 0.5
-    assert commands.items[-1][1].released and commands.items[-1][1].reason == "stale_hand"
-    torque = writes.writes(Reg.TORQUE, since=stale[0])
-    assert torque and torque[-1][1][0::2] == [0] * 5, "glove torque must be off after the release"
+    stale = wait_until(lambda: [t for t, m in list(events.items) if m.reason == "stale_hand" and t > t_kill], 5,
+                       "a stale_hand release event")
+    assert stale[0] - t_kill < 0.5
+    commands.wait_for(lambda m: m.released and m.reason == "stale_hand", timeout=5, what="a stale_hand release")
+    torque = wait_until(lambda: writes.writes(Reg.TORQUE, since=stale[0]), 5, "a torque write after the release")
+    assert torque[-1][1][0::2] == [0] * 5, "glove torque must be off after the release"
 
 
 def test_release_on_glove_degraded(procs, router, tmp_path, zsession):
     full_rig(procs, router, tmp_path)
     session = zsession(router)
     events = _release_events(session)
-    time.sleep(1.0)
+    Collector(session, "haptics/left/command", HAPTICS_COMMAND).wait(5)
     # a second publisher on the glove's status key standing for a glove bridge in trouble
     fake = Publisher(session, NODE_STATUS, "glove/left/status")
-    fake.put(NodeStatus(node="glove/left", health="degraded", counters={}, stats={}, config_hash="", uptime_s=1.0))
-    time.sleep(0.5)
-    assert any(m.reason == "glove_degraded" for _, m in events.items)
+    degraded = NodeStatus(node="glove/left", health="degraded", counters={}, stats={}, config_hash="", uptime_s=1.0)
+    wait_until(lambda: (fake.put(degraded), any(m.reason == "glove_degraded" for _, m in list(events.items)))[1],
+               10, "a glove_degraded release", interval=0.1)
     fake.close()
 
 
@@ -124,7 +127,6 @@ def test_release_on_force_cap(procs, router, tmp_path, zsession):
     glove_emu, _, _, _, _ = full_rig(procs, router, tmp_path, haptics_args=("--force-cap", "0.8"))
     session = zsession(router)
     events = _release_events(session)
-    time.sleep(1.0)
+    Collector(session, "haptics/left/command", HAPTICS_COMMAND).wait(5)
     glove_emu.send_signal(signal.SIGUSR1)
-    time.sleep(2.0)
-    assert any(m.reason == "force_cap" for _, m in events.items), [m.reason for _, m in events.items]
+    events.wait_for(lambda m: m.reason == "force_cap", timeout=15, what="a force_cap release")

@@ -16,6 +16,8 @@ import uuid
 
 import pytest
 
+from .helpers.wait import wait_until
+
 LAPTOP_IP, ROBOT_IP = "10.231.0.1", "10.231.0.2"
 
 
@@ -90,20 +92,20 @@ def test_streams_cross_hosts_survive_a_link_cut_and_resume(two_hosts, tmp_path):
             lines.wait("running")
         _, echo = run(robot, "echo", "glove/left/joints", "--connect", router_ep)
         _, status = run(robot, "echo", "hand/left/status", "--connect", router_ep)
-        time.sleep(3.0)
-        crossed = [t for t, line in echo.items if '"glove.joints"' in line]
-        assert len(crossed) > 300, "glove joints from the laptop must reach the robot PC"
+        wait_until(lambda: len([1 for _, line in list(echo.items) if '"glove.joints"' in line]) > 300, 30,
+                   "glove joints from the laptop reaching the robot PC")
 
         t_down = time.monotonic()
         assert _ip("-n", laptop, "link", "set", laptop_dev, "down").returncode == 0
-        time.sleep(2.0)
+        time.sleep(2.0)                                # the outage lasts 2 s (a scripted fault, not a wait)
         t_up = time.monotonic()
         assert _ip("-n", laptop, "link", "set", laptop_dev, "up").returncode == 0
-        time.sleep(6.0)
-
+        after = wait_until(lambda: [t for t, line in list(echo.items) if t > t_up and '"glove.joints"' in line],
+                           10, "glove joints after the link came back")
+        assert after[0] - t_up < 3.0, "streams must resume within 3 s, no restart"
+        wait_until(lambda: [1 for t, line in list(status.items) if t > t_up and line.startswith("{")], 10,
+                   "a hand status after the link came back")
         assert all(p.poll() is None for p in procs), "a process died during the link cut"
-        after = [t for t, line in echo.items if t > t_up and '"glove.joints"' in line]
-        assert after and after[0] - t_up < 3.0, "streams must resume within 3 s, no restart"
         during = [t for t, line in echo.items if t_down + 0.5 < t < t_up - 0.1 and '"glove.joints"' in line]
         assert not during, "nothing can cross while the link is down"
         holds = [json.loads(line)["msg"]["counters"].get("stale_holds", 0) for t, line in status.items

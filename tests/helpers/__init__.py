@@ -1,0 +1,11 @@
+"""Shared test helpers (tests import from here, never from another test module).
+
+- wait.py: `wait_until(condition, timeout)` and `Lines` / `wait_live`: tests wait
+  for a condition with a deadline, never sleep to synchronise.
+- fabric.py: `Collector` (every message of one key, with arrival times) and `LineLog`.
+- glove.py, hand.py: emulator processes on PTYs and what they print.
+- glove_budget.py: the glove model's error budget against the emulator's geometry.
+- procs.py: `kill_tree` for process trees started outside the `procs` fixture.
+- talker.py: a stand-alone publisher process (run as a script).
+How fast things run is for bench/, not for tests: tests count work, not time.
+"""
