@@ -18,7 +18,7 @@ def _emulate_glove(args: argparse.Namespace) -> int:
                         delay_ms=args.delay_ms, disconnect_after_s=args.disconnect_after,
                         reconnect_after_s=args.reconnect_after, seed=args.seed),
         hand=OperatorHandConfig(static_pose=args.pose, noise_counts=args.noise, seed=args.seed,
-                                drift_counts_per_min=args.drift),
+                                drift_counts_per_min=args.drift, pip_gain=args.pip_gain),
         firmware=FirmwareConfig(zero_error_counts=args.zero_error, seed=args.seed),
         pose_sequence=tuple(p for p in (args.pose_sequence or "").split(",") if p),
         trace_writes=args.trace_writes,
@@ -36,6 +36,8 @@ def register_emulators(emulate_sub: argparse._SubParsersAction) -> None:
                    help="hold P1; each SIGUSR1 moves to the next pose (scripted calibration)")
     p.add_argument("--noise", type=float, default=0.6, help="per-channel noise, counts std (default 0.6)")
     p.add_argument("--drift", type=float, default=3.0, help="slow drift amplitude, counts (default 3)")
+    p.add_argument("--pip-gain", type=float, default=1.0, metavar="G",
+                   help="operator's PIP = G x the PIP-DIP coupling's PIP in every pose (default 1: follows it)")
     p.add_argument("--zero-error", type=float, default=0.0, metavar="COUNTS",
                    help="error of the zeros stored in flash at boot (std, counts; default 0)")
     p.add_argument("--drop-pct", type=float, default=0.0, help="%% of requests left unanswered")

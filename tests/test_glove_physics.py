@@ -94,3 +94,14 @@ def test_emulator_never_imports_the_bridge_model():
             "print(bad); sys.exit(1 if bad else 0)")
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert run.returncode == 0, run.stdout + run.stderr
+
+
+def test_operator_pip_gain_breaks_the_coupling_in_every_pose():
+    from glove_bridge.emulator.operator_hand import OperatorHand, OperatorHandConfig
+
+    leading = OperatorHand(OperatorHandConfig(static_pose="fist", pip_gain=1.3)).joints(0.0)
+    natural = named_poses()["fist"]
+    assert leading[J["index_pip"]] == pytest.approx(1.3 * natural[J["index_pip"]])
+    assert leading[J["index_dip"]] == natural[J["index_dip"]]
+    err = (closed_form(leading) - leading)[J["index_dip"]] / DEG
+    assert err > 5, "a PIP that leads the coupling reads as extra DIP"

@@ -82,6 +82,7 @@ class OperatorHandConfig:
     hold_s: float = 0.5
     noise_counts: float = 0.6          # white noise per channel (std, counts)
     drift_counts_per_min: float = 3.0  # slow drift amplitude per channel
+    pip_gain: float = 1.0              # PIP = gain x the natural synergy's PIP in every pose (1: follows it)
     seed: int = 1
 
 
@@ -92,6 +93,10 @@ class OperatorHand:
         self.cfg = cfg = cfg or OperatorHandConfig()
         self.physics = physics or GlovePhysics()
         self.poses = named_poses()
+        if cfg.pip_gain != 1.0:            # an operator whose PIP leads (> 1) or lags (< 1) the coupling
+            pips = [GLOVE_JOINT_INDEX[f"{f}_pip"] for f in FINGERS[1:]]
+            for pose in self.poses.values():
+                pose[pips] *= cfg.pip_gain
         if cfg.static_pose is not None and cfg.static_pose not in self.poses:
             raise ValueError(f"unknown pose {cfg.static_pose!r}; known: {sorted(self.poses)}")
         self._rng = np.random.default_rng(cfg.seed)
