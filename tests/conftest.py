@@ -71,6 +71,9 @@ class Procs:
                     descendants += psutil.Process(proc.pid).children(recursive=True)
                 except psutil.NoSuchProcess:
                     pass
+                for stream in (proc.stdout, proc.stderr):   # a child blocked on a full pipe cannot exit
+                    if stream:
+                        threading.Thread(target=_drain, args=(stream.fileno(),), daemon=True).start()
                 proc.send_signal(signal.SIGTERM)
         for proc in self.children:
             try:
@@ -90,6 +93,15 @@ class Procs:
             except psutil.Error:
                 pass
         return leaked
+
+
+def _drain(fd: int) -> None:
+    """Read and discard a child's output until it closes (the test no longer reads it)."""
+    try:
+        while os.read(fd, 65536):
+            pass
+    except OSError:
+        pass
 
 
 @pytest.fixture

@@ -6,7 +6,6 @@ import signal
 import time
 
 import numpy as np
-import pytest
 
 from cdf_fabric.joints import GLOVE_JOINT_INDEX
 from cdf_fabric.streams import HAND_COMMAND, HAND_STATE, NODE_STATUS
@@ -125,8 +124,9 @@ def test_shadow_sim_targets(procs, router, tmp_path, zsession):
     sim = procs.cdf("hand", "shadow-sim", "--side", "left", "--connect", router)
     wait_for_line(glove, "running")
     wait_for_line(sim, "running")
-    command = Collector(zsession(router), "hand/left/command", HAND_COMMAND).wait(50)
-    last = command[-1]
+    commands = Collector(zsession(router), "hand/left/command", HAND_COMMAND)
+    last = commands.latest()
     assert last.hand == "shadow-sim" and len(last.target) == 24 and last.motor == []
     dip = closed_form(named_poses()["fist"])[GLOVE_JOINT_INDEX["index_dip"]]     # as the glove reads it
-    assert np.degrees(last.target[5]) == pytest.approx(np.degrees(dip), abs=1.0)    # FFJ1 = DIP
+    # FFJ1 = DIP, once the smoother has converged on the glove's reading
+    commands.wait_for(lambda m: abs(m.target[5] - dip) < np.radians(1.0), timeout=15, what="FFJ1 at the DIP")
