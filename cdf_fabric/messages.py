@@ -101,8 +101,12 @@ class HandCommand(Message, kw_only=True, tag=1):
             raise MessageError("length", f"motor has {len(self.motor)} items, target has {len(self.target)}")
 
 
-class HandState(Message, kw_only=True, tag=1):
-    """Measured hand joints, velocities, per-motor status codes and fingertip pressure."""
+class HandState(Message, kw_only=True, tag=2):
+    """Measured hand joints, velocities, per-motor status codes and fingertip pressure.
+
+    v2 adds `simulated`: the state is not a measurement (shadow-sim echoes its
+    target until a simulated hand exists); recorders mark such streams.
+    """
 
     SCHEMA: ClassVar[str] = "hand.state"
     hand: Annotated[Choice(*HAND_TYPES), wire("hand type")]
@@ -113,6 +117,7 @@ class HandState(Message, kw_only=True, tag=1):
                       wire("Ruiyan status code per motor (0 ok, 250 no reply)")]
     pressure: Annotated[Array(Int(0, 4095), same_length_as="position"),
                         wire("fingertip pressure ADC per motor (0..4095)", "count")]
+    simulated: Annotated[Bool, wire("true when position is not measured (shadow-sim: its own target)")] = False
 
     def __post_init__(self) -> None:
         super().__post_init__()

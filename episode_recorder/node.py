@@ -59,6 +59,7 @@ class Recorder:
         self.task = cfg.task
         self.started_mono = 0.0
         self.max_age_s = {k: 0.0 for k in AGE_STREAMS}
+        self.simulated: set[str] = set()    # streams that said `simulated` during the episode
 
     # episodes ----------------------------------------------------------------
     @property
@@ -71,6 +72,7 @@ class Recorder:
                 return "already recording"
             self.task = task or self.cfg.task
             self.frames = {f.name: [] for f in self.features}
+            self.simulated = set()
             self.started_mono = time.monotonic()
         print(f"recording episode {len(self.writer.episodes)} ({self.task!r})", flush=True)
         return "recording"
@@ -82,7 +84,8 @@ class Recorder:
             return "not recording"
         columns = {name: np.asarray(rows) for name, rows in frames.items()}
         index = self.writer.add_episode(columns, self.task, partial=partial,
-                                        extra={"max_age_s": {k: round(v, 4) for k, v in self.max_age_s.items()}})
+                                        extra={"max_age_s": {k: round(v, 4) for k, v in self.max_age_s.items()},
+                                               "simulated_streams": sorted(self.simulated)})
         n = len(columns[self.features[0].name])
         print(f"episode {index} saved: {n} frames{' (partial)' if partial else ''} -> {self.cfg.out}", flush=True)
         self.node.counters["episodes"] += 1
@@ -98,6 +101,8 @@ class Recorder:
             for s in self.slices:
                 value = self.latest[s.key].get()
                 width = len(s.names)
+                if value is not None and getattr(value.msg, "simulated", False):
+                    self.simulated.add(s.key)       # not a measurement: marked in the episode's metadata
                 parts[s.feature].append(extract(s.extract, value.msg, width) if value is not None else np.zeros(width))
             ages = []
             for key in AGE_STREAMS:

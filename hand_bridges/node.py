@@ -204,7 +204,7 @@ class HandBridge:
         self.pub_command.put(HandCommand(hand=hand, target=target.tolist(), motor=motors, src_ns=src))
         self.pub_state.put(HandState(hand=hand, position=np.clip(self.measured, -np.pi, np.pi).tolist(),
                                      velocity=np.clip(joint_velocity, -100, 100).tolist(), status=statuses,
-                                     pressure=pressure, src_ns=src))
+                                     pressure=pressure, simulated=self.driver is None, src_ns=src))
         force = [c * self.cfg.newton_per_amp * self.cfg.force_scale.get(m, 1.0)
                  for c, m in zip(currents, self.model.motor_ids or range(len(currents)), strict=False)]
         self.pub_current.put(HandCurrent(hand=hand, current=np.clip(currents, -20, 20).tolist(),

@@ -17,18 +17,8 @@ from .conftest import wait_for_line
 from .helpers.fabric import Collector
 from .helpers.glove import start_glove_emulator
 from .helpers.glove_budget import closed_form
-from .helpers.hand import Reports, start_hand_emulator
+from .helpers.hand import Reports, rig, start_hand_emulator
 from .helpers.wait import wait_until
-
-
-def rig(procs, router, tmp_path, pose="grasp", hand="ry-h2", hand_extra=(), bridge_extra=()):
-    _, glove_link = start_glove_emulator(procs, tmp_path, "--pose", pose, "--noise", "0", "--drift", "0")
-    hand_emu, hand_link = start_hand_emulator(procs, tmp_path, hand, *hand_extra)
-    glove = procs.cdf("glove", "--side", "left", "--port", glove_link, "--connect", router)
-    wait_for_line(glove, "running")
-    bridge = procs.cdf("hand", hand, "--side", "left", "--port", hand_link, "--connect", router, *bridge_extra)
-    wait_for_line(bridge, "running")
-    return glove, bridge, hand_emu
 
 
 def test_emulated_hand_follows_static_operator_pose(procs, router, tmp_path):
@@ -112,7 +102,7 @@ def test_silent_motor_reported_as_no_reply(procs, router, tmp_path, zsession):
     state = Collector(session, "hand/left/state", HAND_STATE)
     status = Collector(session, "hand/left/status", NODE_STATUS)
     silent = state.wait_for(lambda m: m.status[3] == 250, timeout=15, what="motor 4 reported as no reply")
-    assert silent.status[2] == 0
+    assert silent.status[2] == 0 and not silent.simulated, "a real (emulated) hand's state is measured"
     counted = status.wait_for(lambda m: m.counters.get("bus_reply_timeouts", 0) > 10, timeout=10,
                               what="reply timeouts counted")
     assert counted.health == "degraded"
@@ -124,7 +114,9 @@ def test_shadow_sim_targets(procs, router, tmp_path, zsession):
     sim = procs.cdf("hand", "shadow-sim", "--side", "left", "--connect", router)
     wait_for_line(glove, "running")
     wait_for_line(sim, "running")
-    commands = Collector(zsession(router), "hand/left/command", HAND_COMMAND)
+    session = zsession(router)
+    commands = Collector(session, "hand/left/command", HAND_COMMAND)
+    assert Collector(session, "hand/left/state", HAND_STATE).latest().simulated, "shadow-sim measures nothing"
     last = commands.latest()
     assert last.hand == "shadow-sim" and len(last.target) == 24 and last.motor == []
     dip = closed_form(named_poses()["fist"])[GLOVE_JOINT_INDEX["index_dip"]]     # as the glove reads it

@@ -11,19 +11,9 @@ import pytest
 from cdf_fabric.streams import NODE_STATUS
 
 from .conftest import wait_for_line
-from .test_glove_bridge_e2e import Collector
-from .test_hand_bridge_e2e import Reports, start_hand_emulator
-
-
-def wait_until(condition, timeout: float = 10.0, what: str = "condition"):
-    """Poll `condition` until it returns something truthy; fail after `timeout` s."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = condition()
-        if value:
-            return value
-        time.sleep(0.02)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+from .helpers.fabric import Collector
+from .helpers.hand import Reports, rig, start_hand_emulator
+from .helpers.wait import wait_until
 
 
 def _latest_status(status):
@@ -178,8 +168,6 @@ def test_rate_limited_log_says_how_many_it_suppressed(caplog):
 # holding is not latency -------------------------------------------------------------------------------
 def test_holding_commands_do_not_reuse_the_last_glove_time(procs, router, tmp_path, zsession):
     from cdf_fabric.streams import GLOVE_JOINTS, HAND_COMMAND
-
-    from .test_hand_bridge_e2e import rig
 
     glove, bridge, _ = rig(procs, router, tmp_path, pose="fist")
     session = zsession(router)

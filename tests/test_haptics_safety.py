@@ -13,8 +13,8 @@ from cdf_fabric.pubsub import Publisher
 from cdf_fabric.streams import HAND_CURRENT, HAPTICS_COMMAND, HAPTICS_RELEASE, NODE_STATUS
 
 from .conftest import wait_for_line
-from .test_glove_bridge_e2e import Collector
-from .test_hand_safety import wait_until
+from .helpers.fabric import Collector
+from .helpers.wait import wait_until
 
 
 class HandCurrentTalker:

@@ -17,18 +17,9 @@ from cdf_fabric.node import Node, NodeIdentity
 from cdf_fabric.session import ZenohConfig
 
 from .conftest import wait_for_line
+from .helpers.wait import wait_until
 
 SHELL_CHECK = 'test $(( $(date +%s%N) - $(cat "$1") )) -lt 3000000000'
-
-
-def wait_until(cond, timeout: float = 10.0, what: str = "condition"):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = cond()
-        if value:
-            return value
-        time.sleep(0.01)
-    raise AssertionError(f"{what} not reached within {timeout} s")
 
 
 def test_file_is_twenty_bytes_of_wall_clock_ns(tmp_path: Path) -> None:

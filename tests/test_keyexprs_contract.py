@@ -22,7 +22,7 @@ from cdf_fabric.joints import GLOVE_JOINTS
 from cdf_fabric.schema import decode
 from cdf_fabric.streams import STREAMS
 
-from .test_schema import sample_messages
+from .helpers.messages import sample_messages
 
 DOC = Path(__file__).resolve().parent.parent / "keyexprs.md"
 HEADER = ("v", "seq", "src_ns", "pub_ns")

@@ -119,6 +119,8 @@ def test_record_duration_episode(procs, router, tmp_path):
     assert np.ptp(mcp) > 0.1, "the recorded glove must move"
     tasks = pq.read_table(out / "meta/tasks.parquet").to_pylist()
     assert tasks == [{"task_index": 0, "__index_level_0__": "pick cube"}]
+    sidecar = json.loads((out / "meta/cdf_episodes.json").read_text())
+    assert sidecar[0]["simulated_streams"] == ["hand/left/state"], "shadow-sim's state is marked, not a measurement"
 
 
 def test_control_queryable_and_ctrl_c_keep_episodes_intact(procs, router, tmp_path):

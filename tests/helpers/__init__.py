@@ -4,6 +4,7 @@
   for a condition with a deadline, never sleep to synchronise.
 - fabric.py: `Collector` (every message of one key, with arrival times) and `LineLog`.
 - glove.py, hand.py: emulator processes on PTYs and what they print.
+- messages.py: one valid sample of every wire schema.
 - glove_budget.py: the glove model's error budget against the emulator's geometry.
 - procs.py: `kill_tree` for process trees started outside the `procs` fixture.
 - talker.py: a stand-alone publisher process (run as a script).

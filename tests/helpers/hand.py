@@ -9,6 +9,7 @@ import time
 import numpy as np
 
 from ..conftest import wait_for_line
+from .glove import start_glove_emulator
 from .wait import wait_until
 
 
@@ -47,3 +48,14 @@ class Reports:
     def positions(self, after: float | None = None) -> np.ndarray:
         last = self.latest(after)
         return np.array([last[str(m)][0] for m in sorted(map(int, last))])
+
+
+def rig(procs, router, tmp_path, pose="grasp", hand="ry-h2", hand_extra=(), bridge_extra=()):
+    """Glove emulator + glove bridge + hand emulator + hand bridge (left side); (glove, bridge, hand emulator)."""
+    _, glove_link = start_glove_emulator(procs, tmp_path, "--pose", pose, "--noise", "0", "--drift", "0")
+    hand_emu, hand_link = start_hand_emulator(procs, tmp_path, hand, *hand_extra)
+    glove = procs.cdf("glove", "--side", "left", "--port", glove_link, "--connect", router)
+    wait_for_line(glove, "running")
+    bridge = procs.cdf("hand", hand, "--side", "left", "--port", hand_link, "--connect", router, *bridge_extra)
+    wait_for_line(bridge, "running")
+    return glove, bridge, hand_emu

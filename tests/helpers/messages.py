@@ -1,0 +1,26 @@
+"""One valid instance of every wire schema (shared by the schema and contract tests)."""
+
+from __future__ import annotations
+
+from cdf_fabric import messages as m
+
+
+def sample_messages() -> list[m.Message]:
+    """One valid instance of every schema in the registry."""
+    return [
+        m.GloveRaw(words=list(range(500, 521))),
+        m.GloveJoints(angles=[0.01 * i for i in range(20)], calib_hash="abcd"),
+        m.GloveServo(position=[0.1] * 5, target=[0.2] * 5, mode=[1, 1, 2, 0, 1], torque=[0, 0, 500, 0, 0]),
+        m.HapticsCommand(level=[0, 1, 2, 3, 0], lra_mode=[255, 1, 1, 255, 255, 255], lra_gain=[255, 54, 90, 255, 255, 255],
+                         ff_mode=[1, 1, 1, 2, 1], ff_tension=[0, 0, 0, 0.5, 0], force=[0, 0.2, 0.7, 1.5, 0],
+                         released=False, reason=""),
+        m.HapticsRelease(reason="manual", detail="operator"),
+        m.HandCommand(hand="ry-h2", target=[0.1] * 6, motor=[100] * 6),
+        m.HandCommand(hand="shadow-sim", target=[0.0] * 24, motor=[]),
+        m.HandState(hand="ry-h1", position=[0.2] * 15, velocity=[0.0] * 15, status=[0] * 15, pressure=[0] * 15),
+        m.HandCurrent(hand="ry-h1", current=[0.065] * 16, force=[1.0] * 16),
+        m.TrackerPose(position=[0.1, 0.2, 0.3], quat=[0, 0, 0, 1], lin_vel=[0, 0, 0], ang_vel=[0, 0, 0],
+                      frame="robot_base", valid=True, serial="LHR-1234"),
+        m.NodeStatus(node="glove/left", health="ok", counters={"crc_errors": 2}, stats={"loop_hz": 200.0},
+                     config_hash="ff", uptime_s=1.5),
+    ]
