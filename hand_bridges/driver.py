@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import logging
 import time
-from collections import Counter
 from dataclasses import dataclass
 
 import numpy as np
+
+from cdf_fabric.counters import Counters
 
 from .ruiyan import REPLY_ID_OFFSET, Instr, Reply, Status, control_payload, decode_reply_data, simple_payload
 from .transport import HandTransport
@@ -30,7 +31,7 @@ class HandDriver:
         self.motor_ids = motor_ids
         self.transport = transport
         self.cfg = cfg
-        self.counters: Counter[str] = Counter()
+        self.counters = Counters()     # read by the status thread
         self.last: dict[int, Reply] = {}
         self.answered = False     # some motor has sent a valid reply since start
 
