@@ -101,8 +101,10 @@ def test_silent_motor_reported_as_no_reply(procs, router, tmp_path, zsession):
     session = zsession(router)
     state = Collector(session, "hand/left/state", HAND_STATE)
     status = Collector(session, "hand/left/status", NODE_STATUS)
-    silent = state.wait_for(lambda m: m.status[3] == 250, timeout=15, what="motor 4 reported as no reply")
-    assert silent.status[2] == 0 and not silent.simulated, "a real (emulated) hand's state is measured"
+    # a cycle late under load may miss motor 3 too; the claim is motor 4 silent while motor 3 answers
+    silent = state.wait_for(lambda m: m.status[3] == 250 and m.status[2] == 0, timeout=15,
+                            what="motor 4 reported as no reply, motor 3 answering")
+    assert not silent.simulated, "a real (emulated) hand's state is measured"
     counted = status.wait_for(lambda m: m.counters.get("bus_reply_timeouts", 0) > 10, timeout=10,
                               what="reply timeouts counted")
     assert counted.health == "degraded"
