@@ -11,7 +11,7 @@
 
     [[nodes]]
     name = "glove-left"              # unique
-    kind = "glove"                   # router | glove | hand | haptics | tracker | monitor | record
+    kind = "glove"                   # router | glove | hand | haptics | tracker | camera | monitor | record
                                      # | emulate-glove | emulate-hand
     host = "laptop"
     side = "left"
@@ -36,15 +36,18 @@ from cdf_fabric import config_check as cc
 from cdf_fabric.errors import ConfigError
 from cdf_fabric.heartbeat import heartbeat_path
 from cdf_fabric.node import NodeIdentity
+from cdf_fabric.streams import check_name
 
 from .supervisor import ChildSpec, cdf_argv
 
-KINDS = ("router", "glove", "hand", "haptics", "tracker", "monitor", "record", "emulate-glove", "emulate-hand")
+KINDS = ("router", "glove", "hand", "haptics", "tracker", "camera", "monitor", "record", "emulate-glove",
+         "emulate-hand")
 READY = {"router": "listening", "emulate-glove": "ready", "emulate-hand": "ready", "glove": "running",
-         "hand": "running", "haptics": "running", "tracker": "running", "monitor": "cdf monitor", "record": "ready"}
+         "hand": "running", "haptics": "running", "tracker": "running", "camera": "-> camera/",
+         "monitor": "cdf monitor", "record": "ready"}
 # The fabric identity (device name) of each kind that runs a node; emulators are not on the fabric.
 DEVICE = {"router": "router", "glove": "glove", "hand": "hand", "haptics": "haptics", "tracker": "tracker",
-          "monitor": "monitor", "record": "recorder"}
+          "camera": "camera", "monitor": "monitor", "record": "recorder"}
 # Which sides a kind accepts, and whether it needs one.
 SIDES = {"glove": (("left", "right"), True), "hand": (("left", "right"), True),
          "haptics": (("left", "right", "both"), False)}
@@ -120,7 +123,14 @@ def _node_entry(raw: dict, where: str) -> NodeEntry:
                       host=cc.string(raw["host"], f"{where} host"),
                       args=cc.string_list(raw.get("args", []), f"{where} args"),
                       **{k: cc.optional_string(raw.get(k), f"{where} {k}") for k in OPTIONAL_TEXT})
-    if "side" in raw:
+    if kind == "camera":                 # a camera's name fills the side slot: camera/<name>/color
+        if "side" not in raw:
+            raise ConfigError(f"{where}: a camera node needs `side`, the camera's name (e.g. head)")
+        try:
+            entry.side = check_name(cc.string(raw["side"], f"{where} side"))
+        except ConfigError as exc:
+            raise ConfigError(f"{where} side: {exc}") from exc
+    elif "side" in raw:
         if kind not in SIDES:
             raise ConfigError(f"{where}: `side` is not used by a {kind} node")
         entry.side = cc.choice(raw["side"], SIDES[kind][0], f"{where} side")
@@ -153,6 +163,8 @@ def node_argv(node: NodeEntry, connect: list[str], listen: list[str], namespace:
         args = ["haptics", *side, *zc]
     elif k == "tracker":
         args = ["tracker", "--source", node.source or "emulated", *zc]
+    elif k == "camera":     # the camera's name is the node's `side` slot: camera/<side>/color
+        args = ["camera", "--name", _need(node, "side"), "--source", node.source or "emulated", *zc]
     elif k == "monitor":
         args = ["monitor", *zc]
     else:  # record

@@ -23,4 +23,9 @@ def sample_messages() -> list[m.Message]:
                       frame="robot_base", valid=True, serial="LHR-1234"),
         m.NodeStatus(node="glove/left", health="ok", counters={"crc_errors": 2}, stats={"loop_hz": 200.0},
                      config_hash="ff", uptime_s=1.5),
+        m.CameraImage(frame_index=12, device_ns=400_000_000, width=640, height=480, encoding="jpeg",
+                      data=b"\xff\xd8\xff\xe0 jpeg body"),
+        m.CameraInfo(name="head", source="realsense", model="Intel RealSense D455", serial="123", width=640,
+                     height=480, fps=30.0, fx=380.0, fy=380.0, cx=320.0, cy=240.0, distortion="brown_conrady",
+                     coeffs=[0.0] * 5, depth=True, depth_scale=0.001, jpeg_quality=85),
     ]
