@@ -9,6 +9,7 @@ import sys
 from cdf_fabric.errors import FabricError
 
 from . import (
+    arm_commands,
     camera_commands,
     demo_commands,
     emulate_commands,
@@ -18,6 +19,7 @@ from . import (
     haptics_commands,
     launch_commands,
     monitor_commands,
+    netlab_commands,
     record_commands,
     tracker_commands,
 )
@@ -42,6 +44,8 @@ def build_parser() -> argparse.ArgumentParser:
     monitor_commands.register(sub)
     demo_commands.register(sub)
     launch_commands.register(sub)
+    arm_commands.register(sub)
+    netlab_commands.register(sub)
     calibrate = sub.add_parser("calibrate", help="guided calibration of a device")
     calibrate_sub = calibrate.add_subparsers(dest="device", metavar="DEVICE", required=True)
     glove_commands.register_calibration(calibrate_sub)

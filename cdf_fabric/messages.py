@@ -1,5 +1,6 @@
 """Every message that crosses the fabric, as typed msgspec schemas.
 
+Version 2 of every schema added the producer id (`pid`) to the header.
 Units are SI (rad, m, N, A, s); keyexprs.md is generated from these classes
 (`python -m cdf_fabric.contract`) and a test checks the document against
 their behaviour.  Declare a new message as
@@ -43,7 +44,7 @@ ServoAngle = Float(-TWO_PI * 8, TWO_PI * 8)
 Byte = Int(0, 255)
 
 
-class GloveRaw(Message, kw_only=True, tag=1):
+class GloveRaw(Message, kw_only=True, tag=2):
     """The 21 position words of the glove board, exactly as read (0x0001)."""
 
     SCHEMA: ClassVar[str] = "glove.raw"
@@ -51,15 +52,19 @@ class GloveRaw(Message, kw_only=True, tag=1):
                      wire("board words: 5 servo + 16 potentiometer, board order", "count")]
 
 
-class GloveJoints(Message, kw_only=True, tag=1):
+REPLAY_DOC = "true when published by `cdf replay` from a recording, not measured now"
+
+
+class GloveJoints(Message, kw_only=True, tag=2):
     """20 operator finger joint angles from the kinematic model."""
 
     SCHEMA: ClassVar[str] = "glove.joints"
     angles: Annotated[Array(Angle, len(GLOVE_JOINTS)), wire("joint angles in GLOVE_JOINTS order", "rad")]
     calib_hash: Annotated[Str, wire("content hash of the calibration in use ('' = uncalibrated)")]
+    replay: Annotated[Bool, wire(REPLAY_DOC)] = False
 
 
-class GloveServo(Message, kw_only=True, tag=1):
+class GloveServo(Message, kw_only=True, tag=2):
     """The five force-feedback servos: measured angle, commanded target, mode."""
 
     SCHEMA: ClassVar[str] = "glove.servo"
@@ -69,7 +74,7 @@ class GloveServo(Message, kw_only=True, tag=1):
     torque: Annotated[Array(Int(0, 1000), len(SERVOS)), wire("PWM torque word written (0 = torque off)", "pwm")]
 
 
-class HapticsCommand(Message, kw_only=True, tag=1):
+class HapticsCommand(Message, kw_only=True, tag=2):
     """What the glove should do per finger: LRA pattern and cable feedback."""
 
     SCHEMA: ClassVar[str] = "haptics.command"
@@ -86,7 +91,7 @@ class HapticsCommand(Message, kw_only=True, tag=1):
     reason: Annotated[Choice("", *RELEASE_REASONS), wire("release reason, '' when not released")]
 
 
-class HapticsRelease(Message, kw_only=True, tag=1):
+class HapticsRelease(Message, kw_only=True, tag=2):
     """A safety release event (published once per release, and logged)."""
 
     SCHEMA: ClassVar[str] = "haptics.release"
@@ -99,7 +104,7 @@ def _check_hand_count(n: int, hand: str) -> None:
         raise MessageError("length", f"{hand} has {HAND_JOINT_COUNTS[hand]} joints, message has {n}")
 
 
-class HandCommand(Message, kw_only=True, tag=1):
+class HandCommand(Message, kw_only=True, tag=2):
     """Joint targets the hand bridge sent (the recorded action)."""
 
     SCHEMA: ClassVar[str] = "hand.command"
@@ -107,6 +112,9 @@ class HandCommand(Message, kw_only=True, tag=1):
     target: Annotated[Array(Angle, HAND_LENGTHS), wire("joint targets in the hand's joint order", "rad")]
     motor: Annotated[Array(Int(0, 4095), (0, 6, 15, 16)),
                      wire("motor position words sent (0..4095); empty for shadow-sim", "count")]
+    holding: Annotated[Bool, wire("true while the bridge holds (glove data stale): the target derives from no "
+                                  "glove sample and src_ns is the time the command was made, not a latency "
+                                  "source")] = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -115,10 +123,10 @@ class HandCommand(Message, kw_only=True, tag=1):
             raise MessageError("length", f"motor has {len(self.motor)} items, target has {len(self.target)}")
 
 
-class HandState(Message, kw_only=True, tag=2):
+class HandState(Message, kw_only=True, tag=3):
     """Measured hand joints, velocities, per-motor status codes and fingertip pressure.
 
-    v2 adds `simulated`: the state is not a measurement (shadow-sim echoes its
+    v3 adds `simulated`: the state is not a measurement (shadow-sim echoes its
     target until a simulated hand exists); recorders mark such streams.
     """
 
@@ -138,7 +146,7 @@ class HandState(Message, kw_only=True, tag=2):
         _check_hand_count(len(self.position), self.hand)
 
 
-class HandCurrent(Message, kw_only=True, tag=1):
+class HandCurrent(Message, kw_only=True, tag=2):
     """Per-motor current and the fingertip force estimated from it."""
 
     SCHEMA: ClassVar[str] = "hand.current"
@@ -152,7 +160,7 @@ class HandCurrent(Message, kw_only=True, tag=1):
         _check_hand_count(len(self.current), self.hand)
 
 
-class TrackerPose(Message, kw_only=True, tag=1):
+class TrackerPose(Message, kw_only=True, tag=2):
     """A wrist pose from a VIVE tracker, in the frame it names."""
 
     SCHEMA: ClassVar[str] = "tracker.pose"
@@ -163,15 +171,20 @@ class TrackerPose(Message, kw_only=True, tag=1):
     frame: Annotated[Str, wire("frame the pose is expressed in (e.g. tracker_world, robot_base)")]
     valid: Annotated[Bool, wire("false while tracking is lost (the last good pose is repeated)")]
     serial: Annotated[Str, wire("tracker serial number")]
+    replay: Annotated[Bool, wire(REPLAY_DOC)] = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        norm = math.sqrt(sum(q * q for q in self.quat))
-        if abs(norm - 1.0) > 1e-3:
-            raise MessageError("range", f"quat norm is {norm:.6f}, expected 1 within 1e-3")
+        _check_unit_quat(self.quat, "quat")
 
 
-class NodeStatus(Message, kw_only=True, tag=1):
+def _check_unit_quat(quat: list[float], name: str) -> None:
+    norm = math.sqrt(sum(q * q for q in quat))
+    if abs(norm - 1.0) > 1e-3:
+        raise MessageError("range", f"{name} norm is {norm:.6f}, expected 1 within 1e-3")
+
+
+class NodeStatus(Message, kw_only=True, tag=2):
     """Health and counters of one node, published at 1 Hz."""
 
     SCHEMA: ClassVar[str] = "node.status"
@@ -228,3 +241,90 @@ class CameraInfo(Message, kw_only=True, tag=1):
     depth: Annotated[Bool, wire("true when camera/{name}/depth is published (aligned to color)")]
     depth_scale: Annotated[Float(0.0, 1.0), wire("metres per depth unit (0 without depth)", "m")]
     jpeg_quality: Annotated[Int(1, 100), wire("JPEG quality of camera/{name}/color")]
+
+
+RECORDER_EVENTS = ("saved", "failed", "spilled", "lost")
+
+
+class RecorderEvent(Message, kw_only=True, tag=1):
+    """What became of a stopped episode: written, failed (frames kept), spilled to a file, or lost."""
+
+    SCHEMA: ClassVar[str] = "recorder.event"
+    event: Annotated[Choice(*RECORDER_EVENTS), wire("saved, failed (frames kept, retried), spilled, lost")]
+    episode: Annotated[Int(-1), wire("index of the saved episode in the dataset (-1 if not saved)")]
+    frames: Annotated[Int(0), wire("frames of the episode")]
+    partial: Annotated[Bool, wire("the episode ended early (Ctrl-C, a full disk)")]
+    late_slots: Annotated[Int(0), wire("slots sampled more than one period late")]
+    reason: Annotated[Str, wire("why a write failed, or why the episode ended early ('' if neither)")]
+    path: Annotated[Str, wire("file holding the frames of a spilled episode ('' otherwise)")]
+# ---- arms (arm teleop node <-> arm driver), clutch, lift ------------------
+CLUTCH_REASONS = ("start", "operator", "stale_pose", "invalid_pose", "uncalibrated", "no_arm_state",
+                  "shutdown", "arm_fault")
+ARM_JOINTS_MAX = 16
+JointAngle = Float(-TWO_PI, TWO_PI)
+
+
+def _same_length(msg: Message, a: str, b: str) -> None:
+    if len(getattr(msg, a)) != len(getattr(msg, b)):
+        raise MessageError("length", f"{b} has {len(getattr(msg, b))} values, {a} has {len(getattr(msg, a))}")
+
+
+class ArmCommand(Message, kw_only=True, tag=1):
+    """Joint targets for one arm, in the robot file's joint order, from the arm teleop node."""
+
+    SCHEMA: ClassVar[str] = "arm.command"
+    robot: Annotated[Str, wire("robot file name the joint order comes from")]
+    joints: Annotated[Array(JointAngle, tuple(range(1, ARM_JOINTS_MAX + 1))), wire("joint targets", "rad")]
+    velocity: Annotated[Array(Float(-50.0, 50.0), tuple(range(1, ARM_JOINTS_MAX + 1))),
+                        wire("joint velocity of this step", "rad/s")]
+    engaged: Annotated[Bool, wire("clutch engaged (false: the arm holds these targets)")]
+    target_pos: Annotated[Array(Float(-10.0, 10.0), 3), wire("end-effector target position, robot_base", "m")]
+    target_quat: Annotated[Array(Float(-1.0, 1.0), 4), wire("end-effector target orientation x, y, z, w")]
+    clamped: Annotated[Bool, wire("the target was clamped into the workspace box")]
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _same_length(self, "joints", "velocity")
+        _check_unit_quat(self.target_quat, "target_quat")
+
+
+class ArmState(Message, kw_only=True, tag=1):
+    """Measured state of one arm, from whatever drives it (arm driver or emulator)."""
+
+    SCHEMA: ClassVar[str] = "arm.state"
+    robot: Annotated[Str, wire("robot file name the joint order comes from")]
+    joints: Annotated[Array(JointAngle, tuple(range(1, ARM_JOINTS_MAX + 1))), wire("measured joint angles", "rad")]
+    velocity: Annotated[Array(Float(-50.0, 50.0), tuple(range(1, ARM_JOINTS_MAX + 1))),
+                        wire("measured joint velocities", "rad/s")]
+    ee_pos: Annotated[Array(Float(-10.0, 10.0), 3), wire("end-effector position, robot_base", "m")]
+    ee_quat: Annotated[Array(Float(-1.0, 1.0), 4), wire("end-effector orientation x, y, z, w")]
+    fault: Annotated[Str, wire("driver fault ('' = none); a fault releases the clutch")]
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _same_length(self, "joints", "velocity")
+        _check_unit_quat(self.ee_quat, "ee_quat")
+
+
+class ClutchState(Message, kw_only=True, tag=1):
+    """The clutch of one arm (one writer: the arm teleop node of that side)."""
+
+    SCHEMA: ClassVar[str] = "teleop.clutch"
+    engaged: Annotated[Bool, wire("true while wrist motion drives the arm")]
+    reason: Annotated[Choice(*CLUTCH_REASONS), wire("why the clutch is in this state")]
+    changed_ns: Annotated[Int(0), wire("wall-clock time of the last change", "ns")]
+
+
+class LiftCommand(Message, kw_only=True, tag=1):
+    """Vertical lift target (one joint shared by both arms, commanded by one node)."""
+
+    SCHEMA: ClassVar[str] = "lift.command"
+    position: Annotated[Float(-2.0, 2.0), wire("lift target", "m")]
+
+
+class LiftState(Message, kw_only=True, tag=1):
+    """Measured vertical lift position."""
+
+    SCHEMA: ClassVar[str] = "lift.state"
+    position: Annotated[Float(-2.0, 2.0), wire("measured lift position", "m")]
+    velocity: Annotated[Float(-5.0, 5.0), wire("measured lift velocity", "m/s")]

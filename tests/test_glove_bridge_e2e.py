@@ -12,23 +12,15 @@ import numpy as np
 import pytest
 
 from cdf_fabric.joints import GLOVE_JOINT_INDEX
-from cdf_fabric.messages import HapticsCommand
 from cdf_fabric.pubsub import Publisher
 from cdf_fabric.streams import GLOVE_JOINTS, GLOVE_SERVO, HAPTICS_COMMAND, NODE_STATUS
 from glove_bridge.emulator.operator_hand import UNCOUPLED_POSES, named_poses
 from glove_bridge.registers import LRA_OFF, Reg
 
-from .conftest import wait_for_line
 from .helpers.fabric import Collector, LineLog
-from .helpers.glove import start_glove_emulator
+from .helpers.glove import index_command, start_bridge, start_glove_emulator
 from .helpers.glove_budget import BUDGET_FLEXION_DEG, closed_form
 from .helpers.wait import wait_until
-
-
-def start_bridge(procs, router, link, *extra):
-    bridge = procs.cdf("glove", "--side", "left", "--port", link, "--connect", router, *extra)
-    wait_for_line(bridge, "running")
-    return bridge
 
 
 @pytest.mark.parametrize("pose", ["fist", "hook"])
@@ -61,15 +53,6 @@ def test_moving_hand_tracks_script(procs, router, tmp_path, zsession):
     assert seqs == sorted(seqs)
 
 
-def _command(ff_mode: list[int], lra_index_on: bool, tension: float = 0.0) -> HapticsCommand:
-    lra_mode = [0xFF] * 6
-    lra_gain = [0xFF] * 6
-    if lra_index_on:
-        lra_mode[1], lra_gain[1] = 0x01, 0x36
-    return HapticsCommand(level=[0, 1, 0, 0, 0], lra_mode=lra_mode, lra_gain=lra_gain, ff_mode=ff_mode,
-                          ff_tension=[0.0, tension, 0.0, 0.0, 0.0], force=[0.0, 0.3, 0.0, 0.0, 0.0],
-                          released=False, reason="")
-
 
 def test_haptics_applied_then_stale_command_releases(procs, router, tmp_path, zsession):
     emu, link = start_glove_emulator(procs, tmp_path, "--pose", "grasp", "--trace-writes")
@@ -82,7 +65,7 @@ def test_haptics_applied_then_stale_command_releases(procs, router, tmp_path, zs
 
     def keepalive_until(condition, what):          # 50 Hz keepalive: follow on every finger, index LRA on
         def step():
-            pub.put(_command([1, 1, 1, 1, 1], True))
+            pub.put(index_command([1, 1, 1, 1, 1], True))
             return condition()
         return wait_until(step, 10, what, interval=0.02)
 
@@ -120,13 +103,14 @@ def test_lock_mode_holds_cable_length_minus_tension(procs, router, tmp_path, zse
     def publish_until(command, condition, what):    # 50 Hz keepalive until the board shows the effect
         return wait_until(lambda: (pub.put(command), condition())[1], 10, what, interval=0.02)
 
-    follow = publish_until(_command([1, 1, 1, 1, 1], False), lambda: log.writes(Reg.SERVO_TARGETS),
+    follow = publish_until(index_command([1, 1, 1, 1, 1], False), lambda: log.writes(Reg.SERVO_TARGETS),
                            "servo targets in follow mode")[-1][1]
     t_lock = time.monotonic()
-    locked = publish_until(_command([1, 2, 1, 1, 1], True, tension=1.0),   # index locked, 1 N of tension
-                           lambda: len(log.writes(Reg.SERVO_TARGETS, since=t_lock + 0.1)) >= 5 and
-                           log.writes(Reg.SERVO_TARGETS, since=t_lock + 0.1), "servo targets in lock mode")
-    assert all(v[1] == follow[1] - 40 for _, v in locked), (follow, locked[-1])
+    # a still hand gets a new 0x0002 only when a target changes: here, once, when the index locks
+    locked = publish_until(index_command([1, 2, 1, 1, 1], True, tension=1.0),   # index locked, 1 N of tension
+                           lambda: [w for w in log.writes(Reg.SERVO_TARGETS, since=t_lock) if w[1][1] != follow[1]],
+                           "servo targets in lock mode")
+    assert locked[-1][1][1] == follow[1] - 40, (follow, locked)
     assert all(abs(v[2] - follow[2]) <= 2 for _, v in locked)
     pub.close()
 
@@ -141,7 +125,7 @@ def test_shutdown_leaves_torque_and_lras_off(procs, router, tmp_path, zsession):
 
     def keepalive():
         while not stop.is_set():
-            pub.put(_command([1, 1, 1, 1, 1], True))
+            pub.put(index_command([1, 1, 1, 1, 1], True))
             time.sleep(0.02)
 
     t = threading.Thread(target=keepalive)
@@ -191,7 +175,8 @@ def test_faults_5pct_drop_1pct_corrupt_for_30s(procs, router, tmp_path, zsession
 
 
 def test_unplugged_port_is_reopened(procs, router, tmp_path, zsession):
-    _, link = start_glove_emulator(procs, tmp_path, "--disconnect-after", "2", "--reconnect-after", "1.5")
+    # unplugged 5 s after the emulator starts (the bridge is running well before), for 1.5 s
+    _, link = start_glove_emulator(procs, tmp_path, "--disconnect-after", "5", "--reconnect-after", "1.5")
     bridge = start_bridge(procs, router, link)
     session = zsession(router)
     joints = Collector(session, "glove/left/joints", GLOVE_JOINTS)

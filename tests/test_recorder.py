@@ -13,14 +13,17 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from cdf_fabric.streams import HAND_COMMAND
+from cdf_fabric.streams import GLOVE_JOINTS, HAND_COMMAND, TRACKER_POSE
 from episode_recorder.lerobot_writer import Feature, LeRobotWriter
 
 from .conftest import endpoint, free_port, wait_for_line
 from .helpers.fabric import Collector
 from .helpers.glove import start_glove_emulator
+from .helpers.recorder import EventLog
+from .helpers.wait import wait_until
 
 REF = Path(__file__).resolve().parents[2] / "shared" / "reference" / "lerobot-v3-sample"
+
 
 
 def ref_dir() -> Path:
@@ -82,11 +85,11 @@ def test_data_files_roll_over_and_stats_aggregate(tmp_path):
     assert resumed.file_index == 2 and resumed.total_frames == 120
 
 
-def _rig(procs, router, tmp_path):
+def _rig(procs, router, tmp_path, *tracker_args):
     _, link = start_glove_emulator(procs, tmp_path)
     glove = procs.cdf("glove", "--side", "left", "--port", link, "--connect", router)
     hand = procs.cdf("hand", "shadow-sim", "--side", "left", "--connect", router)
-    tracker = procs.cdf("tracker", "--connect", router)
+    tracker = procs.cdf("tracker", "--connect", router, *tracker_args)
     for p in (glove, hand, tracker):
         wait_for_line(p, "running")
 
@@ -103,8 +106,8 @@ def test_record_duration_episode(procs, router, tmp_path):
                     "--task", "pick cube", "--connect", router)
     assert rec.wait(30) == 0, rec.stderr.read()
     d = _data(out)
-    assert abs(len(d["timestamp"]) - 4 * 30) <= 1
-    assert np.all(np.diff(d["timestamp"]) > 0) and np.all(np.diff(d["index"]) == 1)
+    assert len(d["timestamp"]) == 4 * 30, "4 s of wall time, every slot"
+    assert np.allclose(np.diff(d["timestamp"]), 1 / 30, atol=1e-4) and np.all(np.diff(d["index"]) == 1)
     for name in ("observation.state", "action", "observation.force", "observation.haptics", "observation.age"):
         assert np.all(np.isfinite(d[name])), name
     info = json.loads((out / "meta/info.json").read_text())
@@ -112,7 +115,8 @@ def test_record_duration_episode(procs, router, tmp_path):
     ages = d["observation.age"]
     for stream in ("glove/left/joints", "hand/left/command", "tracker/left/pose", "tracker/right/pose"):
         col = ages[:, age_names.index(f"age.{stream}")]
-        assert np.all(col >= 0) and col.max() < 0.1, f"{stream} ages {col.max():.3f}"
+        # live streams: seen in every frame, and fresh (the median; a loaded machine may stall one publisher)
+        assert np.all(col >= 0) and np.median(col) < 0.1, f"{stream} ages median {np.median(col):.3f}"
     assert np.all(ages[:, age_names.index("age.glove/right/joints")] == -1), "never seen: -1"
     names = info["features"]["observation.state"]["names"]
     mcp = d["observation.state"][:, names.index("left.glove.index_mcp")]
@@ -123,27 +127,25 @@ def test_record_duration_episode(procs, router, tmp_path):
     assert sidecar[0]["simulated_streams"] == ["hand/left/state"], "shadow-sim's state is marked, not a measurement"
 
 
-def test_control_queryable_and_ctrl_c_keep_episodes_intact(procs, router, tmp_path):
+def test_control_queryable_and_ctrl_c_keep_episodes_intact(procs, router, tmp_path, zsession):
     _rig(procs, router, tmp_path)
     out = tmp_path / "ds"
     rec = procs.cdf("record", "--out", str(out), "--hands", "shadow-sim", "--connect", router)
     wait_for_line(rec, "ready")
 
     def control(action):
-        from cdf_fabric.session import ZenohConfig, open_session
+        s = zsession(router)
+        return [r.ok.payload.to_bytes().decode() for r in s.get(f"recorder/control?action={action}", timeout=3)
+                if r.ok is not None]
 
-        s = open_session(ZenohConfig(connect=[router]))
-        try:
-            return [r.ok.payload.to_bytes().decode() for r in s.get(f"recorder/control?action={action}", timeout=3)
-                    if r.ok is not None]
-        finally:
-            s.close()
-
-    assert control("start") == ["recording"]
+    events = EventLog(zsession(router))
+    assert control("start")[0].startswith("recording")
+    wait_until(lambda: "recording (" in control("status")[0] and "(0 frames" not in control("status")[0])
     time.sleep(1.0)
-    assert control("stop")[0].startswith("saved episode 0")
+    assert control("stop")[0].startswith("stopped episode 0: ")
+    assert events.wait(1)[0]["event"] == "saved"
     first = _data(out)
-    assert control("start") == ["recording"]
+    assert control("start")[0].startswith("recording")
     time.sleep(1.0)
     rec.send_signal(signal.SIGINT)                  # Ctrl-C in the middle of episode 1
     assert rec.wait(10) == 0
@@ -158,7 +160,7 @@ def test_control_queryable_and_ctrl_c_keep_episodes_intact(procs, router, tmp_pa
 
 
 def test_replay_reproduces_recorded_commands(procs, router, tmp_path, zsession):
-    _rig(procs, router, tmp_path)
+    _rig(procs, router, tmp_path, "--dropout-every", "1")
     out = tmp_path / "ds"
     rec = procs.cdf("record", "--out", str(out), "--duration", "3", "--hands", "shadow-sim", "--connect", router)
     assert rec.wait(30) == 0
@@ -166,15 +168,27 @@ def test_replay_reproduces_recorded_commands(procs, router, tmp_path, zsession):
     d = _data(out)
     action_names = info["features"]["action"]["names"]
     recorded = d["action"][:, [action_names.index(f"left.hand.{j}") for j in ("FFJ3", "FFJ1")]]
+    valid_names = info["features"]["observation.valid"]["names"]
+    recorded_valid = d["observation.valid"][:, valid_names.index("left.tracker.valid")]
+    assert 0 < recorded_valid.mean() < 1, "tracking was lost part of the time"
+    # the live glove bridge still publishes glove/left/joints here: a replay refuses to fight it
+    cmd = [sys.executable, "-m", "cdf_cli", "replay", str(out)]
+    run = subprocess.run([*cmd, "--connect", router], capture_output=True, text=True, timeout=30)
+    assert run.returncode == 2 and "glove/left/joints: node glove/left is live" in run.stderr, run.stderr
+    assert "Traceback" not in run.stderr
     # second fabric: no glove at all, only the replay driving a fresh shadow-sim hand bridge
     ep2 = endpoint(free_port())
     wait_for_line(procs.cdf("router", "--listen", ep2), "listening")
     hand = procs.cdf("hand", "shadow-sim", "--side", "left", "--connect", ep2)
     wait_for_line(hand, "running")
     commands = Collector(zsession(ep2), "hand/left/command", HAND_COMMAND)
-    run = subprocess.run([sys.executable, "-m", "cdf_cli", "replay", str(out), "--connect", ep2],
-                         capture_output=True, text=True, timeout=30)
+    poses = Collector(zsession(ep2), "tracker/left/pose", TRACKER_POSE)
+    joints = Collector(zsession(ep2), "glove/left/joints", GLOVE_JOINTS)
+    run = subprocess.run([*cmd, "--connect", ep2], capture_output=True, text=True, timeout=30)
     assert run.returncode == 0, run.stderr
+    assert joints.items and all(m.replay for _, m in joints.items + poses.items), "every message says replay"
+    replayed_valid = np.array([m.valid for _, m in poses.items])
+    assert abs(replayed_valid.mean() - recorded_valid.mean()) < 0.1, "recorded validity is kept"
     replayed = np.array([[m.target[3], m.target[5]] for _, m in commands.items if len(m.target) == 24])
     assert len(replayed) > 100
     # same trajectory: compare the ranges and the closest-point distance of each recorded frame

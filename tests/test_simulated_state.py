@@ -1,4 +1,4 @@
-"""hand/{side}/state says when it is not a measurement (shadow-sim), and a v1 state is refused."""
+"""hand/{side}/state says when it is not a measurement (shadow-sim), and an older state is refused."""
 
 from __future__ import annotations
 
@@ -17,12 +17,13 @@ def _state(**kw) -> m.HandState:
 def test_simulated_flag_round_trips_and_defaults_to_measured():
     assert decode(m.HandState, _state(simulated=True).encode()).simulated is True
     assert decode(m.HandState, _state().encode()).simulated is False
-    assert m.HandState.VERSION == 2
+    assert m.HandState.VERSION == 3
 
 
-def test_a_version_1_state_is_refused():
+@pytest.mark.parametrize("old", [1, 2])
+def test_an_older_state_is_refused(old):
     payload = msgpack.unpackb(_state().encode())
-    payload["v"] = 1
+    payload["v"] = old
     payload.pop("simulated", None)
     with pytest.raises(MessageError) as err:
         decode(m.HandState, msgpack.packb(payload))

@@ -41,6 +41,8 @@ class DemoConfig:
     hands: str = "ry-h2"
     web: bool = False
     web_port: int = 9090
+    grpc_port: int = 9876
+    web_host: str | None = None
     save: str | None = None
     record: str | None = None
     summary_path: str | None = None
@@ -102,6 +104,8 @@ class Watcher:
         self.releases: deque[str] = deque(maxlen=100)      # the newest; release_count counts all
         self.release_count = 0
         self.latency_ms: dict[str, LatencySamples] = defaultdict(LatencySamples)
+        self.last_src: dict[str, int] = {}
+        self.holding: Counter[str] = Counter()     # hand commands sent while holding, per side
         self.lock = threading.Lock()
         self.started = time.monotonic()
         self.sub = Subscription(self.session, "**", self._on)
@@ -112,19 +116,25 @@ class Watcher:
             self.window[key] += 1
             schema = msg.SCHEMA
             side = key.split("/")[1]
+            # latency only from fresh samples: not a hold / release, not a repeat of the last sample's time
+            fresh = msg.src_ns != self.last_src.get(key)
+            self.last_src[key] = msg.src_ns
             if schema == "haptics.command" and side in self.levels:
                 self.levels[side] = list(msg.level)
                 self.max_level[side] = [max(a, b) for a, b in zip(self.max_level[side], msg.level, strict=True)]
                 self.level_seen[side].update(msg.level)
+                if fresh and not msg.released:
+                    self.latency_ms[f"hand->haptics {side}"].add((recv_ns - msg.src_ns) / 1e6)
             elif schema == "node.status":
                 self.status[msg.node] = msg
             elif schema == "haptics.release":
                 self.releases.append(f"{side}: {msg.reason} ({msg.detail})")
                 self.release_count += 1
             elif schema == "hand.command":
-                self.latency_ms[f"glove->hand {side}"].add((recv_ns - msg.src_ns) / 1e6)
-            elif schema == "haptics.command":
-                self.latency_ms[f"hand->haptics {side}"].add((recv_ns - msg.src_ns) / 1e6)
+                if msg.holding:
+                    self.holding[side] += 1
+                elif fresh:
+                    self.latency_ms[f"glove->hand {side}"].add((recv_ns - msg.src_ns) / 1e6)
 
     def live(self, period_s: float, out) -> None:
         with self.lock:
@@ -134,6 +144,7 @@ class Watcher:
             drops = sum(getattr(st, "counters", {}).get("drops", 0) for st in self.status.values())
             lat = {k: (np.median(v.recent) if v.recent else float("nan")) for k, v in self.latency_ms.items()}
             releases = self.release_count
+            holding = {s: self.holding[s] for s in SIDES}
         def r(key: str) -> str:
             return f"{rates.get(key, 0.0):5.0f}"
         out.write(f"rates Hz  glove L/R {r('glove/left/joints')}/{r('glove/right/joints')}  "
@@ -143,7 +154,8 @@ class Watcher:
         lat_text = "  ".join(f"{k} {v:.1f} ms" for k, v in sorted(lat.items()))
         out.write(f"haptics (thumb..pinky: . none, 1/2 waveform, F force)  left [{levels['left']}]  "
                   f"right [{levels['right']}]  releases {releases}  drops {drops}\n")
-        out.write(f"latency median  {lat_text}\n\n")
+        out.write(f"latency median (fresh samples)  {lat_text}  "
+                  f"hand commands while holding L/R {holding['left']}/{holding['right']}\n\n")
         out.flush()
 
     def close(self) -> None:
@@ -183,13 +195,16 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
                                                               "--width", str(w), "--height", str(h), *zc),
                                    ready=f"-> camera/{name}/color", heartbeat=hb("camera", name)))
     if cfg.web:
-        specs.append(ChildSpec("monitor", cdf_argv("monitor", "--web", "--port", str(cfg.web_port), *zc),
-                               ready="cdf monitor", heartbeat=hb("monitor")))
+        web = ["--web", "--port", str(cfg.web_port), "--grpc-port", str(cfg.grpc_port)]
+        if cfg.web_host:
+            web += ["--web-host", cfg.web_host]
+        specs.append(ChildSpec("monitor", cdf_argv("monitor", *web, *zc), ready="cdf monitor",
+                               heartbeat=hb("monitor")))
     elif rrd:
         specs.append(ChildSpec("monitor", cdf_argv("monitor", "--save", rrd, *zc), ready="cdf monitor",
                                heartbeat=hb("monitor")))
     if cfg.record:
-        cams: list[str] = []        # the recorder records the cameras once it has video features
+        cams = ["--cameras", ",".join(DEMO_CAMERAS)] if cfg.cameras else []
         specs.append(ChildSpec("recorder", cdf_argv("record", "--out", cfg.record, "--hands", cfg.hands,
                                                     "--task", "demo: reach, grasp, release", *cams, *zc),
                                ready="ready", heartbeat=hb("recorder")))
@@ -221,7 +236,11 @@ def run_demo(cfg: DemoConfig, out=sys.stdout) -> int:
                 supervisor.start(spec)
             out.write(f"cdf demo: {len(supervisor.children)} processes up; fabric at {connect}"
                       f"{' namespace ' + cfg.zenoh.namespace if cfg.zenoh.namespace else ''}. "
-                      "Join with `cdf echo '**' --connect " + connect + "`. Ctrl-C stops.\n\n")
+                      "Join with `cdf echo '**' --connect " + connect + "`. Ctrl-C stops.\n")
+            if cfg.web:
+                from rig_monitor.web import viewer_url
+                out.write(f"cdf demo: viewer at {viewer_url(cfg.web_host, cfg.web_port, cfg.grpc_port)}\n")
+            out.write("\n")
             out.flush()
             watcher = Watcher(connect, cfg.zenoh.namespace)
             recording = False
@@ -284,8 +303,10 @@ def _summary(cfg, supervisor, watcher, codes, ran, rrd, interrupted, out) -> int
                       f"(max per finger {watcher.max_level[side]})\n")
         out.write(f"  release events: {watcher.release_count or 'none'}"
                   f"{' (newest: ' + '; '.join(watcher.releases) + ')' if watcher.releases else ''}\n")
+        out.write(f"  hand commands while holding (not in the latency): {dict(watcher.holding) or 'none'}\n")
         summary.update(rates=rates, levels_seen={s: sorted(v) for s, v in watcher.level_seen.items()},
                        releases=list(watcher.releases), release_count=watcher.release_count,
+                       holding_commands=dict(watcher.holding),
                        latency_ms={k: [float(np.median(v.reservoir)), float(np.percentile(v.reservoir, 99))]
                                    for k, v in watcher.latency_ms.items()})
     if rrd:

@@ -80,6 +80,7 @@ class FirmwareConfig:
     zero_samples: int = 16
     seed: int = 7
     servo_speed_ticks_s: float = 4000.0
+    cable_r_s_mm: float = 10.0      # true servo flange radius (what `cdf calibrate cable` must find)
 
 
 @dataclass
@@ -124,7 +125,8 @@ class BoardFirmware:
         """Move the servos to time `now` (s) and refresh the 50 Hz servo snapshot."""
         dt = max(0.0, now - self._now)
         if dt > 0:
-            taut = self.hand.physics.servo_backdrive_ticks(self.hand.joints(now))   # a back-driven cable is taut
+            # a back-driven cable is taut
+            taut = self.hand.physics.servo_backdrive_ticks(self.hand.joints(now), self.cfg.cable_r_s_mm)
             for i, servo in enumerate(self.servos):
                 servo.step(dt, self.zeros[SERVO_WORDS[i]] + taut[i])
         self._now = now

@@ -183,10 +183,14 @@ class GlovePhysics:
                 out[ch["split"]] = float(joints[j[f"{finger}_mcp_split"]]) * self.counts_per_rad
         return out
 
-    def servo_backdrive_ticks(self, joints: np.ndarray) -> np.ndarray:
-        """Servo ticks (float) a limp servo is back-driven to, per finger, relative to the straight hand."""
+    def servo_backdrive_ticks(self, joints: np.ndarray, flange_radius_mm: float | None = None) -> np.ndarray:
+        """Servo ticks (float) a limp servo is back-driven to, per finger, relative to the straight hand.
+
+        `flange_radius_mm` overrides the build's flange radius (a board built with another flange).
+        """
+        r = flange_radius_mm if flange_radius_mm is not None else self.build.flange_radius_mm
         out = np.zeros(len(FINGERS))
         for i, finger in enumerate(FINGERS):
             path = sum(self.ff_cable.travel(t) for t in self._bends(joints, finger))
-            out[i] = path / self.build.flange_radius_mm * self.counts_per_rad
+            out[i] = path / r * self.counts_per_rad
         return out

@@ -23,3 +23,17 @@ def closed_form(joints: np.ndarray) -> np.ndarray:
     for word, c in PHYSICS.counts(joints).items():
         counts[word] = round(c)
     return counts_to_joints(counts, KIN)
+
+
+def cable_scale(poses: list[np.ndarray], flange_radius_mm: float) -> np.ndarray:
+    """Per finger, the scale `cdf calibrate cable` should fit on these poses: the slope of the emulator's
+    back-driven servo ticks (its cable geometry, this flange) on the bridge's cable model applied to the
+    joints the bridge estimates (closed form)."""
+    from dataclasses import replace
+
+    from glove_bridge.cable import CableConfig, CableFollower
+
+    model = CableFollower(replace(CableConfig(), sigma=0.0))
+    x = np.array([model.model_ticks(closed_form(p)) for p in poses])
+    y = np.array([PHYSICS.servo_backdrive_ticks(p, flange_radius_mm) for p in poses])
+    return np.array([np.polyfit(x[:, i], y[:, i], 1)[0] for i in range(x.shape[1])])

@@ -15,8 +15,14 @@ T = TypeVar("T")
 
 
 def wait_until(condition: Callable[[], T], timeout: float = 10.0, what: str = "condition",
-               interval: float = 0.01, detail: Callable[[], object] | None = None) -> T:
-    """Poll `condition` until it returns something truthy (returned) or fail after `timeout` seconds."""
+               interval: float = 0.01, detail: Callable[[], object] | None = None,
+               poll_s: float | None = None) -> T:
+    """Poll `condition` until it returns something truthy (returned) or fail after `timeout` seconds.
+
+    `poll_s` is another name for `interval`.
+    """
+    if poll_s is not None:
+        interval = poll_s
     deadline = time.monotonic() + timeout
     while True:
         value = condition()
