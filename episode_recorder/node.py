@@ -92,6 +92,7 @@ class Episode:
     max_lateness_s: float = 0.0
     max_age_s: dict[str, float] = field(default_factory=lambda: {k: 0.0 for k in AGE_STREAMS})
     next_space_check: float = 0.0
+    simulated: set[str] = field(default_factory=set)   # streams that said `simulated` (not measurements)
 
     @property
     def n(self) -> int:
@@ -177,7 +178,8 @@ class Recorder:
         video_meta, camera_qa = self.cameras.end(ep.n) if self.cameras is not None else ({}, {})
         qa = {"slots": ep.n, "late_slots": ep.late, "max_lateness_s": round(ep.max_lateness_s, 4),
               "max_age_s": {k: round(v, 4) for k, v in ep.max_age_s.items()}}
-        extra = {"qa": qa, "start_ns": ep.start_ns, **({"end_reason": reason} if reason else {}),
+        extra = {"qa": qa, "start_ns": ep.start_ns, "simulated_streams": sorted(ep.simulated),
+                 **({"end_reason": reason} if reason else {}),
                  **({"cameras": camera_qa} if camera_qa else {})}
         index = self.saver.submit(Job(columns, ep.task, partial, extra, episode_meta=video_meta))
         return (f"stopped episode {index}: {ep.n} frames, {ep.late} late slots{f' ({reason})' if reason else ''}; "
@@ -240,6 +242,8 @@ class Recorder:
         for s in self.slices:
             value = self.latest[s.key].get()
             width = len(s.names)
+            if value is not None and getattr(value.msg, "simulated", False):
+                ep.simulated.add(s.key)       # not a measurement: marked in the episode's metadata
             parts[s.feature].append(extract(s.extract, value.msg, width) if value is not None else np.zeros(width))
         ages = []
         for key in AGE_STREAMS:

@@ -14,7 +14,7 @@ from cdf_fabric.schema import decode
 from cdf_fabric.streams import CAMERA_COLOR, CAMERA_DEPTH, NODE_STATUS, stream_for_key
 
 from .conftest import wait_for_line
-from .test_glove_bridge_e2e import Collector
+from .helpers.fabric import Collector
 
 
 def test_name_slot_for_cameras():

@@ -79,7 +79,7 @@ def test_replay_republishes_the_recorded_images(procs, router, tmp_path, zsessio
     from cdf_fabric.imagecodec import decode_jpeg
     from cdf_fabric.streams import CAMERA_COLOR
 
-    from .test_glove_bridge_e2e import Collector
+    from .helpers.fabric import Collector
 
     cam = procs.cdf("camera", "--name", "head", "--source", "emulated", "--width", "320", "--height", "240",
                     "--connect", router)

@@ -20,7 +20,8 @@ import pyarrow.parquet as pq
 import pytest
 
 from .conftest import wait_for_line
-from .test_recorder import EventLog, wait_until
+from .helpers.recorder import EventLog
+from .helpers.wait import wait_until
 
 
 def _data(root: Path) -> dict[str, np.ndarray]:
