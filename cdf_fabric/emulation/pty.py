@@ -70,6 +70,8 @@ class PtyDevice:
         self.counters = LinkCounters()
         self._rng = np.random.default_rng(cfg.seed)
         self._t0 = time.monotonic()
+        self._clock = time.monotonic          # injectable for tests of the line-time model
+        self._sleep = _sleep_precise
         self._master: int | None = None
         self._slave: int | None = None
 
@@ -146,13 +148,17 @@ class PtyDevice:
                 frames.append(buf)
                 buf = b""
             if frames:
-                self._answer(frames)
+                self._answer(frames, last_rx)
 
-    def _answer(self, frames: list[bytes]) -> None:
+    def _answer(self, frames: list[bytes], rx_at: float) -> None:
         """Reply to requests that arrived together, after the line time of all of them and their replies.
 
-        One sleep for the whole batch: per-frame sleeps would add the OS's
-        sleep overshoot once per frame, which the real line does not have.
+        The line time counts from `rx_at` (monotonic time the last request
+        byte was read), not from when the Python work is done: the emulator
+        models the line, so its own processing and wake-up delay come out of
+        the modelled time instead of adding to it.  One sleep for the whole
+        batch: per-frame sleeps would add the OS's sleep overshoot once per
+        frame, which the real line does not have.
         """
         wire_bytes = 0
         out = b""
@@ -174,7 +180,7 @@ class PtyDevice:
         if not out:
             return
         wait = wire_bytes * 10.0 / self.cfg.baud + self.cfg.processing_s * len(frames) + self.cfg.delay_ms / 1000.0
-        _sleep_precise(wait)
+        self._sleep(rx_at + wait - self._clock())
         try:
             os.write(self._master, out)
         except OSError as exc:

@@ -1,0 +1,51 @@
+"""The PTY emulator models the line: its reply is due a line time after the request arrived.
+
+Its own Python work (parsing, the device model) and wake-up delay must come
+out of that time, not add to it; otherwise a loaded machine makes the
+emulated device late and the bridge counts reply timeouts on a fault-free
+line.  A logic test with an injected clock: no PTY, no timing.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from cdf_fabric.emulation.pty import LinkConfig, PtyDevice
+
+
+class FakeClock:
+    def __init__(self) -> None:
+        self.t = 100.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def device(clock: FakeClock, work_s: float, sleeps: list[float]) -> PtyDevice:
+    def respond(frame: bytes, now: float) -> bytes:
+        clock.t += work_s                  # the device model's Python time
+        return b"r" * 13
+
+    dev = PtyDevice(LinkConfig(link="/nonexistent", baud=460_800, processing_s=0.0), respond, lambda b: 13)
+    dev._clock = clock
+    dev._sleep = sleeps.append
+    dev._master = -1                      # the write fails quietly (logged), the sleep is what is checked
+    return dev
+
+
+@pytest.mark.parametrize("work_s", [0.0, 0.001, 0.002])
+def test_reply_due_a_line_time_after_the_request_arrived(work_s: float) -> None:
+    clock, sleeps = FakeClock(), []
+    dev = device(clock, work_s, sleeps)
+    rx_at = clock.t
+    dev._answer([b"q" * 13] * 6, rx_at)
+    line = 12 * 13 * 10.0 / 460_800          # six requests and six replies
+    assert sleeps == [pytest.approx(rx_at + line - clock.t)]
+    assert clock.t + sleeps[0] == pytest.approx(rx_at + line)
+
+
+def test_work_longer_than_the_line_time_replies_at_once() -> None:
+    clock, sleeps = FakeClock(), []
+    dev = device(clock, 0.002, sleeps)
+    dev._answer([b"q" * 13] * 6, clock.t)      # 12 ms of work against 3.4 ms of line
+    assert sleeps[0] <= 0
