@@ -245,11 +245,14 @@ class Node:
                 log.warning("%s: status not published: %s", self.identity.name, exc)
 
     # running -------------------------------------------------------------
-    def run_loop(self, hz: float, step: Callable[[], None]) -> None:
-        """Call `step` at `hz` until stopped. Exceptions from step propagate (after close)."""
+    def run_loop(self, hz: float, step: Callable[[], None], paced: bool = True) -> None:
+        """Call `step` at `hz` until stopped. Exceptions from step propagate (after close).
+
+        paced=False: call `step` back to back; it paces itself (e.g. waits for new input, at most 1/hz).
+        """
         if self.health == "starting":
             self.health = "ok"
-        self.loop = RateLoop(hz, self.stop)
+        self.loop = RateLoop(hz, self.stop, paced=paced)
         while not self.stop.is_set():
             step()
             self.beat()

@@ -18,10 +18,12 @@ class RateLoop:
     of bursting to catch up.  `stop` (an Event) makes waits return at once.
     """
 
-    def __init__(self, hz: float, stop: threading.Event | None = None, window: int = 2000):
+    def __init__(self, hz: float, stop: threading.Event | None = None, window: int = 2000, paced: bool = True):
+        """paced=False: never sleep (the step waits for its own event); the stats are still recorded."""
         if hz <= 0:
             raise ValueError("rate must be positive")
         self.period = 1.0 / hz
+        self.paced = paced
         self.stop = stop or threading.Event()
         self._next = time.perf_counter() + self.period
         self._cycle_start = time.perf_counter()
@@ -39,7 +41,9 @@ class RateLoop:
         with self._lock:
             self._busy_us.append((now - self._cycle_start) * 1e6)
         self.cycles += 1
-        if now > self._next:
+        if not self.paced:
+            self._next = now
+        elif now > self._next:
             self.overruns += 1
             if now - self._next > self.period:
                 self._next = now

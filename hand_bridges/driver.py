@@ -1,8 +1,16 @@
-"""Ruiyan hand driver: every cycle, send every motor's command, then read every reply."""
+"""Ruiyan hand driver: every cycle, send every motor's command, then read every reply.
+
+A cycle can go out in `groups` writes: the next group is sent once the bus is
+idle again (every reply of the previous group in, or its deadline passed),
+and just before it a `refresh` callable may return newer positions, so a
+glove sample that arrives mid-cycle reaches every motor whose frame has not
+been written yet.
+"""
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,10 +23,14 @@ from .transport import HandTransport
 
 @dataclass(frozen=True)
 class DriverConfig:
-    """reply_timeout_s: wait for the last reply of a cycle beyond its line time."""
+    """reply_timeout_s: wait for the last reply of a group beyond its line time.
+
+    groups: writes per cycle when a refresh is given (1: every frame at once).
+    """
 
     reply_timeout_s: float = 0.006
     baud: int = 460_800
+    groups: int = 2
 
 
 class HandDriver:
@@ -30,27 +42,50 @@ class HandDriver:
         self.cfg = cfg
         self.counters = Counters()     # read by the status thread
         self.last: dict[int, Reply] = {}
+        self.sent_positions = np.zeros(len(motor_ids), dtype=np.int64)   # words of the last cycle, as written
 
     def _line_time(self, frames: int) -> float:
         return frames * 13 * 10.0 / self.cfg.baud
 
-    def cycle(self, positions: np.ndarray, velocity: int, current_limit: np.ndarray,
-              drive: np.ndarray) -> list[Reply | None]:
-        """Send 0xAA to each driven motor (0xA0 read to the others), collect replies in motor order."""
+    def _frames(self, positions: np.ndarray, velocity: int, current_limit: np.ndarray, drive: np.ndarray,
+                start: int = 0) -> list[tuple[int, bytes]]:
         frames = []
-        for i, motor in enumerate(self.motor_ids):
+        for i in range(start, len(self.motor_ids)):
             payload = control_payload(int(positions[i]), velocity, int(current_limit[i])) if drive[i] \
                 else simple_payload(Instr.READ)
-            frames.append((motor, payload))
-        return self._exchange(frames)
+            frames.append((self.motor_ids[i], payload))
+        return frames
+
+    def cycle(self, positions: np.ndarray, velocity: int, current_limit: np.ndarray, drive: np.ndarray,
+              refresh: Callable[[], np.ndarray | None] | None = None) -> list[Reply | None]:
+        """Send 0xAA to each driven motor (0xA0 read to the others), collect replies in motor order.
+
+        refresh: called before each later group; newer positions (motor words) or None (keep).
+        """
+        n = len(self.motor_ids)
+        groups = max(1, min(self.cfg.groups, n)) if refresh is not None else 1
+        bounds = [round(k * n / groups) for k in range(groups + 1)]
+        got: dict[int, Reply] = {}
+        for k in range(groups):
+            if k:
+                newer = refresh()
+                if newer is not None:
+                    positions = newer
+            frames = self._frames(positions, velocity, current_limit, drive, bounds[k])[:bounds[k + 1] - bounds[k]]
+            self.sent_positions[bounds[k]:bounds[k + 1]] = positions[bounds[k]:bounds[k + 1]]
+            got.update(self._exchange(frames, flush=k == 0))
+        self.counters["cycles"] += 1
+        return [got.get(motor) for motor in self.motor_ids]
 
     def clear_fault(self, motors: list[int]) -> list[Reply | None]:
-        return self._exchange([(m, simple_payload(Instr.CLEAR_FAULT)) for m in motors])
+        got = self._exchange([(m, simple_payload(Instr.CLEAR_FAULT)) for m in motors])
+        self.counters["cycles"] += 1
+        return [got.get(m) for m in motors]
 
-    def _exchange(self, frames: list[tuple[int, bytes]]) -> list[Reply | None]:
+    def _exchange(self, frames: list[tuple[int, bytes]], flush: bool = True) -> dict[int, Reply]:
         expected = {motor for motor, _ in frames}
         got: dict[int, Reply] = {}
-        self.transport.send(frames)
+        self.transport.send(frames, flush=flush)
         # replies need the line time of every request and reply, plus the timeout
         deadline = time.perf_counter() + self._line_time(2 * len(frames)) + self.cfg.reply_timeout_s
         while len(got) < len(expected):
@@ -64,11 +99,10 @@ class HandDriver:
                 else:
                     self.counters["unexpected_frames"] += 1
         missing = expected - got.keys()
-        self.counters["cycles"] += 1
         if missing:
             self.counters["reply_timeouts"] += len(missing)
         self.last.update(got)
-        return [got.get(motor) for motor, _ in frames]
+        return got
 
 
 def status_codes(replies: list[Reply | None]) -> list[int]:

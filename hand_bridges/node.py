@@ -1,5 +1,12 @@
 """`cdf hand ry-h2|ry-h1|shadow-sim --side left|right [--port PATH]`: the hand bridge node.
 
+The loop is driven by the glove: a new glove/{side}/joints sample starts the
+next bus cycle at once when the bus is free, cycles run back to back while
+samples come faster than a cycle, and without samples a cycle still runs
+every 1/rate (a hold).  A sample that arrives mid-cycle updates the frames not
+yet written in that cycle (the driver writes a cycle in groups), so each motor
+gets the newest target.
+
 Each cycle: take the newest glove/{side}/joints (if fresh), retarget, smooth
 (bounded velocity and acceleration, which also bounds the step per cycle),
 clamp to joint limits, command every motor, read every reply, publish
@@ -42,6 +49,24 @@ from .transport import HandTransport, SerialConfig, SerialTransport
 log = logging.getLogger(__name__)
 
 
+class GloveSamples(Latest):
+    """The newest glove sample, and an event that wakes the loop when one arrives."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._new = threading.Event()
+
+    def __call__(self, msg, key: str, recv_ns: int) -> None:
+        super().__call__(msg, key, recv_ns)
+        self._new.set()                  # never blocks: safe inside the Zenoh callback
+
+    def wait_new(self, timeout_s: float) -> bool:
+        """Block until a sample arrived since the last call (True) or timeout_s passed (False)."""
+        got = self._new.wait(timeout_s)
+        self._new.clear()                # before the loop reads the sample: a later one sets it again
+        return got
+
+
 @dataclass
 class HandBridgeConfig:
     """Settings of one hand bridge.
@@ -57,7 +82,7 @@ class HandBridgeConfig:
     side: str
     port: str | None = None
     baud: int = 460_800
-    rate_hz: float = 200.0
+    rate_hz: float = 200.0              # hold / keepalive rate without glove samples; samples drive faster
     stale_s: float = 0.2
     velocity: int = 3000
     current_limit: int = 1000
@@ -82,7 +107,7 @@ class HandBridge:
         self.model: HandModel = hand_model(cfg.hand, cfg.sixteen_motors)
         self.retarget = load_retargeter(self.model, cfg.side, cfg.retarget_file)
         self.smoother = TargetSmoother(len(self.model.joints), cfg.smoothing)
-        self.glove = Latest()
+        self.glove = GloveSamples()
         node.subscribe(GLOVE_JOINTS.key(cfg.side), self.glove, spec=GLOVE_JOINTS)
         self.pub_command = node.publisher(HAND_COMMAND)
         self.pub_state = node.publisher(HAND_STATE)
@@ -95,6 +120,7 @@ class HandBridge:
         self._last = time.perf_counter()
         self._src_ns = 0                     # src_ns of the glove sample the target derives from (0: none)
         self._used: object | None = None     # the glove sample used last cycle, to tell fresh from reused
+        self._refreshed: np.ndarray | None = None   # joint target of a sample taken mid-cycle
         self.latency_us: deque[float] = deque(maxlen=2000)
         self._stats_lock = threading.Lock()  # the status thread reads what the loop appends
         self.started = driver is None
@@ -150,6 +176,26 @@ class HandBridge:
         self.node.set_health("degraded")
         self._bus_log("%s %s: %s (retrying every cycle)", self.cfg.hand, self.cfg.side, exc)
 
+    def run_cycle(self) -> None:
+        """One loop turn: wait for a new glove sample (at most 1/rate, then hold), then `step()`."""
+        self.glove.wait_new(1.0 / self.cfg.rate_hz)
+        self.step()
+
+    def _refresh(self) -> np.ndarray | None:
+        """Called between the driver's writes: motor words of a glove sample newer than this cycle's, or None."""
+        stamped = self.glove.get(self.cfg.stale_s)
+        if stamped is None or stamped is self._used or self.holding:
+            return None
+        msg: GloveJoints = stamped.msg  # type: ignore[assignment]
+        now = time.perf_counter()
+        dt, self._last = now - self._last, now
+        target = self.model.clip(self.smoother.step(self.retarget(np.asarray(msg.angles)), dt))
+        self._used, self._src_ns, self._refreshed = stamped, msg.src_ns, target
+        with self._stats_lock:               # written with the frames that follow at once
+            self.latency_us.append((time.time_ns() - msg.src_ns) / 1000.0)
+        self.node.counters["mid_cycle_updates"] += 1
+        return self.model.joints_to_motors(target, self.cfg.side)
+
     def step(self) -> None:
         if not self.started:
             try:
@@ -184,17 +230,22 @@ class HandBridge:
         if self.driver is not None:
             words = self.model.joints_to_motors(target, self.cfg.side)
             drive = np.array([m not in self.faulted for m in self.model.motor_ids])
+            src_ns = self._src_ns
             limit = np.full(len(words), self.cfg.hold_current_limit if self.holding else self.cfg.current_limit)
             t_send = time.time_ns()
+            self._refreshed = None
             try:
-                replies = self.driver.cycle(words, self.cfg.velocity, limit, drive)
+                replies = self.driver.cycle(words, self.cfg.velocity, limit, drive, refresh=self._refresh)
                 t_reply = time.time_ns()
             except DeviceError as exc:
                 self._bus_failed(exc)
                 return
             if fresh:                        # a reused or held sample is not a latency measurement
                 with self._stats_lock:
-                    self.latency_us.append((t_send - self._src_ns) / 1000.0)
+                    self.latency_us.append((t_send - src_ns) / 1000.0)
+            if self._refreshed is not None:  # later frames carried a newer sample: publish what was sent
+                target = self._refreshed
+            words = self.driver.sent_positions
             statuses = self._absorb(replies)
             self._track_faults(statuses)
             currents = np.array([r.current * self.cfg.current_unit_a if r is not None else 0.0 for r in replies])
@@ -285,7 +336,7 @@ def run_hand_bridge(cfg: HandBridgeConfig, zenoh_cfg: ZenohConfig) -> int:
             print(f"cdf hand {cfg.hand} {cfg.side}: running on {cfg.port or 'simulation'} "
                   f"({len(model.joints)} joints)", flush=True)
             try:
-                node.run_loop(cfg.rate_hz, bridge.step)
+                node.run_loop(cfg.rate_hz, bridge.run_cycle, paced=False)
             finally:
                 bridge.shutdown()
     finally:

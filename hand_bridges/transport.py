@@ -30,7 +30,8 @@ class HandTransport:
 
     def close(self) -> None: ...
 
-    def send(self, frames: list[tuple[int, bytes]]) -> None:
+    def send(self, frames: list[tuple[int, bytes]], flush: bool = True) -> None:
+        """Write frames; flush: first drop unread input (late replies of an earlier cycle)."""
         raise NotImplementedError
 
     def receive(self, timeout_s: float) -> list[tuple[int, bytes]]:
@@ -81,10 +82,10 @@ class SerialTransport(HandTransport):
         assert self._port is not None
         return self._port
 
-    def send(self, frames: list[tuple[int, bytes]]) -> None:
+    def send(self, frames: list[tuple[int, bytes]], flush: bool = True) -> None:
         port = self._require()
         try:
-            if port.in_waiting:
+            if flush and port.in_waiting:
                 self.scanner.feed(port.read(port.in_waiting))   # late replies from the last cycle: dropped
                 self.scanner.buffer.clear()
             port.write(b"".join(frame(cid, data) for cid, data in frames))
@@ -188,7 +189,7 @@ class CanTransport(HandTransport):
         self.close()
         return DeviceError(f"CAN {self.interface}:{self.channel} failed: {exc}")
 
-    def send(self, frames: list[tuple[int, bytes]]) -> None:
+    def send(self, frames: list[tuple[int, bytes]], flush: bool = True) -> None:
         can = self._can
         bus = self._require()
         try:
