@@ -79,7 +79,8 @@ def register_nodes(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--port", default=None, metavar="PATH",
                    help="RS485 port (or can:INTERFACE:CHANNEL); not used by shadow-sim")
     p.add_argument("--baud", type=int, default=460_800, help="RS485 line rate (default 460800)")
-    p.add_argument("--rate", type=float, default=200.0, help="cycle rate cap in Hz (default 200)")
+    p.add_argument("--rate", type=float, default=200.0, help="cycle rate without new glove samples (hold, keepalive) in Hz (default 200); "
+                        "each new glove sample starts a cycle at once")
     p.add_argument("--stale-ms", type=float, default=200.0, help="glove data older than this: hold (default 200)")
     p.add_argument("--sixteen", action="store_true", help="RY-H1 with the optional 16th motor")
     p.add_argument("--retarget", default=None, metavar="FILE", help="retarget config (default: shipped per hand)")

@@ -139,7 +139,12 @@ def test_shadow_sim_targets(procs, router, tmp_path, zsession):
     sim = procs.cdf("hand", "shadow-sim", "--side", "left", "--connect", router)
     wait_for_line(glove, "running")
     wait_for_line(sim, "running")
-    command = Collector(zsession(router), "hand/left/command", HAND_COMMAND).wait(50)
-    last = command[-1]
+    commands = Collector(zsession(router), "hand/left/command", HAND_COMMAND)
+    commands.wait(50)
+    # the smoother bounds acceleration: wait (deadline) for the target to settle, whatever the cycle rate
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and abs(np.degrees(commands.items[-1][1].target[5]) - 70.0) > 1.0:
+        time.sleep(0.02)
+    last = commands.items[-1][1]
     assert last.hand == "shadow-sim" and len(last.target) == 24 and last.motor == []
     assert np.degrees(last.target[5]) == pytest.approx(70.0, abs=1.0)    # FFJ1 = DIP
