@@ -1,5 +1,6 @@
 """Every message that crosses the fabric, as typed msgspec schemas.
 
+Version 2 of every schema added the producer id (`pid`) to the header.
 Units are SI (rad, m, N, A, s); keyexprs.md is generated from these classes
 (`python -m cdf_fabric.contract`) and a test checks the document against
 their behaviour.  Declare a new message as
@@ -43,7 +44,7 @@ ServoAngle = Float(-TWO_PI * 8, TWO_PI * 8)
 Byte = Int(0, 255)
 
 
-class GloveRaw(Message, kw_only=True, tag=1):
+class GloveRaw(Message, kw_only=True, tag=2):
     """The 21 position words of the glove board, exactly as read (0x0001)."""
 
     SCHEMA: ClassVar[str] = "glove.raw"
@@ -51,15 +52,19 @@ class GloveRaw(Message, kw_only=True, tag=1):
                      wire("board words: 5 servo + 16 potentiometer, board order", "count")]
 
 
-class GloveJoints(Message, kw_only=True, tag=1):
+REPLAY_DOC = "true when published by `cdf replay` from a recording, not measured now"
+
+
+class GloveJoints(Message, kw_only=True, tag=2):
     """20 operator finger joint angles from the kinematic model."""
 
     SCHEMA: ClassVar[str] = "glove.joints"
     angles: Annotated[Array(Angle, len(GLOVE_JOINTS)), wire("joint angles in GLOVE_JOINTS order", "rad")]
     calib_hash: Annotated[Str, wire("content hash of the calibration in use ('' = uncalibrated)")]
+    replay: Annotated[Bool, wire(REPLAY_DOC)] = False
 
 
-class GloveServo(Message, kw_only=True, tag=1):
+class GloveServo(Message, kw_only=True, tag=2):
     """The five force-feedback servos: measured angle, commanded target, mode."""
 
     SCHEMA: ClassVar[str] = "glove.servo"
@@ -69,7 +74,7 @@ class GloveServo(Message, kw_only=True, tag=1):
     torque: Annotated[Array(Int(0, 1000), len(SERVOS)), wire("PWM torque word written (0 = torque off)", "pwm")]
 
 
-class HapticsCommand(Message, kw_only=True, tag=1):
+class HapticsCommand(Message, kw_only=True, tag=2):
     """What the glove should do per finger: LRA pattern and cable feedback."""
 
     SCHEMA: ClassVar[str] = "haptics.command"
@@ -86,7 +91,7 @@ class HapticsCommand(Message, kw_only=True, tag=1):
     reason: Annotated[Choice("", *RELEASE_REASONS), wire("release reason, '' when not released")]
 
 
-class HapticsRelease(Message, kw_only=True, tag=1):
+class HapticsRelease(Message, kw_only=True, tag=2):
     """A safety release event (published once per release, and logged)."""
 
     SCHEMA: ClassVar[str] = "haptics.release"
@@ -118,7 +123,7 @@ class HandCommand(Message, kw_only=True, tag=2):
             raise MessageError("length", f"motor has {len(self.motor)} items, target has {len(self.target)}")
 
 
-class HandState(Message, kw_only=True, tag=1):
+class HandState(Message, kw_only=True, tag=2):
     """Measured hand joints, velocities, per-motor status codes and fingertip pressure."""
 
     SCHEMA: ClassVar[str] = "hand.state"
@@ -136,7 +141,7 @@ class HandState(Message, kw_only=True, tag=1):
         _check_hand_count(len(self.position), self.hand)
 
 
-class HandCurrent(Message, kw_only=True, tag=1):
+class HandCurrent(Message, kw_only=True, tag=2):
     """Per-motor current and the fingertip force estimated from it."""
 
     SCHEMA: ClassVar[str] = "hand.current"
@@ -150,7 +155,7 @@ class HandCurrent(Message, kw_only=True, tag=1):
         _check_hand_count(len(self.current), self.hand)
 
 
-class TrackerPose(Message, kw_only=True, tag=1):
+class TrackerPose(Message, kw_only=True, tag=2):
     """A wrist pose from a VIVE tracker, in the frame it names."""
 
     SCHEMA: ClassVar[str] = "tracker.pose"
@@ -161,6 +166,7 @@ class TrackerPose(Message, kw_only=True, tag=1):
     frame: Annotated[Str, wire("frame the pose is expressed in (e.g. tracker_world, robot_base)")]
     valid: Annotated[Bool, wire("false while tracking is lost (the last good pose is repeated)")]
     serial: Annotated[Str, wire("tracker serial number")]
+    replay: Annotated[Bool, wire(REPLAY_DOC)] = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -169,7 +175,7 @@ class TrackerPose(Message, kw_only=True, tag=1):
             raise MessageError("range", f"quat norm is {norm:.6f}, expected 1 within 1e-3")
 
 
-class NodeStatus(Message, kw_only=True, tag=1):
+class NodeStatus(Message, kw_only=True, tag=2):
     """Health and counters of one node, published at 1 Hz."""
 
     SCHEMA: ClassVar[str] = "node.status"
@@ -226,3 +232,19 @@ class CameraInfo(Message, kw_only=True, tag=1):
     depth: Annotated[Bool, wire("true when camera/{name}/depth is published (aligned to color)")]
     depth_scale: Annotated[Float(0.0, 1.0), wire("metres per depth unit (0 without depth)", "m")]
     jpeg_quality: Annotated[Int(1, 100), wire("JPEG quality of camera/{name}/color")]
+
+
+RECORDER_EVENTS = ("saved", "failed", "spilled", "lost")
+
+
+class RecorderEvent(Message, kw_only=True, tag=1):
+    """What became of a stopped episode: written, failed (frames kept), spilled to a file, or lost."""
+
+    SCHEMA: ClassVar[str] = "recorder.event"
+    event: Annotated[Choice(*RECORDER_EVENTS), wire("saved, failed (frames kept, retried), spilled, lost")]
+    episode: Annotated[Int(-1), wire("index of the saved episode in the dataset (-1 if not saved)")]
+    frames: Annotated[Int(0), wire("frames of the episode")]
+    partial: Annotated[Bool, wire("the episode ended early (Ctrl-C, a full disk)")]
+    late_slots: Annotated[Int(0), wire("slots sampled more than one period late")]
+    reason: Annotated[Str, wire("why a write failed, or why the episode ended early ('' if neither)")]
+    path: Annotated[Str, wire("file holding the frames of a spilled episode ('' otherwise)")]
