@@ -170,9 +170,13 @@ class TrackerPose(Message, kw_only=True, tag=2):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        norm = math.sqrt(sum(q * q for q in self.quat))
-        if abs(norm - 1.0) > 1e-3:
-            raise MessageError("range", f"quat norm is {norm:.6f}, expected 1 within 1e-3")
+        _check_unit_quat(self.quat, "quat")
+
+
+def _check_unit_quat(quat: list[float], name: str) -> None:
+    norm = math.sqrt(sum(q * q for q in quat))
+    if abs(norm - 1.0) > 1e-3:
+        raise MessageError("range", f"{name} norm is {norm:.6f}, expected 1 within 1e-3")
 
 
 class NodeStatus(Message, kw_only=True, tag=2):
@@ -248,3 +252,74 @@ class RecorderEvent(Message, kw_only=True, tag=1):
     late_slots: Annotated[Int(0), wire("slots sampled more than one period late")]
     reason: Annotated[Str, wire("why a write failed, or why the episode ended early ('' if neither)")]
     path: Annotated[Str, wire("file holding the frames of a spilled episode ('' otherwise)")]
+# ---- arms (arm teleop node <-> arm driver), clutch, lift ------------------
+CLUTCH_REASONS = ("start", "operator", "stale_pose", "invalid_pose", "uncalibrated", "no_arm_state",
+                  "shutdown", "arm_fault")
+ARM_JOINTS_MAX = 16
+JointAngle = Float(-TWO_PI, TWO_PI)
+
+
+def _same_length(msg: Message, a: str, b: str) -> None:
+    if len(getattr(msg, a)) != len(getattr(msg, b)):
+        raise MessageError("length", f"{b} has {len(getattr(msg, b))} values, {a} has {len(getattr(msg, a))}")
+
+
+class ArmCommand(Message, kw_only=True, tag=1):
+    """Joint targets for one arm, in the robot file's joint order, from the arm teleop node."""
+
+    SCHEMA: ClassVar[str] = "arm.command"
+    robot: Annotated[Str, wire("robot file name the joint order comes from")]
+    joints: Annotated[Array(JointAngle, tuple(range(1, ARM_JOINTS_MAX + 1))), wire("joint targets", "rad")]
+    velocity: Annotated[Array(Float(-50.0, 50.0), tuple(range(1, ARM_JOINTS_MAX + 1))),
+                        wire("joint velocity of this step", "rad/s")]
+    engaged: Annotated[Bool, wire("clutch engaged (false: the arm holds these targets)")]
+    target_pos: Annotated[Array(Float(-10.0, 10.0), 3), wire("end-effector target position, robot_base", "m")]
+    target_quat: Annotated[Array(Float(-1.0, 1.0), 4), wire("end-effector target orientation x, y, z, w")]
+    clamped: Annotated[Bool, wire("the target was clamped into the workspace box")]
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _same_length(self, "joints", "velocity")
+        _check_unit_quat(self.target_quat, "target_quat")
+
+
+class ArmState(Message, kw_only=True, tag=1):
+    """Measured state of one arm, from whatever drives it (arm driver or emulator)."""
+
+    SCHEMA: ClassVar[str] = "arm.state"
+    robot: Annotated[Str, wire("robot file name the joint order comes from")]
+    joints: Annotated[Array(JointAngle, tuple(range(1, ARM_JOINTS_MAX + 1))), wire("measured joint angles", "rad")]
+    velocity: Annotated[Array(Float(-50.0, 50.0), tuple(range(1, ARM_JOINTS_MAX + 1))),
+                        wire("measured joint velocities", "rad/s")]
+    ee_pos: Annotated[Array(Float(-10.0, 10.0), 3), wire("end-effector position, robot_base", "m")]
+    ee_quat: Annotated[Array(Float(-1.0, 1.0), 4), wire("end-effector orientation x, y, z, w")]
+    fault: Annotated[Str, wire("driver fault ('' = none); a fault releases the clutch")]
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _same_length(self, "joints", "velocity")
+        _check_unit_quat(self.ee_quat, "ee_quat")
+
+
+class ClutchState(Message, kw_only=True, tag=1):
+    """The clutch of one arm (one writer: the arm teleop node of that side)."""
+
+    SCHEMA: ClassVar[str] = "teleop.clutch"
+    engaged: Annotated[Bool, wire("true while wrist motion drives the arm")]
+    reason: Annotated[Choice(*CLUTCH_REASONS), wire("why the clutch is in this state")]
+    changed_ns: Annotated[Int(0), wire("wall-clock time of the last change", "ns")]
+
+
+class LiftCommand(Message, kw_only=True, tag=1):
+    """Vertical lift target (one joint shared by both arms, commanded by one node)."""
+
+    SCHEMA: ClassVar[str] = "lift.command"
+    position: Annotated[Float(-2.0, 2.0), wire("lift target", "m")]
+
+
+class LiftState(Message, kw_only=True, tag=1):
+    """Measured vertical lift position."""
+
+    SCHEMA: ClassVar[str] = "lift.state"
+    position: Annotated[Float(-2.0, 2.0), wire("measured lift position", "m")]
+    velocity: Annotated[Float(-5.0, 5.0), wire("measured lift velocity", "m/s")]

@@ -3,8 +3,8 @@
 Every stream of the layout is sampled onto one clock: slot k of an episode is
 due at t0 + k / fps and no slot is ever skipped. A slot sampled more than one
 period late (an overrun, a stalled machine) is still recorded, with the newest
-values, flagged in `observation.late`; the real sample time goes into
-`observation.sample_time`, so `timestamp` stays on the fps grid and says the
+values, flagged in `observation.timing` (`late`); the real sample time goes into
+`observation.timing` (`sample_time_s`), so `timestamp` stays on the fps grid and says the
 truth. Each stream's last valid value is recorded with its age
 (`observation.age`, seconds; -1 = never seen).
 
@@ -58,6 +58,7 @@ class RecorderConfig:
     duration_s: float | None = None
     hand: str = "ry-h2"
     hand_joints: int = 6
+    arm_joints: int = 0                   # joints per arm recorded with the lift (0 = no arms in the layout)
     interactive: bool = True
     cameras: tuple[str, ...] = ()         # camera names recorded as video features (episode_recorder/cameras.py)
     video_codec: str = "h264"
@@ -94,7 +95,7 @@ class Episode:
 
     @property
     def n(self) -> int:
-        return len(self.frames["observation.late"])
+        return len(self.frames["observation.timing"])
 
 
 class Recorder:
@@ -102,7 +103,7 @@ class Recorder:
         self.cfg = cfg
         self.node = node
         self.period = 1.0 / cfg.fps
-        self.slices = layout(cfg.hand, cfg.hand_joints)
+        self.slices = layout(cfg.hand, cfg.hand_joints, cfg.arm_joints)
         self.features = features_of(self.slices)
         self.cameras = EpisodeCameras(node, list(cfg.cameras), cfg.fps, cfg.out, cfg.video_codec,
                                       cfg.camera_depth) if cfg.cameras else None
@@ -250,8 +251,7 @@ class Recorder:
         ep.late += late
         ep.max_lateness_s = max(ep.max_lateness_s, lateness)
         parts["observation.age"] = [np.asarray(ages)]
-        parts["observation.sample_time"] = [np.asarray([now - ep.t0])]
-        parts["observation.late"] = [np.asarray([1.0 if late else 0.0])]
+        parts["observation.timing"] = [np.asarray([now - ep.t0, 1.0 if late else 0.0])]
         if self.cameras is not None:
             parts[CAMERA_FEATURE] = [self.cameras.sample(ep.n, time.time_ns())]
         for name, chunks in parts.items():

@@ -39,6 +39,13 @@ def sample_messages() -> list[m.Message]:
         m.CameraInfo(name="head", source="realsense", model="Intel RealSense D455", serial="123", width=640,
                      height=480, fps=30.0, fx=380.0, fy=380.0, cx=320.0, cy=240.0, distortion="brown_conrady",
                      coeffs=[0.0] * 5, depth=True, depth_scale=0.001, jpeg_quality=85),
+        m.ArmCommand(robot="agibot-like", joints=[0.1] * 7, velocity=[0.0] * 7, engaged=True,
+                     target_pos=[0.4, 0.2, 0.9], target_quat=[0, 0, 0, 1], clamped=False),
+        m.ArmState(robot="agibot-like", joints=[0.1] * 7, velocity=[0.0] * 7, ee_pos=[0.4, 0.2, 0.9],
+                   ee_quat=[0, 0, 0, 1], fault=""),
+        m.ClutchState(engaged=False, reason="stale_pose", changed_ns=1_700_000_000_000_000_000),
+        m.LiftCommand(position=0.1),
+        m.LiftState(position=0.1, velocity=0.0),
     ]
 
 
