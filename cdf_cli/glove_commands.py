@@ -18,8 +18,9 @@ def _emulate_glove(args: argparse.Namespace) -> int:
                         delay_ms=args.delay_ms, disconnect_after_s=args.disconnect_after,
                         reconnect_after_s=args.reconnect_after, seed=args.seed),
         hand=OperatorHandConfig(static_pose=args.pose, noise_counts=args.noise, seed=args.seed,
-                                drift_counts_per_min=args.drift),
-        firmware=FirmwareConfig(zero_error_counts=args.zero_error, seed=args.seed, cable_r_s_mm=args.cable_radius_mm),
+                                drift_counts_per_min=args.drift, pip_gain=args.pip_gain),
+        firmware=FirmwareConfig(zero_error_counts=args.zero_error, seed=args.seed,
+                                cable_r_s_mm=args.cable_radius_mm),
         pose_sequence=tuple(p for p in (args.pose_sequence or "").split(",") if p),
         trace_writes=args.trace_writes,
     )
@@ -30,12 +31,14 @@ def register_emulators(emulate_sub: argparse._SubParsersAction) -> None:
     p = emulate_sub.add_parser("glove", help="emulate a CDF glove control board on a pseudo-terminal")
     p.add_argument("--link", required=True, metavar="PATH", help="symlink to create for the emulated port")
     p.add_argument("--baud", type=int, default=500_000, help="modelled line rate (default 500000)")
-    p.add_argument("--pose", default=None, help="hold one static pose (flat, fist, pinch, grasp, spread) "
-                                                "instead of cycling motions")
+    p.add_argument("--pose", default=None, help="hold one static pose (flat, fist, pinch, grasp, spread; hook and "
+                                                "press break the PIP-DIP coupling) instead of cycling motions")
     p.add_argument("--pose-sequence", default=None, metavar="P1,P2,..",
                    help="hold P1; each SIGUSR1 moves to the next pose (scripted calibration)")
     p.add_argument("--noise", type=float, default=0.6, help="per-channel noise, counts std (default 0.6)")
     p.add_argument("--drift", type=float, default=3.0, help="slow drift amplitude, counts (default 3)")
+    p.add_argument("--pip-gain", type=float, default=1.0, metavar="G",
+                   help="operator's PIP = G x the PIP-DIP coupling's PIP in every pose (default 1: follows it)")
     p.add_argument("--zero-error", type=float, default=0.0, metavar="COUNTS",
                    help="error of the zeros stored in flash at boot (std, counts; default 0)")
     p.add_argument("--drop-pct", type=float, default=0.0, help="%% of requests left unanswered")

@@ -9,6 +9,7 @@ been written yet.
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -19,6 +20,8 @@ from cdf_fabric.counters import Counters
 
 from .ruiyan import REPLY_ID_OFFSET, Instr, Reply, Status, control_payload, decode_reply_data, simple_payload
 from .transport import HandTransport
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -43,6 +46,7 @@ class HandDriver:
         self.counters = Counters()     # read by the status thread
         self.last: dict[int, Reply] = {}
         self.sent_positions = np.zeros(len(motor_ids), dtype=np.int64)   # words of the last cycle, as written
+        self.answered = False     # some motor has sent a valid reply since start
 
     def _line_time(self, frames: int) -> float:
         return frames * 13 * 10.0 / self.cfg.baud
@@ -101,6 +105,15 @@ class HandDriver:
         missing = expected - got.keys()
         if missing:
             self.counters["reply_timeouts"] += len(missing)
+        if got:
+            self.answered = True
+        elif not self.answered and self.counters["silent_cycles"] % 200 == 0:
+            log.error("no valid reply from any of %d motors on %s at %d baud: check --baud (Ruiyan hands "
+                      "ship at 460800 or 115200), then power and the RS485 wiring",
+                      len(expected), getattr(getattr(self.transport, "cfg", None), "port", self.transport.name),
+                      self.cfg.baud)
+        if not got:
+            self.counters["silent_cycles"] += 1
         self.last.update(got)
         return got
 

@@ -11,68 +11,34 @@ import time
 import numpy as np
 import pytest
 
-from cdf_fabric.messages import HapticsCommand
-from cdf_fabric.pubsub import Publisher, Subscription
+from cdf_fabric.joints import GLOVE_JOINT_INDEX
+from cdf_fabric.pubsub import Publisher
 from cdf_fabric.streams import GLOVE_JOINTS, GLOVE_SERVO, HAPTICS_COMMAND, NODE_STATUS
-from glove_bridge.emulator.operator_hand import named_poses
+from glove_bridge.emulator.operator_hand import UNCOUPLED_POSES, named_poses
 from glove_bridge.registers import LRA_OFF, Reg
 
-from .conftest import wait_for_line
-from .glove_fixtures import start_glove_emulator
+from .helpers.fabric import Collector, LineLog
+from .helpers.glove import index_command, start_bridge, start_glove_emulator
+from .helpers.glove_budget import BUDGET_FLEXION_DEG, closed_form
+from .helpers.wait import wait_until
 
 
-class Collector:
-    """Keeps every valid message of one key, with arrival time."""
-
-    def __init__(self, session, key, spec):
-        self.items: list[tuple[float, object]] = []
-        self.sub = Subscription(session, key, lambda m, k, t: self.items.append((time.monotonic(), m)), spec=spec)
-
-    def wait(self, n: int, timeout: float = 10.0):
-        deadline = time.monotonic() + timeout
-        while len(self.items) < n and time.monotonic() < deadline:
-            time.sleep(0.02)
-        assert len(self.items) >= n, f"only {len(self.items)} of {n} on {self.sub.key_expr}"
-        return [m for _, m in self.items]
-
-
-class LineLog:
-    """Collects a process's stdout lines with arrival times (for --trace-writes)."""
-
-    def __init__(self, proc):
-        self.lines: list[tuple[float, str]] = []
-        self.thread = threading.Thread(target=self._read, args=(proc,), daemon=True)
-        self.thread.start()
-
-    def _read(self, proc):
-        for line in proc.stdout:
-            self.lines.append((time.monotonic(), line))
-
-    def writes(self, address: int, since: float = 0.0) -> list[tuple[float, list[int]]]:
-        out = []
-        for t, line in list(self.lines):
-            if t >= since and line.startswith("{"):
-                d = json.loads(line)
-                if d.get("write") == address:
-                    out.append((t, d["values"]))
-        return out
-
-
-def start_bridge(procs, router, link, *extra):
-    bridge = procs.cdf("glove", "--side", "left", "--port", link, "--connect", router, *extra)
-    wait_for_line(bridge, "running", timeout=15)
-    return bridge
-
-
-def test_scripted_pose_round_trip_within_half_degree(procs, router, tmp_path, zsession):
-    _, link = start_glove_emulator(procs, tmp_path, "--pose", "fist", "--noise", "0", "--drift", "0")
+@pytest.mark.parametrize("pose", ["fist", "hook"])
+def test_scripted_pose_round_trip_within_error_budget(procs, router, tmp_path, zsession, pose):
+    """Over the real PTY, against the emulator's own geometry: the error test_glove_physics predicts."""
+    _, link = start_glove_emulator(procs, tmp_path, "--pose", pose, "--noise", "0", "--drift", "0")
     start_bridge(procs, router, link)
     joints = Collector(zsession(router), "glove/left/joints", GLOVE_JOINTS)
-    msgs = joints.wait(20)
-    truth = named_poses()["fist"]
-    err = np.max(np.abs(np.asarray(msgs[-1].angles) - truth))
-    assert math.degrees(err) < 0.5, f"max joint error {math.degrees(err):.3f} deg"
-    assert msgs[-1].src_ns > 0 and msgs[-1].calib_hash == ""
+    msg = joints.wait(20)[19]
+    truth = named_poses()[pose]
+    expected = closed_form(truth)          # the model's own error against the geometry, in-process
+    err = np.degrees(np.abs(np.asarray(msg.angles) - truth))
+    assert np.max(np.abs(np.asarray(msg.angles) - expected)) < math.radians(0.2), "PTY path adds no error"
+    if pose in UNCOUPLED_POSES:
+        assert err[GLOVE_JOINT_INDEX["index_dip"]] > 10, "a broken coupling must show as DIP error"
+    else:
+        assert np.max(err) <= BUDGET_FLEXION_DEG, f"max joint error {np.max(err):.2f} deg"
+    assert msg.src_ns > 0 and msg.calib_hash == ""
 
 
 def test_moving_hand_tracks_script(procs, router, tmp_path, zsession):
@@ -87,15 +53,6 @@ def test_moving_hand_tracks_script(procs, router, tmp_path, zsession):
     assert seqs == sorted(seqs)
 
 
-def _command(ff_mode: list[int], lra_index_on: bool, tension: float = 0.0) -> HapticsCommand:
-    lra_mode = [0xFF] * 6
-    lra_gain = [0xFF] * 6
-    if lra_index_on:
-        lra_mode[1], lra_gain[1] = 0x01, 0x36
-    return HapticsCommand(level=[0, 1, 0, 0, 0], lra_mode=lra_mode, lra_gain=lra_gain, ff_mode=ff_mode,
-                          ff_tension=[0.0, tension, 0.0, 0.0, 0.0], force=[0.0, 0.3, 0.0, 0.0, 0.0],
-                          released=False, reason="")
-
 
 def test_haptics_applied_then_stale_command_releases(procs, router, tmp_path, zsession):
     emu, link = start_glove_emulator(procs, tmp_path, "--pose", "grasp", "--trace-writes")
@@ -104,24 +61,32 @@ def test_haptics_applied_then_stale_command_releases(procs, router, tmp_path, zs
     session = zsession(router)
     servo = Collector(session, "glove/left/servo", GLOVE_SERVO)
     pub = Publisher(session, HAPTICS_COMMAND, "haptics/left/command")
-    time.sleep(0.5)
     t_start = time.monotonic()
-    for _ in range(50):                       # 1 s of 50 Hz keepalive: follow on every finger, index LRA on
-        pub.put(_command([1, 1, 1, 1, 1], True))
-        time.sleep(0.02)
+
+    def keepalive_until(condition, what):          # 50 Hz keepalive: follow on every finger, index LRA on
+        def step():
+            pub.put(index_command([1, 1, 1, 1, 1], True))
+            return condition()
+        return wait_until(step, 10, what, interval=0.02)
+
+    keepalive_until(lambda: len(log.writes(Reg.SERVO_TARGETS, since=t_start)) > 50,
+                    "servo targets following the finger every cycle")
     t_last = time.monotonic()
     lra = log.writes(Reg.LRA, since=t_start)
     assert any(v[1] == 0x0136 and v[0] == LRA_OFF for _, v in lra), lra[-3:]
-    targets = log.writes(Reg.SERVO_TARGETS, since=t_start)
-    assert len(targets) > 50, "servo targets must follow the finger every cycle"
     assert any(m.mode == [1, 1, 1, 1, 1] for _, m in servo.items)
-    time.sleep(1.0)                             # command goes stale (> 200 ms)
-    lra_off = [t for t, v in log.writes(Reg.LRA, since=t_last) if v == [LRA_OFF] * 6]
-    torque_off = [t for t, v in log.writes(Reg.TORQUE, since=t_last) if v[0::2] == [0] * 5]
-    assert lra_off and torque_off, "stale command must set LRAs off and torque off"
-    assert lra_off[0] - t_last < 1.0 and torque_off[0] - t_last < 1.0
-    assert not log.writes(Reg.SERVO_TARGETS, since=max(lra_off[0], torque_off[0]) + 0.05)
-    assert servo.items[-1][1].mode == [0] * 5 and servo.items[-1][1].torque == [0] * 5
+
+    def released():                                 # the command goes stale (> 200 ms)
+        lra_off = [t for t, v in log.writes(Reg.LRA, since=t_last) if v == [LRA_OFF] * 6]
+        torque_off = [t for t, v in log.writes(Reg.TORQUE, since=t_last) if v[0::2] == [0] * 5]
+        return (lra_off[0], torque_off[0]) if lra_off and torque_off else None
+
+    t_lra_off, t_torque_off = wait_until(released, 1.0, "stale command: LRAs off and torque off")
+    t_released = max(t_lra_off, t_torque_off)
+    wait_until(lambda: servo.since(t_released + 0.05), 5, "servo state after the release")
+    assert not log.writes(Reg.SERVO_TARGETS, since=t_released + 0.05)
+    after = servo.since(t_released + 0.05)[-1]
+    assert after.mode == [0] * 5 and after.torque == [0] * 5
     pub.close()
     bridge.send_signal(signal.SIGTERM)
     assert bridge.wait(5) == 0
@@ -134,18 +99,18 @@ def test_lock_mode_holds_cable_length_minus_tension(procs, router, tmp_path, zse
     start_bridge(procs, router, link)
     session = zsession(router)
     pub = Publisher(session, HAPTICS_COMMAND, "haptics/left/command")
-    time.sleep(0.5)
-    for _ in range(25):
-        pub.put(_command([1, 1, 1, 1, 1], False))
-        time.sleep(0.02)
-    follow = log.writes(Reg.SERVO_TARGETS)[-1][1]
+
+    def publish_until(command, condition, what):    # 50 Hz keepalive until the board shows the effect
+        return wait_until(lambda: (pub.put(command), condition())[1], 10, what, interval=0.02)
+
+    follow = publish_until(index_command([1, 1, 1, 1, 1], False), lambda: log.writes(Reg.SERVO_TARGETS),
+                           "servo targets in follow mode")[-1][1]
     t_lock = time.monotonic()
-    for _ in range(25):
-        pub.put(_command([1, 2, 1, 1, 1], True, tension=1.0))   # index locked, 1 N of tension
-        time.sleep(0.02)
     # a still hand gets a new 0x0002 only when a target changes: here, once, when the index locks
-    locked = log.writes(Reg.SERVO_TARGETS, since=t_lock)
-    assert locked and locked[-1][1][1] == follow[1] - 40, (follow, locked)
+    locked = publish_until(index_command([1, 2, 1, 1, 1], True, tension=1.0),   # index locked, 1 N of tension
+                           lambda: [w for w in log.writes(Reg.SERVO_TARGETS, since=t_lock) if w[1][1] != follow[1]],
+                           "servo targets in lock mode")
+    assert locked[-1][1][1] == follow[1] - 40, (follow, locked)
     assert all(abs(v[2] - follow[2]) <= 2 for _, v in locked)
     pub.close()
 
@@ -160,13 +125,13 @@ def test_shutdown_leaves_torque_and_lras_off(procs, router, tmp_path, zsession):
 
     def keepalive():
         while not stop.is_set():
-            pub.put(_command([1, 1, 1, 1, 1], True))
+            pub.put(index_command([1, 1, 1, 1, 1], True))
             time.sleep(0.02)
 
     t = threading.Thread(target=keepalive)
     t.start()
     try:
-        time.sleep(1.0)
+        wait_until(lambda: log.writes(Reg.SERVO_TARGETS), 10, "servo targets while the keepalive runs")
         t_term = time.monotonic()
         bridge.send_signal(signal.SIGTERM)
         assert bridge.wait(5) == 0
@@ -174,9 +139,12 @@ def test_shutdown_leaves_torque_and_lras_off(procs, router, tmp_path, zsession):
         stop.set()
         t.join()
         pub.close()
-    time.sleep(0.2)
-    after = [(t, json.loads(line)) for t, line in log.lines if t >= t_term and line.startswith("{")]
-    assert after, "bridge wrote nothing on shutdown"
+
+    def shutdown_writes():
+        return [(t, json.loads(line)) for t, line in list(log.lines) if t >= t_term and line.startswith("{")]
+
+    after = wait_until(lambda: (w := shutdown_writes()) and {Reg.LRA, Reg.TORQUE} <= {d["write"] for _, d in w}
+                       and w, 5, "LRA and torque writes on shutdown", detail=shutdown_writes)
     last_lra = [d["values"] for _, d in after if d["write"] == Reg.LRA][-1]
     last_torque = [d["values"] for _, d in after if d["write"] == Reg.TORQUE][-1]
     assert last_lra == [LRA_OFF] * 6 and last_torque[0::2] == [0] * 5
@@ -189,7 +157,7 @@ def test_faults_5pct_drop_1pct_corrupt_for_30s(procs, router, tmp_path, zsession
     session = zsession(router)
     joints = Collector(session, "glove/left/joints", GLOVE_JOINTS)
     status = Collector(session, "glove/left/status", NODE_STATUS)
-    time.sleep(30)
+    joints.wait(7000, timeout=120)         # a fixed amount of work, not of time (its rate: bench/glove_loop.py)
     assert bridge.poll() is None, "bridge died under faults"
     bridge.send_signal(signal.SIGTERM)
     assert bridge.wait(5) == 0
@@ -198,8 +166,6 @@ def test_faults_5pct_drop_1pct_corrupt_for_30s(procs, router, tmp_path, zsession
     summary = json.loads(emu.stderr.read().split("stopped ", 1)[1])
     final = status.wait(1)[-1]
     c = final.counters
-    rate = len(joints.items) / 30.0
-    assert rate > 100, f"rate fell to {rate:.0f} Hz"
     assert summary["dropped"] > 100 and summary["corrupted"] > 20
     tolerance = max(3, int(0.03 * summary["dropped"]))
     assert abs(c.get("board_timeouts", 0) - summary["dropped"]) <= tolerance, (c, summary)
@@ -215,21 +181,17 @@ def test_unplugged_port_is_reopened(procs, router, tmp_path, zsession):
     session = zsession(router)
     joints = Collector(session, "glove/left/joints", GLOVE_JOINTS)
     status = Collector(session, "glove/left/status", NODE_STATUS)
-    joints.wait(1, timeout=10)
-
-    def resumed_after_gap() -> bool:
-        times = [t for t, _ in joints.items]
-        return any(b - a > 1.0 for a, b in zip(times, times[1:], strict=False)) and \
-            times[-1] > time.monotonic() - 0.5 and bool(status.items) and status.items[-1][1].health == "ok"
-
-    deadline = time.monotonic() + 20
-    while not resumed_after_gap() and time.monotonic() < deadline:
-        time.sleep(0.05)
+    degraded = status.wait_for(lambda m: m.health == "degraded", timeout=15, what="a degraded status")
+    t_degraded = next(t for t, m in list(status.items) if m is degraded)
+    recovered = wait_until(lambda: next((m for t, m in list(status.items) if t > t_degraded and m.health == "ok"
+                                         and m.counters.get("board_reopens", 0) >= 1), None),
+                           15, "an ok status after the replug, with a reopen counted")
+    assert recovered.counters["board_reopens"] >= 1
+    wait_until(lambda: joints.since(t_degraded), 5, "joints resuming after the replug")
     assert bridge.poll() is None
-    assert resumed_after_gap(), "expected a gap > 1 s while unplugged, then joints and health ok again"
-    healths = [m.health for _, m in status.items]
-    assert "degraded" in healths, healths
-    assert status.items[-1][1].counters.get("board_reopens", 0) >= 1
+    times = [t for t, _ in list(joints.items)]
+    gaps = [b - a for a, b in zip(times, times[1:], strict=False)]
+    assert max(gaps) > 1.0, "expected a gap while unplugged"
 
 
 @pytest.mark.parametrize("flag", ["--port"])

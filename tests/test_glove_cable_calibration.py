@@ -9,15 +9,20 @@ import subprocess
 import pytest
 
 from cdf_fabric.caps import CAPS, FF_FOLLOW
+from cdf_fabric.joints import FINGERS
 from glove_bridge.calibration import load_calibration
+from glove_bridge.emulator.operator_hand import named_poses
 from glove_bridge.registers import Reg
 
 from .conftest import wait_for_line
-from .glove_fixtures import start_glove_emulator
-from .test_glove_bridge_e2e import LineLog
-from .test_glove_safety import Keepalive, command, wait_until
+from .helpers.fabric import LineLog
+from .helpers.glove import Keepalive, command, start_glove_emulator
+from .helpers.glove_budget import cable_scale
+from .helpers.wait import wait_until
 
 TRUE_RADIUS_MM = 9.3     # the emulated glove's flange; the model assumes 10 mm: a 7.5 % scale error
+# on top of that, the emulator's cable geometry is not the bridge's model: the expected fit is computed from it
+CALIBRATION_POSES = ("flat", "fist", "spread")
 
 
 def run_cable_calibration(procs, emu, trace, link, out, *extra):
@@ -45,8 +50,10 @@ def test_cable_calibration_finds_the_flange_scale_and_bridge_uses_it(procs, rout
     assert cal.wait(10) == 0
     calibration = load_calibration(out)
     assert calibration.hash in line and calibration.cable is not None
+    expected = dict(zip(FINGERS, cable_scale([named_poses()[p] for p in CALIBRATION_POSES], TRUE_RADIUS_MM),
+                        strict=True))
     for finger, fit in calibration.cable.items():
-        assert fit.scale == pytest.approx(10.0 / TRUE_RADIUS_MM, abs=0.02), (finger, fit)
+        assert fit.scale == pytest.approx(expected[finger], abs=0.02), (finger, fit, expected[finger])
         assert abs(fit.offset_ticks) < 15 and fit.residual_ticks < 10 and fit.samples >= 20, (finger, fit)
     # the calibration never torques anything: only torque-off and LRA-off writes reached the board
     assert not trace.writes(Reg.SERVO_TARGETS)

@@ -17,9 +17,9 @@ from cdf_fabric.streams import GLOVE_RAW
 from glove_bridge.registers import Reg
 
 from .conftest import wait_for_line
-from .glove_fixtures import start_glove_emulator
-from .test_glove_bridge_e2e import Collector, LineLog
-from .test_glove_safety import Keepalive, command, wait_until
+from .helpers.fabric import Collector, LineLog
+from .helpers.glove import Keepalive, command, start_glove_emulator
+from .helpers.wait import wait_until
 
 
 def process_gone(pid: int) -> bool:

@@ -7,59 +7,22 @@ board received), the glove bridge, and a haptics command publisher over Zenoh.
 from __future__ import annotations
 
 import json
-import threading
 import time
-from collections.abc import Callable
 
 import pytest
 
 from cdf_fabric.caps import CAPS, FF_FOLLOW, FF_LOCK, FF_OFF, LRA_OFF_WORD
-from cdf_fabric.messages import HapticsCommand
-from cdf_fabric.pubsub import Publisher
-from cdf_fabric.streams import GLOVE_RAW, HAPTICS_COMMAND, NODE_STATUS
+from cdf_fabric.streams import GLOVE_RAW, NODE_STATUS
 from glove_bridge.emulator.firmware import FirmwareConfig
 from glove_bridge.registers import SERVO_WORDS, WORD_OFFSET, Reg
 
-from .glove_fixtures import start_glove_emulator
-from .test_glove_bridge_e2e import Collector, LineLog, start_bridge
+from .helpers.fabric import Collector, LineLog
+from .helpers.glove import Keepalive, command, start_bridge, start_glove_emulator
+from .helpers.wait import wait_until
 
 OFF_FINGERS = (0, 2, 4)
 
 
-def wait_until(cond: Callable[[], object], timeout: float, what: str):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = cond()
-        if value:
-            return value
-        time.sleep(0.01)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-
-
-class Keepalive:
-    """Publishes one haptics command at 50 Hz from a thread (what `cdf haptics` does)."""
-
-    def __init__(self, session, cmd: HapticsCommand):
-        self.pub = Publisher(session, HAPTICS_COMMAND, "haptics/left/command")
-        self.cmd = cmd
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self._run, daemon=True)
-        self.thread.start()
-
-    def _run(self) -> None:
-        while not self.stop.wait(0.02):
-            self.pub.put(self.cmd)
-
-    def close(self) -> None:
-        self.stop.set()
-        self.thread.join()
-        self.pub.close()
-
-
-def command(ff_mode, tension=(0.0,) * 5, lra=((0xFF, 0xFF),) * 6) -> HapticsCommand:
-    return HapticsCommand(level=[0] * 5, lra_mode=[m for m, _ in lra], lra_gain=[g for _, g in lra],
-                          ff_mode=list(ff_mode), ff_tension=list(tension), force=[0.0] * 5, released=False,
-                          reason="")
 
 
 def test_mixed_modes_never_move_an_off_finger(procs, router, tmp_path, zsession):

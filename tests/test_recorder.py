@@ -13,39 +13,17 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from cdf_fabric.pubsub import Subscription
-from cdf_fabric.streams import GLOVE_JOINTS, HAND_COMMAND, RECORDER_EVENT, TRACKER_POSE
+from cdf_fabric.streams import GLOVE_JOINTS, HAND_COMMAND, TRACKER_POSE
 from episode_recorder.lerobot_writer import Feature, LeRobotWriter
 
 from .conftest import endpoint, free_port, wait_for_line
-from .glove_fixtures import start_glove_emulator
-from .test_glove_bridge_e2e import Collector
+from .helpers.fabric import Collector
+from .helpers.glove import start_glove_emulator
+from .helpers.recorder import EventLog
+from .helpers.wait import wait_until
 
 REF = Path(__file__).resolve().parents[2] / "shared" / "reference" / "lerobot-v3-sample"
 
-
-def wait_until(cond, timeout: float = 10.0, what: str = "condition"):
-    """Poll cond() until it is truthy; fail after timeout seconds."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = cond()
-        if value:
-            return value
-        time.sleep(0.05)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-
-
-class EventLog:
-    """Every `recorder/event` message (as dicts), in arrival order."""
-
-    def __init__(self, session):
-        self.items: list[dict] = []
-        self.sub = Subscription(session, "recorder/event", lambda m, k, t: self.items.append(m.to_dict()),
-                                spec=RECORDER_EVENT)
-
-    def wait(self, n: int, timeout: float = 20.0) -> list[dict]:
-        wait_until(lambda: len(self.items) >= n, timeout, f"{n} recorder events (have {self.items})")
-        return self.items
 
 
 def ref_dir() -> Path:
@@ -145,6 +123,8 @@ def test_record_duration_episode(procs, router, tmp_path):
     assert np.ptp(mcp) > 0.1, "the recorded glove must move"
     tasks = pq.read_table(out / "meta/tasks.parquet").to_pylist()
     assert tasks == [{"task_index": 0, "__index_level_0__": "pick cube"}]
+    sidecar = json.loads((out / "meta/cdf_episodes.json").read_text())
+    assert sidecar[0]["simulated_streams"] == ["hand/left/state"], "shadow-sim's state is marked, not a measurement"
 
 
 def test_control_queryable_and_ctrl_c_keep_episodes_intact(procs, router, tmp_path, zsession):

@@ -18,9 +18,9 @@ from cdf_fabric.streams import GLOVE_JOINTS, GLOVE_SERVO, HAND_COMMAND, HAPTICS_
 from glove_bridge.registers import LRA_OFF, Reg
 
 from .conftest import endpoint, free_port, wait_for_line
-from .glove_fixtures import start_glove_emulator
-from .test_glove_bridge_e2e import Collector, LineLog, _command, start_bridge
-from .test_hand_bridge_e2e import start_hand_emulator
+from .helpers.fabric import Collector, LineLog
+from .helpers.glove import index_command, start_bridge, start_glove_emulator
+from .helpers.hand import start_hand_emulator
 
 KEY = "glove/left/joints"
 
@@ -118,7 +118,7 @@ def test_glove_bridge_refuses_a_spoofed_haptics_producer(procs, router, tmp_path
     status = Collector(session, "glove/left/status", NODE_STATUS)
     servo = Collector(session, "glove/left/servo", GLOVE_SERVO)
     pub = Publisher(session, HAPTICS_COMMAND, "haptics/left/command")
-    follow = _command([1, 1, 1, 1, 1], False)
+    follow = index_command([1, 1, 1, 1, 1], False)
     wait_until(lambda: any(m.mode == [1] * 5 for _, m in servo.items), timeout=15, every=lambda: pub.put(follow),
                what="the bridge following the real producer")
     spoofer = procs.helper("spoofer", "haptics", "--connect", router, "--hz", "100")
