@@ -7,6 +7,7 @@ import subprocess
 import sys
 import time
 
+from cdf_fabric.caps import CAPS
 from cdf_fabric.messages import NodeStatus
 from cdf_fabric.pubsub import Publisher
 from cdf_fabric.streams import GLOVE_SERVO, HAPTICS_COMMAND, HAPTICS_RELEASE, NODE_STATUS
@@ -53,7 +54,9 @@ def test_contact_drives_lra_then_servo_lock_then_releases(procs, router, tmp_pat
     wait_until(lambda: len(writes.writes(Reg.SERVO_TARGETS, since=t_lock + 0.3)) >= 20, 10,
                "servo targets while locked")
     index_targets = [v[1] for t, v in writes.writes(Reg.SERVO_TARGETS, since=t_lock + 0.3)]
-    assert max(index_targets) - min(index_targets) <= 2 * 40, index_targets[:5]
+    # tension (0 .. the cap) pulls the locked target back by at most the cap, 40 ticks per newton; a few
+    # ticks of read noise on the contact length
+    assert max(index_targets) - min(index_targets) <= CAPS.tension_n * 40 + 8, index_targets[:5]
     t_open = time.monotonic()
     glove_emu.send_signal(signal.SIGUSR1)            # operator opens the hand: contact ends
     wait_until(lambda: len(commands.since(t_open + 1.0)) >= 10 and servo.since(t_open + 1.0), 15,
