@@ -1,5 +1,7 @@
 """Bench helper process: subscribes to stream keys and reports receive - src_ns latency per key as JSON.
 
+Hand commands sent while the bridge holds (`holding`) are counted apart, never as latency.
+
     python bench/net_probe.py --connect EP KEY [KEY ...]      (SIGTERM prints the summary line)
 
 With --check-namespace TAG it also counts messages whose `calib_hash` (the
@@ -33,6 +35,7 @@ def main() -> int:
     lat: dict[str, list[float]] = {k: [] for k in args.keys}
     arrivals: dict[str, list[int]] = {k: [] for k in args.keys}
     foreign = [0]
+    held: dict[str, int] = {}
     lock = threading.Lock()
     session = open_session(cfg)
     subs = []
@@ -40,6 +43,10 @@ def main() -> int:
         spec = stream_for_key(key)
 
         def on_msg(msg, k, recv_ns, key=key):
+            if getattr(msg, "holding", False):      # a held command carries its own time, not a glove sample's
+                with lock:
+                    held[key] = held.get(key, 0) + 1
+                return
             with lock:
                 lat[key].append((recv_ns - msg.src_ns) / 1e6)
                 arrivals[key].append(recv_ns)
@@ -56,7 +63,8 @@ def main() -> int:
         sub.close()
     session.close()
     with lock:
-        out = {"latency_ms": lat, "arrivals_ns": arrivals, "foreign": foreign[0], "t_end_ns": time.time_ns()}
+        out = {"latency_ms": lat, "arrivals_ns": arrivals, "foreign": foreign[0], "held": held,
+               "t_end_ns": time.time_ns()}
     print(json.dumps(out), flush=True)
     return 0
 

@@ -123,13 +123,15 @@ def run_profile(profile_name: str, transport: str, seconds: float, tmp: str) -> 
         died = [" ".join(p.proc.args[7:9]) for p in procs if p.proc.poll() is not None]
         holds = counters_from_status(status, "stale_holds")
         n_releases = sum(1 for line in releases.lines if '"haptics.release"' in line)
-        hand_cmd = probe_summary(robot_probe.stop())["latency_ms"].get("hand/left/command", [])
+        robot_summary = probe_summary(robot_probe.stop())
+        hand_cmd = robot_summary["latency_ms"].get("hand/left/command", [])
+        held = robot_summary.get("held", {}).get("hand/left/command", 0)
         haptic = probe_summary(op_probe.stop())["latency_ms"].get("haptics/left/command", [])
         del hand
         result = {"profile": profile_name, "transport": transport, "hand_n": len(hand_cmd),
                 "hand_med": pct(hand_cmd, 50), "hand_p99": pct(hand_cmd, 99),
                 "haptic_med": pct(haptic, 50), "haptic_p99": pct(haptic, 99), "holds": holds,
-                  "releases": n_releases, "died": died}
+                  "releases": n_releases, "died": died, "held": held}
     finally:
         for p in reversed(procs):
             p.stop()
@@ -192,14 +194,14 @@ def main() -> int:
             if reason:
                 print(f"part 1 skipped: {reason}")
             else:
-                print("| profile | transport | glove->hand cmd median / p99 (ms) | hand current->haptic cmd "
-                      "median / p99 (ms) | samples | stale holds | releases | relay stalls | died |")
-                print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+                print("| profile | transport | glove->hand cmd median / p99 (ms) | glove sample->haptics cmd (round trip) "
+                      "median / p99 (ms) | fresh samples | held commands | stale holds | releases | relay stalls | died |")
+                print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
                 for prof in args.profiles.split(","):
                     for tr in args.transports.split(","):
                         r = run_profile(prof, tr, args.seconds, tmp)
                         print(f"| {prof} | {tr} | {r['hand_med']:.1f} / {r['hand_p99']:.1f} | "
-                              f"{r['haptic_med']:.1f} / {r['haptic_p99']:.1f} | {r['hand_n']} | {r['holds']} | "
+                              f"{r['haptic_med']:.1f} / {r['haptic_p99']:.1f} | {r['hand_n']} | {r['held']} | {r['holds']} | "
                               f"{r['releases']} | {r['stalls']} | {','.join(r['died']) or '-'} |", flush=True)
         if args.scale:
             print("\n| synthetic rigs | real rig glove->hand cmd median / p99 (ms) | p99 / p99 with 0 rigs | "
