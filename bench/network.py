@@ -7,9 +7,10 @@ Part 1 (needs root: network namespaces, see docs/deploy.md "Rehearse your link")
 for each link profile and Zenoh transport, the glove side (glove emulator +
 bridge, haptics) runs in the operator namespace, the router and the hand side
 (hand emulator + bridge) in the robot namespace. Measured over --seconds:
-glove sample -> hand command seen on the robot PC (median, p99), hand current
-sample -> haptics command seen on the operator side (median, p99), the hand
-bridge's stale holds, haptic safety releases, subscription drops, and any
+glove sample -> hand command seen on the robot PC (median, p99; held commands
+counted apart), glove sample -> haptics command seen on the operator side (the
+hand current carries the glove sample's time, so this is the round trip over
+the link), the hand bridge's stale holds, haptic safety releases, and any
 process that died.
 
 Part 2 (loopback, no root): one real rig (emulated glove + RY-H2 bridge) in
