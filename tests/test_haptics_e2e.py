@@ -51,9 +51,11 @@ def test_contact_drives_lra_then_servo_lock_then_releases(procs, router, tmp_pat
     wait_until(lambda: [m for m in servo.since(t_fist) if m.mode[1] == 2], 10, "the index servo locked")
     # while locked, the index target written to the board stays put (cable length at contact, minus tension)
     t_lock = next(t for t, m in list(servo.items) if t > t_fist and m.mode[1] == 2)
-    wait_until(lambda: len(writes.writes(Reg.SERVO_TARGETS, since=t_lock + 0.3)) >= 20, 10,
-               "servo targets while locked")
-    index_targets = [v[1] for t, v in writes.writes(Reg.SERVO_TARGETS, since=t_lock + 0.3)]
+    # targets are written when they change and refreshed every second: watch 1.5 s of the locked servo
+    wait_until(lambda: [t for t, _ in list(servo.items) if t > t_lock + 1.5], 10, "1.5 s of servo state after the lock")
+    unlocked = next((t for t, m in list(servo.items) if t > t_lock and m.mode[1] != 2), float("inf"))
+    index_targets = [v[1] for t, v in writes.writes(Reg.SERVO_TARGETS, since=t_lock + 0.3) if t < unlocked]
+    assert index_targets, "the locked target was written to the board"
     # tension (0 .. the cap) pulls the locked target back by at most the cap, 40 ticks per newton; a few
     # ticks of read noise on the contact length
     assert max(index_targets) - min(index_targets) <= CAPS.tension_n * 40 + 8, index_targets[:5]
