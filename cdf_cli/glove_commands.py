@@ -3,8 +3,23 @@
 from __future__ import annotations
 
 import argparse
+import sys
+import time
 
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
+
+
+def _pose_held(args: argparse.Namespace, settle_s: float = 0.0) -> bool:
+    """Wait until the operator holds the pose (Enter, or --yes after --step-delay); False if input ended."""
+    if args.yes:
+        time.sleep(args.step_delay)
+        return True
+    print("Press Enter when the pose is held.", flush=True)
+    if sys.stdin.readline() == "":
+        print("calibration aborted (no input)", file=sys.stderr)
+        return False
+    time.sleep(settle_s)
+    return True
 
 
 def _emulate_glove(args: argparse.Namespace) -> int:
@@ -103,8 +118,6 @@ CALIBRATION_STEPS = (
 
 
 def _calibrate_glove(args: argparse.Namespace) -> int:
-    import sys
-    import time
 
     from glove_bridge.board import open_board
     from glove_bridge.calibrate_session import mean_pose, zero_board
@@ -117,13 +130,8 @@ def _calibrate_glove(args: argparse.Namespace) -> int:
     try:
         for name, instruction in CALIBRATION_STEPS:
             print(f"STEP {name}: {instruction}", flush=True)
-            if args.yes:
-                time.sleep(args.step_delay)
-            else:
-                print("Press Enter when the pose is held.", flush=True)
-                if sys.stdin.readline() == "":
-                    print("calibration aborted (no input)", file=sys.stderr)
-                    return 1
+            if not _pose_held(args):
+                return 1
             if name == "flat":
                 zero_board(board)
             poses[name] = mean_pose(board, args.samples, kin)
@@ -139,7 +147,6 @@ def _calibrate_glove(args: argparse.Namespace) -> int:
 
 def _calibrate_cable(args: argparse.Namespace) -> int:
     import sys
-    import time
 
     import numpy as np
 
@@ -164,14 +171,8 @@ def _calibrate_cable(args: argparse.Namespace) -> int:
         try:
             for name, instruction in CALIBRATION_STEPS:
                 print(f"STEP {name}: {instruction} Move there slowly and hold still.", flush=True)
-                if args.yes:
-                    time.sleep(args.step_delay)
-                else:
-                    print("Press Enter when the pose is held.", flush=True)
-                    if sys.stdin.readline() == "":
-                        print("calibration aborted (no input)", file=sys.stderr)
-                        return 1
-                    time.sleep(args.hold)
+                if not _pose_held(args, settle_s=args.hold):
+                    return 1
                 print(f"  captured {name} ({len(recorder.measured)} steady samples so far)", flush=True)
         finally:
             recorder.stop()
