@@ -19,7 +19,7 @@ def test_demo_runs_the_whole_rig(tmp_path):
     run = subprocess.run([sys.executable, "-m", "cdf_cli", "demo", "--duration", "10", "--listen", ep,
                           "--save", str(rrd), "--summary", str(summary_file), "--record", str(dataset)],
                          capture_output=True, text=True, timeout=120)
-    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    assert run.returncode == 0, run.stdout[-8000:] + run.stderr[-3000:]
     summary = json.loads(summary_file.read_text())
     assert all(code == 0 for code in summary["exit_codes"].values()), summary["exit_codes"]
     assert len(summary["exit_codes"]) == 16 and not summary["restarts"]   # 12 rig processes, 3 cameras, recorder

@@ -30,6 +30,7 @@ from cdf_fabric.pubsub import Subscription
 from cdf_fabric.session import ZenohConfig, open_session
 from cdf_fabric.streams import SIDES
 
+from .rig import HANG_TIMEOUT_S, STOP_TIMEOUT_S
 from .supervisor import ChildSpec, StartupError, Supervisor, cdf_argv
 
 LEVEL_CHARS = ".12F"     # none, waveform 1, waveform 2, force feedback
@@ -199,10 +200,12 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
         if cfg.web_host:
             web += ["--web-host", cfg.web_host]
         specs.append(ChildSpec("monitor", cdf_argv("monitor", *web, *zc), ready="cdf monitor",
-                               heartbeat=hb("monitor")))
+                               heartbeat=hb("monitor"), hang_timeout_s=HANG_TIMEOUT_S["monitor"],
+                               stop_timeout_s=STOP_TIMEOUT_S["monitor"]))
     elif rrd:
         specs.append(ChildSpec("monitor", cdf_argv("monitor", "--save", rrd, *zc), ready="cdf monitor",
-                               heartbeat=hb("monitor")))
+                               heartbeat=hb("monitor"), hang_timeout_s=HANG_TIMEOUT_S["monitor"],
+                               stop_timeout_s=STOP_TIMEOUT_S["monitor"]))
     if cfg.record:
         cams = ["--cameras", ",".join(DEMO_CAMERAS)] if cfg.cameras else []
         specs.append(ChildSpec("recorder", cdf_argv("record", "--out", cfg.record, "--hands", cfg.hands,
@@ -287,6 +290,11 @@ def _summary(cfg, supervisor, watcher, codes, ran, rrd, interrupted, out) -> int
               f"restarts {restarts or 'none'}\n")
     for name, reason in given_up.items():
         out.write(f"  given up: {name}: {reason}\n")
+    for event in supervisor.events:
+        out.write(f"  supervisor: {event}\n")
+    for name in failed:     # what a failed child said last: the reason is usually there
+        tail = [ln.rstrip() for ln in list(supervisor.lines.get(name, ()))[-8:] if ln.strip()]
+        out.write(f"  last output of {name}:\n" + "".join(f"    {ln}\n" for ln in tail))
     summary: dict = {"duration_s": ran, "hands": cfg.hands, "exit_codes": codes, "restarts": restarts,
                      "given_up": given_up, "events": list(supervisor.events), "rrd": rrd, "dataset": cfg.record}
     if watcher is not None:

@@ -45,6 +45,11 @@ KINDS = ("router", "glove", "hand", "haptics", "tracker", "camera", "monitor", "
 READY = {"router": "listening", "emulate-glove": "ready", "emulate-hand": "ready", "glove": "running",
          "hand": "running", "haptics": "running", "tracker": "running", "camera": "-> camera/",
          "monitor": "cdf monitor", "record": "ready"}
+# Hang timeouts that differ from the supervisor's: the monitor runs niced and drops what it cannot
+# draw, so on a saturated machine its loop may get no CPU for seconds; that is starvation, not a hang.
+# Its stop (the last rows written, rerun and Zenoh closed) is as slow, for the same reason.
+HANG_TIMEOUT_S = {"monitor": 15.0}
+STOP_TIMEOUT_S = {"monitor": 15.0}
 # The fabric identity (device name) of each kind that runs a node; emulators are not on the fabric.
 DEVICE = {"router": "router", "glove": "glove", "hand": "hand", "haptics": "haptics", "tracker": "tracker",
           "camera": "camera", "monitor": "monitor", "record": "recorder"}
@@ -193,7 +198,8 @@ def host_children(rig: Rig, host: str, connect: list[str] | None = None, listen:
     nodes = sorted((n for n in rig.nodes if n.host == host), key=lambda n: order.get(n.kind, 2))
     if not nodes:
         raise ConfigError(f"no node of the rig runs on host {host!r}")
-    return [ChildSpec(n.name, node_argv(n, connect, listen, ns), ready=READY[n.kind], heartbeat=node_heartbeat(n, ns))
+    return [ChildSpec(n.name, node_argv(n, connect, listen, ns), ready=READY[n.kind], heartbeat=node_heartbeat(n, ns),
+                      hang_timeout_s=HANG_TIMEOUT_S.get(n.kind), stop_timeout_s=STOP_TIMEOUT_S.get(n.kind))
             for n in nodes]
 
 

@@ -74,6 +74,10 @@ class ChildSpec:
     ready: str = ""              # wait for this text on stdout before starting the next child
     env: dict[str, str] = field(default_factory=dict)
     heartbeat: Path | None = None    # the child's heartbeat file, if it is a fabric node
+    # None: the supervisor's hang_timeout_s.  Longer for a best-effort child that runs at low CPU
+    # priority (the monitor): on a saturated machine it is starved for seconds by design, not hung.
+    hang_timeout_s: float | None = None
+    stop_timeout_s: float | None = None    # None: stop()'s timeout; longer for the same niced children
 
 
 @dataclass
@@ -223,7 +227,7 @@ class Supervisor:
             return
         code = proc.poll()
         if code is None:
-            reason = self._hung(child) if judge_hang else ""
+            reason = self._hung(child) if judge_hang and not child.kill_reason else ""
             if reason:
                 child.kill_reason = reason
                 child.hangs += 1
@@ -240,11 +244,11 @@ class Supervisor:
         beat = read_beat_ns(path)
         if beat is None or beat < child.started_ns:
             running = time.monotonic() - child.started
-            if running > self.cfg.ready_timeout_s + self.cfg.hang_timeout_s:
+            if running > self.cfg.ready_timeout_s + (child.spec.hang_timeout_s or self.cfg.hang_timeout_s):
                 return f"no heartbeat in {running:.1f} s since it started (hung)"
             return ""
         age = (time.time_ns() - beat) / 1e9
-        if age > self.cfg.hang_timeout_s:
+        if age > (child.spec.hang_timeout_s or self.cfg.hang_timeout_s):
             return f"heartbeat stopped {age:.1f} s ago (hung)"
         return ""
 
@@ -295,11 +299,21 @@ class Supervisor:
             if proc.poll() is None:
                 proc.send_signal(signal.SIGCONT)      # a stopped child cannot act on SIGTERM
                 proc.send_signal(signal.SIGTERM)
+                asked = time.monotonic()
+                patience = child.spec.stop_timeout_s or timeout_s
                 try:
-                    proc.wait(timeout_s)
+                    proc.wait(patience)
                 except subprocess.TimeoutExpired:
                     proc.kill()
                     proc.wait()
-                    self._print(child.spec.name, "did not stop in time: killed\n")
+                    self.event(child.spec.name, f"did not stop within {patience:g} s of SIGTERM: killed "
+                                                f"(last output: {self.last_error(child.spec.name)})")
+                else:
+                    if proc.returncode != 0:
+                        if child.pump is not None:
+                            child.pump.join(1.0)      # its last words
+                        self.event(child.spec.name, f"exit code {proc.returncode} after SIGTERM "
+                                                    f"({time.monotonic() - asked:.1f} s; last output: "
+                                                    f"{self.last_error(child.spec.name)})")
             codes[child.spec.name] = proc.returncode
         return codes
