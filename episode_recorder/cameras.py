@@ -1,31 +1,33 @@
 """The recorder's cameras: one video feature per camera, one video frame per parquet row.
 
 For each camera NAME the dataset gets `observation.images.NAME` (dtype video,
-LeRobot v3 layout: `videos/observation.images.NAME/chunk-CCC/file-FFF.mp4`,
-one file per episode, `from_timestamp` 0) and three float columns in
+LeRobot v3.0 layout: `videos/observation.images.NAME/chunk-CCC/file-FFF.mp4`,
+several episodes per file at their own `from_timestamp`..`to_timestamp`, as
+LeRobot writes them: video_files.py) and three float columns in
 `observation.cameras`: `NAME.frame_index` (the camera's own frame counter),
 `NAME.capture_t` (the frame's host capture time, seconds after the episode's
-first slot, wall clock) and `NAME.age` (sample time minus capture time, s;
--1 while no frame has arrived).  Every row hands one frame to that camera's
-`VideoEncoder` (encoded on its own thread), so the video has exactly one
-frame per row and frame k is at k / fps, the row's `timestamp`.
+first slot, wall clock) and `NAME.age` (the row's sample time minus the
+frame's capture time, s: negative when the frame was captured just after the
+joints were sampled).  A row without any frame yet has -1 in all three.
 
-Which frame: frames are queued as they arrive and each row takes the next
-one in order (a jitter buffer of JITTER_FRAMES): a camera at the recording
-rate has every frame in the video exactly once, in order, even though its
-clock and the recorder's drift against each other.  With no new frame the
-row repeats the previous one; when more than JITTER_FRAMES wait (a camera
-faster than the recording rate) the oldest are skipped.
+Which frame: each frame goes to the row slot of its capture time
+(frame_slots.py), so a camera at the recording rate has every frame in the
+video exactly once, in order, at the row of its capture time, even when it
+arrives late; the video lags the rows by LAG_S (frames later than that are
+counted `late`).  Every row hands one frame to that camera's `VideoEncoder`
+(encoded on its own thread): the row's own frame, or a repeat of the previous
+one (`repeated`; `missing` before the first), so the video has exactly one
+frame per row and frame k is at from_timestamp + k / fps.
 
 QA per episode and camera (in meta/cdf_episodes.json): rows, `received`,
 `lost` (frame-counter gaps on arrival: lost by the camera or the link),
-`skipped`, `repeated`, `missing` (rows before the first frame), `late` (the
-frame used was older than 1.5 periods), capture -> recorder latency (median
+`late`, `skipped` (a second frame for one slot: a camera faster than the
+recording rate), `repeated`, `missing`, capture -> recorder latency (median
 and p99, ms) and the encoder's counts.
 
 Depth (optional) is kept losslessly beside the episode, as received (16-bit
-PNG): `cdf_depth/NAME/chunk-CCC/file-FFF.parquet` (the numbers of the
-episode's color video file), one row per new depth frame:
+PNG): `cdf_depth/NAME/chunk-CCC/file-FFF.parquet` (one file per episode,
+numbered by episode), one row per new depth frame:
 `frame_index` (the dataset row it belongs to), `camera_frame_index`,
 `capture_ns`, `png`.  LeRobot ignores the folder.
 """
@@ -36,7 +38,7 @@ import json
 import logging
 import threading
 import time
-from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -51,58 +53,16 @@ from cdf_fabric.pubsub import Latest
 from cdf_fabric.schema import decode
 from cdf_fabric.streams import CAMERA_COLOR, CAMERA_DEPTH, CAMERA_INFO
 
+from .frame_slots import FrameSlots
 from .lerobot_writer import VIDEO_PATH, Feature
 from .video import VideoEncoder, video_info
+from .video_files import CHUNKS_SIZE, append_video, next_file
 
 log = logging.getLogger(__name__)
-CHUNKS_SIZE = 1000
 DEPTH_DIR = "cdf_depth"
 CAMERA_FEATURE = "observation.cameras"
 CAMERA_FIELDS = ("frame_index", "capture_t", "age")
-JITTER_FRAMES = 2
-
-
-class FrameQueue:
-    """Subscription handler: color frames in arrival order, with loss and latency counts."""
-
-    def __init__(self) -> None:
-        self.lock = threading.Lock()
-        self.frames: deque = deque()
-        self.last_index: int | None = None
-        self.received = 0
-        self.lost = 0
-        self.latency_ms: list[float] = []
-        self.size: tuple[int, int] | None = None
-
-    def __call__(self, msg, key: str, recv_ns: int) -> None:
-        with self.lock:
-            if self.last_index is not None and msg.frame_index > self.last_index + 1:
-                self.lost += msg.frame_index - self.last_index - 1
-            self.last_index = msg.frame_index
-            self.received += 1
-            self.size = (msg.width, msg.height)
-            self.frames.append(msg)
-            if len(self.frames) > 64:          # nobody is taking frames (no episode): keep the newest only
-                self.frames.popleft()
-            if len(self.latency_ms) < 100_000:
-                self.latency_ms.append((recv_ns - msg.src_ns) / 1e6)
-
-    def reset(self) -> None:
-        """At an episode start: keep only the newest frame, zero the counts."""
-        with self.lock:
-            while len(self.frames) > 1:
-                self.frames.popleft()
-            self.received = self.lost = 0
-            self.latency_ms = []
-
-    def take(self) -> tuple[object | None, int]:
-        """The next frame for a row (None: nothing new) and how many were skipped to get it."""
-        with self.lock:
-            skipped = 0
-            while len(self.frames) > JITTER_FRAMES:
-                self.frames.popleft()
-                skipped += 1
-            return (self.frames.popleft() if self.frames else None), skipped
+LAG_S = 1.0              # the video lags the rows by this much: frames arriving later are `late`
 
 
 def image_key(name: str) -> str:
@@ -124,10 +84,10 @@ class CameraQA:
     rows: int = 0
     received: int = 0
     lost: int = 0
+    late: int = 0
     skipped: int = 0
     repeated: int = 0
     missing: int = 0
-    late: int = 0
     latency_ms: dict = field(default_factory=dict)
     encoder: dict = field(default_factory=dict)
 
@@ -135,27 +95,31 @@ class CameraQA:
 @dataclass
 class _Running:
     encoder: VideoEncoder
-    file_index: int
+    path: Path                                   # the episode's own MP4, appended to the chunk file at the end
     qa: CameraQA = field(default_factory=CameraQA)
     last: object | None = None
+    columns: list[tuple[float, float, float]] = field(default_factory=list)
     depth: list[tuple[int, int, int, bytes]] = field(default_factory=list)
 
 
 class EpisodeCameras:
-    """Latest frames of the recorded cameras and the videos of the running episode."""
+    """Frames of the recorded cameras and the videos of the running episode."""
 
     def __init__(self, node: Node, names: list[str], fps: int, root: str | Path, codec: str = "h264",
-                 depth: bool = False, sizes: dict[str, tuple[int, int]] | None = None):
+                 depth: bool = False, sizes: dict[str, tuple[int, int]] | None = None, lag_s: float = LAG_S):
         self.names, self.fps, self.root, self.codec, self.depth = list(names), int(fps), Path(root), codec, depth
-        self.color = {n: FrameQueue() for n in self.names}
+        self.lag = max(1, round(lag_s * self.fps))
+        self.color = {n: FrameSlots(self.fps, self.lag) for n in self.names}
         self.depth_cells = {n: Latest() for n in self.names} if depth else {}
         for n in self.names:
             node.subscribe(CAMERA_COLOR.key(n), self.color[n], spec=CAMERA_COLOR)
             if depth:
                 node.subscribe(CAMERA_DEPTH.key(n), self.depth_cells[n], spec=CAMERA_DEPTH)
         self.sizes: dict[str, tuple[int, int]] = dict(sizes or {})
-        self.next_file: dict[str, int] = {n: 0 for n in self.names}
+        self.current: dict[str, tuple[int, int] | None] = {n: None for n in self.names}   # (chunk, file) in use
+        self.episodes_seen = 0
         self.running: dict[str, _Running] = {}
+        self.row_ns: list[int] = []
         self.t0_ns = 0
         self.lock = threading.Lock()
 
@@ -193,12 +157,12 @@ class EpisodeCameras:
                               "from --cameras")
 
     def resume(self, episodes: list[dict]) -> None:
-        """Continue file numbering after the episodes already in the dataset."""
+        """Continue in the video files of the episodes already in the dataset."""
+        self.episodes_seen = len(episodes)
         for n in self.names:
-            col = f"videos/{image_key(n)}/file_index"
-            chunk = f"videos/{image_key(n)}/chunk_index"
-            used = [e[chunk] * CHUNKS_SIZE + e[col] for e in episodes if e.get(col) is not None]
-            self.next_file[n] = max(used, default=-1) + 1
+            chunk, file = f"videos/{image_key(n)}/chunk_index", f"videos/{image_key(n)}/file_index"
+            used = [(e[chunk], e[file]) for e in episodes if e.get(file) is not None]
+            self.current[n] = max(used) if used else None
 
     # an episode -------------------------------------------------------------------------
     def begin(self, t0_ns: int) -> None:
@@ -207,54 +171,79 @@ class EpisodeCameras:
             raise RuntimeError(f"cameras not seen yet: {', '.join(self.missing_sizes())}")
         with self.lock:
             self.t0_ns = t0_ns
+            self.row_ns = []
             for n in self.names:
-                index = self.next_file[n]
-                self.next_file[n] += 1
                 w, h = self.sizes[n]
-                path = self.root / self._video_path(n, index)
-                self.color[n].reset()
-                self.running[n] = _Running(VideoEncoder(path, w, h, self.fps, codec=self.codec), index)
+                path = self.root / "videos" / image_key(n) / ".episode.mp4"
+                self.color[n].begin(t0_ns)
+                self.running[n] = _Running(VideoEncoder(path, w, h, self.fps, codec=self.codec), path)
 
-    def _video_path(self, name: str, index: int) -> str:
-        return VIDEO_PATH.format(video_key=image_key(name), chunk_index=index // CHUNKS_SIZE,
-                                 file_index=index % CHUNKS_SIZE)
+    def _video_path(self, name: str, chunk: int, file: int) -> Path:
+        return self.root / VIDEO_PATH.format(video_key=image_key(name), chunk_index=chunk, file_index=file)
 
-    def sample(self, row: int, now_ns: int) -> np.ndarray:
-        """One row: hand each camera's next frame to its encoder; the row's camera columns."""
-        values = []
-        late_s = 1.5 / self.fps
+    def sample(self, row: int, now_ns: int) -> None:
+        """Row `row` was sampled at wall time now_ns: close each camera's slot `row - lag`."""
         with self.lock:
-            for n in self.names:
-                run = self.running[n]
-                run.qa.rows += 1
-                msg, skipped = self.color[n].take()
-                run.qa.skipped += skipped
-                if msg is not None:
-                    run.encoder.submit(msg.data)
-                    run.last = msg
-                else:
-                    run.encoder.submit(None)
-                    if run.last is None:
-                        run.qa.missing += 1
-                    else:
-                        run.qa.repeated += 1
-                msg = run.last
-                if msg is None:
-                    values += [-1.0, -1.0, -1.0]
-                    continue
-                age = (now_ns - msg.src_ns) / 1e9
-                run.qa.late += age > late_s
-                values += [float(msg.frame_index), (msg.src_ns - self.t0_ns) / 1e9, age]
-                if self.depth:
-                    d = self.depth_cells[n].get()
-                    if d is not None and (not run.depth or run.depth[-1][1] != d.msg.frame_index):
-                        run.depth.append((row, d.msg.frame_index, d.msg.src_ns, d.msg.data))
-        return np.asarray(values, dtype=np.float64)
+            self.row_ns.append(now_ns)
+            if row >= self.lag:
+                for n in self.names:
+                    self._close(n, row - self.lag)
 
-    def end(self, rows: int) -> tuple[dict, dict]:
-        """Finish the episode's videos: (episode metadata columns, QA). Blocks until encoded."""
+    def _close(self, n: str, slot: int) -> None:
+        """Hand slot's frame (or a repeat) to the encoder and fill the slot's row columns."""
+        run = self.running[n]
+        run.qa.rows += 1
+        msg = self.color[n].close_slot(slot)
+        if msg is None and run.last is None:
+            msg = self.color[n].before      # the newest image from before the episode's first slot
+        run.encoder.submit(msg.data if msg is not None else None)
+        if msg is not None:
+            run.last = msg
+        elif run.last is None:
+            run.qa.missing += 1
+        else:
+            run.qa.repeated += 1
+        msg = run.last
+        if msg is None:
+            run.columns.append((-1.0, -1.0, -1.0))
+            return
+        run.columns.append((float(msg.frame_index), (msg.src_ns - self.t0_ns) / 1e9,
+                            (self.row_ns[slot] - msg.src_ns) / 1e9))
+        if self.depth:
+            d = self.depth_cells[n].get()
+            if d is not None and (not run.depth or run.depth[-1][1] != d.msg.frame_index):
+                run.depth.append((slot, d.msg.frame_index, d.msg.src_ns, d.msg.data))
+
+    def end(self, rows: int) -> tuple[np.ndarray, Callable[[], tuple[dict, dict]]]:
+        """End the episode's rows: (the rows' camera columns, a call that finishes the videos).
+
+        Waits up to the lag for the last slots' frames.  The returned call (the writer's
+        thread makes it) waits until the videos are encoded and appended to their chunk
+        files and returns (episode metadata columns, QA).
+        """
+        deadline = time.monotonic() + self.lag / self.fps
+        for n in list(self.running):
+            self.color[n].wait_for(rows - 1, max(0.0, deadline - time.monotonic()))
         with self.lock:
+            for n in self.running:
+                for slot in range(max(0, rows - self.lag), rows):
+                    self._close(n, slot)
+                self.color[n].end()
             running, self.running = self.running, {}
+            for n, run in running.items():
+                q = self.color[n]
+                run.qa.received, run.qa.lost, run.qa.late, run.qa.skipped = q.received, q.lost, q.late, q.skipped
+                lat = np.asarray(q.latency_ms) if q.latency_ms else np.zeros(1)
+                run.qa.latency_ms = {"median": round(float(np.median(lat)), 2),
+                                     "p99": round(float(np.percentile(lat, 99)), 2)}
+        columns = np.asarray([[v for n in self.names for v in running[n].columns[r]] for r in range(rows)],
+                             dtype=np.float64).reshape(rows, len(self.row_names()))
+        episode = self.episodes_seen
+        self.episodes_seen += 1
+        return columns, lambda: self._finish(running, rows, episode)
+
+    def _finish(self, running: dict[str, _Running], rows: int, episode: int) -> tuple[dict, dict]:
+        """Drain the encoders, append the videos to their chunk files: (episode metadata, QA)."""
         meta, qa = {}, {}
         t_start = time.monotonic()
         for n, run in running.items():
@@ -264,28 +253,29 @@ class EpisodeCameras:
             run.qa.encoder = {"frames": stats.frames, "bad_images": stats.bad_images, "overflow": stats.overflow,
                               "cpu_s": round(stats.cpu_s, 3), "max_queue": stats.max_queue}
             key = image_key(n)
-            meta[f"videos/{key}/chunk_index"] = run.file_index // CHUNKS_SIZE
-            meta[f"videos/{key}/file_index"] = run.file_index % CHUNKS_SIZE
-            meta[f"videos/{key}/from_timestamp"] = 0.0
-            meta[f"videos/{key}/to_timestamp"] = rows / self.fps
+            cur = self.current[n]
+            chunk, file = next_file(*(cur or (0, 0)), self._video_path(n, *cur) if cur else None,
+                                    run.path.stat().st_size)
+            from_s = append_video(run.path, self._video_path(n, chunk, file), self.fps)
+            self.current[n] = (chunk, file)
+            meta[f"videos/{key}/chunk_index"] = chunk
+            meta[f"videos/{key}/file_index"] = file
+            meta[f"videos/{key}/from_timestamp"] = from_s
+            meta[f"videos/{key}/to_timestamp"] = from_s + rows / self.fps
             for k, v in (stats.image_stats or {}).items():
                 meta[f"stats/{key}/{k}"] = v
-            q = self.color[n]
-            with q.lock:
-                run.qa.received, run.qa.lost = q.received, q.lost
-                lat = np.asarray(q.latency_ms) if q.latency_ms else np.zeros(1)
-            run.qa.latency_ms = {"median": round(float(np.median(lat)), 2), "p99": round(float(np.percentile(lat, 99)), 2)}
             qa[n] = vars(run.qa)
             if run.depth:
-                self._write_depth(n, run.file_index, run.depth)
+                self._write_depth(n, episode, run.depth)
         if running:
-            log.info("episode videos finished %.2f s after the last row", time.monotonic() - t_start)
+            log.info("episode videos finished %.2f s after the episode's end", time.monotonic() - t_start)
         return meta, qa
 
     def abort(self) -> None:
         with self.lock:
             running, self.running = self.running, {}
-        for run in running.values():
+        for n, run in running.items():
+            self.color[n].end()
             run.encoder.abort()
 
     def _write_depth(self, name: str, index: int, rows: list[tuple[int, int, int, bytes]]) -> None:

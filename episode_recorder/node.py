@@ -174,14 +174,15 @@ class Recorder:
             self.cameras.abort()
         if ep is None or ep.n == 0:
             return "error: not recording"
-        columns = {name: np.asarray(rows) for name, rows in ep.frames.items()}
-        video_meta, camera_qa = self.cameras.end(ep.n) if self.cameras is not None else ({}, {})
+        columns = {name: np.asarray(rows) for name, rows in ep.frames.items() if name != CAMERA_FEATURE}
+        videos = None
+        if self.cameras is not None:     # the camera columns are filled as the (lagging) video is
+            columns[CAMERA_FEATURE], videos = self.cameras.end(ep.n)
         qa = {"slots": ep.n, "late_slots": ep.late, "max_lateness_s": round(ep.max_lateness_s, 4),
               "max_age_s": {k: round(v, 4) for k, v in ep.max_age_s.items()}}
         extra = {"qa": qa, "start_ns": ep.start_ns, "simulated_streams": sorted(ep.simulated),
-                 **({"end_reason": reason} if reason else {}),
-                 **({"cameras": camera_qa} if camera_qa else {})}
-        index = self.saver.submit(Job(columns, ep.task, partial, extra, episode_meta=video_meta))
+                 **({"end_reason": reason} if reason else {})}
+        index = self.saver.submit(Job(columns, ep.task, partial, extra, videos=videos))
         return (f"stopped episode {index}: {ep.n} frames, {ep.late} late slots{f' ({reason})' if reason else ''}; "
                 f"writing, completion on {EVENT_KEY}")
 
@@ -257,7 +258,8 @@ class Recorder:
         parts["observation.age"] = [np.asarray(ages)]
         parts["observation.timing"] = [np.asarray([now - ep.t0, 1.0 if late else 0.0])]
         if self.cameras is not None:
-            parts[CAMERA_FEATURE] = [self.cameras.sample(ep.n, time.time_ns())]
+            parts.pop(CAMERA_FEATURE)
+            self.cameras.sample(ep.n, time.time_ns())
         for name, chunks in parts.items():
             ep.frames[name].append(np.concatenate(chunks))
 

@@ -40,6 +40,8 @@ class Job:
     extra: dict = field(default_factory=dict)
     episode_meta: dict = field(default_factory=dict)     # video files and image stats of the episode
     attempts: int = 0
+    # finishes the episode's videos on this thread (encoder drain, chunk files): (episode_meta, camera QA)
+    videos: Callable[[], tuple[dict, dict]] | None = None
 
     @property
     def frames(self) -> int:
@@ -116,6 +118,11 @@ class Saver:
         try:
             if self.write_delay_s:
                 time.sleep(self.write_delay_s)      # the injected slow disk, on this worker only
+            if job.videos is not None:
+                meta, qa = job.videos()
+                job.videos = None
+                job.episode_meta.update(meta)
+                job.extra["cameras"] = qa
             index = self.writer.add_episode(job.columns, job.task, partial=job.partial, extra=job.extra,
                                             episode_meta=job.episode_meta)
         except Exception as exc:  # noqa: BLE001 - any failure keeps the frames and is reported

@@ -78,10 +78,13 @@ def test_bad_image_bytes_are_message_errors(data):
 
 def test_emulated_unplug_and_replug():
     t = [0.0]
-    cam = EmulatedCamera(160, 120, 30, False, unplug_at_s=1.0, unplug_for_s=0.5, clock=lambda: t[0])
+    cam = EmulatedCamera(160, 120, 30, False, unplug_at_s=1.0, unplug_for_s=0.5, buffer_frames=8, clock=lambda: t[0])
     cam.open()
-    t[0] = 0.5
-    assert cam.read(1.0).index == 15
+    t[0] = 0.5                                    # 0.5 s late: the driver buffer kept the newest 8
+    late = [cam.read(1.0) for _ in range(8)]
+    assert [f.index for f in late] == list(range(8, 16))
+    # each carries its own capture time (7 periods between the first and the last), not the time it was read
+    assert (late[-1].src_ns - late[0].src_ns) / 1e6 >= 7 * 1000 / 30 - 1
     t[0] = 1.2
     with pytest.raises(CameraUnplugged):
         cam.read(1.0)

@@ -63,7 +63,7 @@ def test_recorded_videos_align_with_rows_and_survive_an_unplug(procs, router, tm
         assert repeats == q["repeated"], (cam, repeats, q)
         # every index jump in the video is a frame the QA reports lost or skipped (the QA also counts gaps
         # that arrive after the episode's last row, so it may report more)
-        assert jumps <= q["lost"] + q["skipped"], (cam, jumps, q)
+        assert jumps <= q["lost"] + q["skipped"] + q["late"], (cam, jumps, q)
         capture = _column(table, "observation.cameras", names, f"{cam}.capture_t")
         assert np.all(np.diff(capture) >= 0)
     # every 3 s the wrist camera is gone for 1 s (a 5 s episode holds one such second at least): its rows

@@ -1,8 +1,11 @@
 """Emulated camera: a moving scene with the frame index and capture time burned into the pixels.
 
-Frames come on the source's own clock (frame k at open + k / fps), like a
-sensor's; a reader that falls behind gets the current frame and the skipped
-indices are simply missing, as with a real camera.  Depth (optional) is a
+Frames come on the source's own clock (frame k is captured at open + k / fps),
+like a sensor's, and wait in a driver-side buffer of `buffer_frames` frames
+(V4L2 keeps a ring of capture buffers, librealsense a frame queue): a reader
+that falls behind by less than that gets every frame, late, with its real
+capture time; one further behind finds the oldest frames overwritten, and
+those indices are simply missing, as with a real camera.  Depth (optional) is a
 tilted plane with a moving bump, in millimetres (depth_scale 0.001 m); its
 first two pixels carry the frame index (high, low 16 bits), losslessly.
 
@@ -39,16 +42,18 @@ class EmulatedCamera(CameraSource):
 
     def __init__(self, width: int, height: int, fps: float, depth: bool, serial: str = "emulated",
                  unplug_at_s: float | None = None, unplug_for_s: float = 1.0, unplug_every_s: float = 0.0,
-                 clock=time.monotonic):
+                 buffer_frames: int = 16, clock=time.monotonic):
         stamp_height(width, height)          # fails early if the image cannot hold the stamp
         self.width, self.height, self.fps, self.depth = width, height, float(fps), depth
         self.serial = serial
         self.unplug_at_s, self.unplug_for_s, self.unplug_every_s = unplug_at_s, unplug_for_s, unplug_every_s
         self.clock = clock
+        self.buffer_frames = max(1, int(buffer_frames))
         self._bg = _background(width, height)
         self._t0: float | None = None        # clock of frame 0, set at the first open
         self._open = False
         self._last_index = -1
+        self._floor = 0
         yy, xx = np.mgrid[0:height, 0:width].astype(np.float32)
         self._plane = (600 + 400 * yy / max(height - 1, 1)).astype(np.float32)   # mm: 0.6 m top .. 1 m bottom
         self._yy, self._xx = yy, xx
@@ -72,6 +77,7 @@ class EmulatedCamera(CameraSource):
         if self._unplugged(now):
             raise CameraUnplugged(f"emulated camera {self.serial} is unplugged")
         self._open = True
+        self._floor = math.ceil((now - self._t0) * self.fps - 1e-9)     # nothing is buffered from before the open
         f = self.width * 0.9  # about a 70 degree horizontal field of view, like a D455 color sensor
         return SourceInfo(model="emulated", serial=self.serial, width=self.width, height=self.height,
                           fps=self.fps, intrinsics=Intrinsics(f, f, (self.width - 1) / 2, (self.height - 1) / 2),
@@ -84,16 +90,18 @@ class EmulatedCamera(CameraSource):
         if not self._open or self._t0 is None:
             raise CameraUnplugged("emulated camera is not open")
         now = self.clock()
-        index = max(self._last_index + 1, math.ceil((now - self._t0) * self.fps - 1e-9))
+        newest = math.floor((now - self._t0) * self.fps + 1e-9)          # the last frame captured by now
+        index = max(self._last_index + 1, newest - self.buffer_frames + 1, self._floor)  # older: overwritten
         due = self._t0 + index / self.fps
         if due - now > timeout_s:
             raise DeviceTimeout(f"no frame within {timeout_s} s")
         if due > now:
             time.sleep(due - now)
-        if self._unplugged(self.clock()):
+        now = self.clock()
+        if self._unplugged(now):
             self._open = False
             raise CameraUnplugged(f"emulated camera {self.serial} was unplugged")
-        src_ns = time.time_ns()
+        src_ns = time.time_ns() - max(0, round((now - due) * 1e9))     # its capture time, not the read's
         self._last_index = index
         return Frame(index=index, color=self._color(index, src_ns), depth=self._depth(index) if self.depth else None,
                      device_ns=int(round(index * 1e9 / self.fps)), src_ns=src_ns)

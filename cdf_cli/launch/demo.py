@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+import queue
 import random
 import signal
 import sys
@@ -28,7 +29,7 @@ from cdf_fabric.heartbeat import heartbeat_path
 from cdf_fabric.node import NodeIdentity
 from cdf_fabric.pubsub import Subscription
 from cdf_fabric.session import ZenohConfig, open_session
-from cdf_fabric.streams import SIDES
+from cdf_fabric.streams import RECORDER_EVENT, SIDES
 
 from .rig import HANG_TIMEOUT_S, STOP_TIMEOUT_S
 from .supervisor import ChildSpec, StartupError, Supervisor, cdf_argv
@@ -210,7 +211,7 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
         cams = ["--cameras", ",".join(DEMO_CAMERAS)] if cfg.cameras else []
         specs.append(ChildSpec("recorder", cdf_argv("record", "--out", cfg.record, "--hands", cfg.hands,
                                                     "--task", "demo: reach, grasp, release", *cams, *zc),
-                               ready="ready", heartbeat=hb("recorder")))
+                               ready="ready", heartbeat=hb("recorder"), stop_timeout_s=STOP_TIMEOUT_S["record"]))
     return specs
 
 
@@ -254,7 +255,7 @@ def run_demo(cfg: DemoConfig, out=sys.stdout) -> int:
                 time.sleep(min(cfg.live_period_s, max(0.05, (end or 1e18) - time.monotonic())))
                 watcher.live(cfg.live_period_s, out)
             if recording:
-                _recorder(connect, cfg.zenoh.namespace, "stop")
+                _recorder(connect, cfg.zenoh.namespace, "stop", wait_s=STOP_TIMEOUT_S["record"])
         except StartupError as exc:
             failed_start = str(exc)
         except KeyboardInterrupt:
@@ -272,11 +273,22 @@ def run_demo(cfg: DemoConfig, out=sys.stdout) -> int:
     return _summary(cfg, supervisor, watcher, codes, ran, rrd, interrupted, out)
 
 
-def _recorder(connect: str, namespace: str, action: str) -> bool:
+def _recorder(connect: str, namespace: str, action: str, wait_s: float = 0.0) -> bool:
+    """Start or stop the episode; a stop waits up to wait_s for the recorder's write to finish."""
+    from episode_recorder.control import EVENT_KEY, query_control
     session = open_session(ZenohConfig(connect=[connect], namespace=namespace))
+    events: queue.SimpleQueue = queue.SimpleQueue()
     try:
-        replies = list(session.get(f"recorder/control?action={action}", timeout=10))
-        return any(r.ok is not None for r in replies)
+        sub = Subscription(session, EVENT_KEY, lambda msg, key, recv_ns: events.put(msg), spec=RECORDER_EVENT)
+        replies = query_control(session, action, timeout_s=10)
+        ok = any(not r.startswith("error:") for r in replies)
+        if ok and wait_s > 0:
+            try:
+                events.get(timeout=wait_s)      # saved, failed or spilled: the summary and the recorder tell which
+            except queue.Empty:
+                pass
+        sub.close()
+        return ok
     finally:
         session.close()
 
