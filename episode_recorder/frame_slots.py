@@ -5,8 +5,10 @@ belongs to slot round((c - t0) * fps - phase), where `phase` is where in its
 slot this camera's frames fall (learnt from the first frame, then tracked
 slowly, so capture-time jitter of up to half a period never moves a frame to
 a neighbouring slot, and a camera clock drifting against the host's moves the
-phase, not the frames).  A camera at the recording rate therefore fills
-every slot exactly once, whatever its phase.
+phase, not the frames).  A frame whose slot is taken goes to the free
+neighbour on the side it leans to (one outlier capture time).  A camera at
+the recording rate therefore fills every slot exactly once, whatever its
+phase.
 
 Frames arrive late (a loaded machine, a camera driver's buffer, the network),
 so the video lags the rows by `lag` slots: slot k is closed, and its frame
@@ -59,7 +61,12 @@ class FrameSlots:
             if self.phase is None:
                 self.phase = x - round(x)
             slot = round(x - self.phase)
-            self.phase += self.PHASE_GAIN * (x - self.phase - slot)
+            residual = x - self.phase - slot
+            self.phase += self.PHASE_GAIN * residual
+            if slot in self.pending:     # an outlier capture time: the neighbour on its side, if still free
+                side = slot + (1 if residual > 0 else -1)
+                if side >= self.closed and side not in self.pending:
+                    slot = side
             if slot < 0:
                 self.before = msg
             elif slot < self.closed:

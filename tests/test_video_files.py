@@ -72,5 +72,7 @@ def test_frames_go_to_the_slot_of_their_capture_time_whatever_the_jitter_and_pha
     assert slots.lost == 1
     slots(_msg(162, 0.5, t0), "k", t0)                # slot 15 was closed: late, not in the video
     assert slots.late == 1
-    slots(_msg(163, 90.5 / 30 + 0.002, t0), "k", t0)  # a second frame for slot 91 (a faster camera)
-    assert slots.skipped == 1 and slots.close_slot(91).frame_index == 161
+    slots(_msg(163, 90.5 / 30 + 0.002, t0), "k", t0)  # slot 91 taken: an outlier, to the free neighbour 92
+    slots(_msg(164, 91.5 / 30, t0), "k", t0)          # slot 92 and both neighbours taken (a faster camera)
+    assert slots.skipped == 1
+    assert [slots.close_slot(s).frame_index for s in (91, 92)] == [161, 163]

@@ -51,6 +51,7 @@ class EmulatedCamera(CameraSource):
         self.buffer_frames = max(1, int(buffer_frames))
         self._bg = _background(width, height)
         self._t0: float | None = None        # clock of frame 0, set at the first open
+        self._wall0_ns = 0
         self._open = False
         self._last_index = -1
         self._floor = 0
@@ -74,6 +75,7 @@ class EmulatedCamera(CameraSource):
         now = self.clock()
         if self._t0 is None:
             self._t0 = now
+            self._wall0_ns = time.time_ns()      # frame k is captured at wall time _wall0_ns + k / fps
         if self._unplugged(now):
             raise CameraUnplugged(f"emulated camera {self.serial} is unplugged")
         self._open = True
@@ -101,7 +103,7 @@ class EmulatedCamera(CameraSource):
         if self._unplugged(now):
             self._open = False
             raise CameraUnplugged(f"emulated camera {self.serial} was unplugged")
-        src_ns = time.time_ns() - max(0, round((now - due) * 1e9))     # its capture time, not the read's
+        src_ns = self._wall0_ns + round((due - self._t0) * 1e9)        # its capture time, not the read's
         self._last_index = index
         return Frame(index=index, color=self._color(index, src_ns), depth=self._depth(index) if self.depth else None,
                      device_ns=int(round(index * 1e9 / self.fps)), src_ns=src_ns)
