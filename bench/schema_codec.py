@@ -40,7 +40,9 @@ def load_old_codec(tmp: Path):
     (pkg / "__init__.py").write_text("")
     (pkg / "errors.py").write_text("from cdf_fabric.errors import *  # noqa\n")
     (pkg / "joints.py").write_text("from cdf_fabric.joints import *  # noqa\n"
-                                   "from cdf_fabric.joints import HAND_JOINT_COUNTS  # noqa\n")
+                                   "from cdf_fabric.messages import HAND_TYPES  # noqa\n"
+                                   "from cdf_fabric.hands import hand_spec, hand_types  # noqa\n"
+                                   "HAND_JOINT_COUNTS = {h: hand_spec(h).joint_counts for h in hand_types()}\n")
     sys.path.insert(0, str(tmp))
     return importlib.import_module("old_codec.schema"), importlib.import_module("old_codec.messages")
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 
+from cdf_fabric.hands import DEFAULT_HAND, hand_types
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
 
 
@@ -32,7 +33,8 @@ def _size(text: str) -> tuple[int, int]:
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="the whole bimanual rig on emulated devices, in one command")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds (default: Ctrl-C)")
-    p.add_argument("--hands", choices=("ry-h2", "ry-h1"), default="ry-h2")
+    p.add_argument("--hands", choices=hand_types(bus="ruiyan"), default=DEFAULT_HAND,
+                   help=f"robot hand type, on emulated Ruiyan hands (default {DEFAULT_HAND})")
     out = p.add_mutually_exclusive_group()
     out.add_argument("--web", action="store_true", help="serve the rerun web viewer (see --port)")
     out.add_argument("--save", default=None, metavar="FILE.rrd", help="rerun recording (default: a temp file)")

@@ -4,10 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from cdf_fabric.hands import hand_spec, hand_types
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
-
-HAND_CHOICES = ("ry-h2", "ry-h1", "shadow-sim")
-
 
 def _pairs(items: list[str], what: str, cast) -> dict:
     out = {}
@@ -29,7 +27,7 @@ def _emulate_hand(args: argparse.Namespace) -> int:
     from hand_bridges.emulator.hand import HandEmulatorConfig
     from hand_bridges.emulator.main import HandEmulatorProcessConfig, run_hand_emulator
 
-    motors = 6 if args.hand == "ry-h2" else (16 if args.sixteen else 15)
+    motors = hand_spec(args.hand).count(args.sixteen)
     cfg = HandEmulatorProcessConfig(
         link=LinkConfig(link=args.link, baud=args.baud, drop_pct=args.drop_pct, corrupt_pct=args.corrupt_pct,
                         delay_ms=args.delay_ms, seed=args.seed, gap_s=0.0005),
@@ -41,7 +39,7 @@ def _emulate_hand(args: argparse.Namespace) -> int:
 
 def register_emulators(emulate_sub: argparse._SubParsersAction) -> None:
     p = emulate_sub.add_parser("hand", help="emulate a Ruiyan RY-H2 / RY-H1 hand on a pseudo-terminal")
-    p.add_argument("hand", choices=("ry-h2", "ry-h1"))
+    p.add_argument("hand", choices=hand_types(bus="ruiyan"))
     p.add_argument("--link", required=True, metavar="PATH", help="symlink to create for the emulated port")
     p.add_argument("--baud", type=int, default=460_800, help="modelled line rate (default 460800)")
     p.add_argument("--sixteen", action="store_true", help="RY-H1 with the optional 16th motor")
@@ -74,7 +72,7 @@ def _hand(args: argparse.Namespace) -> int:
 
 def register_nodes(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("hand", help="hand bridge: glove/{side}/joints -> retarget -> RY-H2 / RY-H1 / Shadow sim")
-    p.add_argument("hand", choices=HAND_CHOICES)
+    p.add_argument("hand", choices=hand_types())
     p.add_argument("--side", required=True, choices=("left", "right"))
     p.add_argument("--port", default=None, metavar="PATH",
                    help="RS485 port (or can:INTERFACE:CHANNEL); not used by shadow-sim")

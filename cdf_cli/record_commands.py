@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from cdf_fabric.hands import DEFAULT_HAND, hand_spec, hand_types
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
 
 
@@ -15,10 +16,9 @@ def _record(args: argparse.Namespace) -> int:
                            wait_s=0.0 if args.no_wait else args.timeout)
     if not args.out:
         args.parser.error("--out DIR is required to run a recorder (or give start, stop or status)")
-    from cdf_fabric.joints import HAND_JOINT_COUNTS
     from episode_recorder.node import RecorderConfig, run_recorder
 
-    joints = 16 if (args.hands == "ry-h1" and args.sixteen) else HAND_JOINT_COUNTS[args.hands][0]
+    joints = hand_spec(args.hands).count(args.sixteen)
     cfg = RecorderConfig(out=args.out, fps=args.fps, task=args.task or "teleoperation", duration_s=args.duration,
                          hand=args.hands, hand_joints=joints, arm_joints=args.arm_joints,
                          write_delay_s=args.inject_write_delay,
@@ -45,8 +45,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--task", default=None, help="task description stored with each episode (also for `start`)")
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="record one episode of S seconds of wall time, then exit")
-    p.add_argument("--hands", choices=("ry-h2", "ry-h1", "shadow-sim"), default="ry-h2",
-                   help="robot hand type of the rig (fixes the action layout; default ry-h2)")
+    p.add_argument("--hands", choices=hand_types(), default=DEFAULT_HAND,
+                   help=f"robot hand type of the rig (fixes the action layout; default {DEFAULT_HAND})")
     p.add_argument("--sixteen", action="store_true", help="RY-H1 with the optional 16th motor")
     p.add_argument("--arm-joints", type=int, default=0, choices=range(0, 17), metavar="N",
                    help="also record both arms' N joints (arm/{side}/state, arm/{side}/command) and the lift "

@@ -12,7 +12,8 @@ import math
 from typing import Annotated, ClassVar
 
 from .errors import MessageError
-from .joints import GLOVE_JOINTS, HAND_JOINT_COUNTS, HAND_TYPES, LRA_CHANNELS, SERVOS
+from .hands import hand_spec, hand_types
+from .joints import GLOVE_JOINTS, LRA_CHANNELS, SERVOS
 from .schema import (
     FLOAT_MAX,
     INT64_MAX,
@@ -38,7 +39,10 @@ HAPTIC_LEVELS = ("none", "wave1", "wave2", "force")
 FF_MODES = ("off", "follow", "lock")
 RELEASE_REASONS = ("manual", "force_cap", "force_rate", "stale_hand", "glove_degraded", "shutdown", "stale_command")
 
-HAND_LENGTHS = (6, 15, 16, 24)
+# Hand types and array lengths come from the hand registry as it stands at import (cdf_fabric.hands).
+HAND_TYPES = hand_types()
+HAND_LENGTHS = tuple(sorted({n for h in HAND_TYPES for n in hand_spec(h).joint_counts}))
+MOTOR_LENGTHS = (0, *sorted({n for h in HAND_TYPES if hand_spec(h).motor_ids for n in hand_spec(h).joint_counts}))
 Angle = Float(-math.pi, math.pi)
 ServoAngle = Float(-TWO_PI * 8, TWO_PI * 8)
 Byte = Int(0, 255)
@@ -100,8 +104,9 @@ class HapticsRelease(Message, kw_only=True, tag=2):
 
 
 def _check_hand_count(n: int, hand: str) -> None:
-    if n not in HAND_JOINT_COUNTS[hand]:
-        raise MessageError("length", f"{hand} has {HAND_JOINT_COUNTS[hand]} joints, message has {n}")
+    counts = hand_spec(hand).joint_counts
+    if n not in counts:
+        raise MessageError("length", f"{hand} has {counts} joints, message has {n}")
 
 
 class HandCommand(Message, kw_only=True, tag=2):
@@ -110,7 +115,7 @@ class HandCommand(Message, kw_only=True, tag=2):
     SCHEMA: ClassVar[str] = "hand.command"
     hand: Annotated[Choice(*HAND_TYPES), wire("hand type")]
     target: Annotated[Array(Angle, HAND_LENGTHS), wire("joint targets in the hand's joint order", "rad")]
-    motor: Annotated[Array(Int(0, 4095), (0, 6, 15, 16)),
+    motor: Annotated[Array(Int(0, 4095), MOTOR_LENGTHS),
                      wire("motor position words sent (0..4095); empty for shadow-sim", "count")]
     holding: Annotated[Bool, wire("true while the bridge holds (glove data stale): the target derives from no "
                                   "glove sample and src_ns is the time the command was made, not a latency "

@@ -10,7 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cdf_fabric.joints import FINGERS, GLOVE_JOINTS, hand_joint_names
+from cdf_fabric.hands import hand_joint_names
+from cdf_fabric.joints import FINGERS, GLOVE_JOINTS
 from cdf_fabric.streams import SIDES
 
 from .lerobot_writer import Feature

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from cdf_fabric.errors import ConfigError
+from cdf_fabric.hands import DEFAULT_HAND, hand_spec
 from cdf_fabric.node import Node, NodeIdentity
 from cdf_fabric.pubsub import Latest
 from cdf_fabric.session import ZenohConfig
@@ -56,8 +57,8 @@ class RecorderConfig:
     fps: int = 30
     task: str = "teleoperation"
     duration_s: float | None = None
-    hand: str = "ry-h2"
-    hand_joints: int = 6
+    hand: str = DEFAULT_HAND
+    hand_joints: int = hand_spec(DEFAULT_HAND).count()
     arm_joints: int = 0                   # joints per arm recorded with the lift (0 = no arms in the layout)
     interactive: bool = True
     cameras: tuple[str, ...] = ()         # camera names recorded as video features (episode_recorder/cameras.py)

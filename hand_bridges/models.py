@@ -12,6 +12,9 @@ moving the proximal joint just as far as the mechanism needs (a 12 deg swing
 at an open hand becomes 12 deg swing + 6 deg proximal).  Clipping motor by
 motor instead would distort both (6 deg swing + 3 deg proximal).
 Shadow (simulation, 24 joints): no motors, joint targets only.
+
+Joint names, ranges and motor ids are the hand registry's (cdf_fabric.hands);
+a spec's `motor_map` names the class here that turns joints into motor words.
 """
 
 from __future__ import annotations
@@ -21,7 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cdf_fabric.joints import FINGERS, RY_H1_JOINTS, RY_H1_JOINTS_16, RY_H2_JOINTS, SHADOW_JOINTS
+from cdf_fabric.hands import hand_spec
+from cdf_fabric.joints import FINGERS
 
 DEG = math.pi / 180.0
 COUNTS = 4095.0
@@ -52,10 +56,9 @@ class HandModel:
         raise NotImplementedError
 
 
-RY_H2_STROKE_DEG = (110.0, 30.0, 84.0, 90.0, 90.0, 88.0)
-
-
 class RyH2(HandModel):
+    """One motor per joint, 0..4095 over 0..hi (motor map "stroke")."""
+
     def joints_to_motors(self, q: np.ndarray, side: str) -> np.ndarray:
         stroke = np.asarray(self.hi)
         return np.clip(np.rint(q / stroke * COUNTS), 0, COUNTS).astype(np.int64)
@@ -73,6 +76,8 @@ PAIR_SPAN_DEG = 90.0        # each pair motor covers 0..90 deg of (prox +- swing
 
 
 class RyH1(HandModel):
+    """Swing / proximal differential pairs and a distal motor per finger (motor map "ruiyan-pair")."""
+
     def clip(self, q: np.ndarray) -> np.ndarray:
         """Joint ranges, then each differential pair into |swing|/2 <= prox <= 90 - |swing|/2 (swing kept)."""
         out = super().clip(q)
@@ -108,42 +113,28 @@ class RyH1(HandModel):
 
 
 class Shadow(HandModel):
-    pass
+    """Joint targets only, no motors (motor map "none")."""
 
 
-def _rng(pairs) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    return tuple(a * DEG for a, _ in pairs), tuple(b * DEG for _, b in pairs)
-
-
-RY_H2 = RyH2("ry-h2", RY_H2_JOINTS, *_rng([(0.0, s) for s in RY_H2_STROKE_DEG]), tuple(range(1, 7)))
-_H1_RANGES = [(-20.0, 20.0), (0.0, 90.0), (0.0, 75.0)] * 5
-RY_H1 = RyH1("ry-h1", RY_H1_JOINTS, *_rng(_H1_RANGES), tuple(range(1, 16)))
-RY_H1_16 = RyH1("ry-h1", RY_H1_JOINTS_16, *_rng([*_H1_RANGES, (0.0, 110.0)]), tuple(range(1, 17)))
-
-_SHADOW_LIMITS_RAD = {
-    "WRJ2": (-0.524, 0.175), "WRJ1": (-0.698, 0.489),
-    "J4": (-0.349, 0.349), "J3": (-0.262, 1.571), "J2": (0.0, 1.571), "J1": (0.0, 1.571),
-    "LFJ5": (0.0, 0.785), "THJ5": (-1.047, 1.047), "THJ4": (0.0, 1.222), "THJ3": (-0.209, 0.209),
-    "THJ2": (-0.698, 0.698), "THJ1": (-0.262, 1.571),
-}
-
-
-def _shadow_limit(name: str) -> tuple[float, float]:
-    if name in _SHADOW_LIMITS_RAD:
-        return _SHADOW_LIMITS_RAD[name]
-    return _SHADOW_LIMITS_RAD[name[-2:]]
-
-
-SHADOW = Shadow("shadow-sim", SHADOW_JOINTS, tuple(_shadow_limit(n)[0] for n in SHADOW_JOINTS),
-                tuple(_shadow_limit(n)[1] for n in SHADOW_JOINTS), ())
+# A spec's motor_map -> the model class implementing it.
+MOTOR_MAPS: dict[str, type[HandModel]] = {"stroke": RyH2, "ruiyan-pair": RyH1, "none": Shadow}
 
 
 def hand_model(name: str, sixteen: bool = False) -> HandModel:
-    """The model of a hand type ("ry-h2", "ry-h1", "shadow-sim")."""
-    if name == "ry-h2":
-        return RY_H2
-    if name == "ry-h1":
-        return RY_H1_16 if sixteen else RY_H1
-    if name == "shadow-sim":
-        return SHADOW
-    raise ValueError(f"unknown hand type {name!r}; use ry-h2, ry-h1 or shadow-sim")
+    """The model of a registered hand type; `sixteen` picks its largest variant (RY-H1's 16th motor)."""
+    try:
+        spec = hand_spec(name)
+    except KeyError as exc:
+        raise ValueError(exc.args[0]) from None
+    n = spec.count(sixteen)
+    cls = MOTOR_MAPS.get(spec.motor_map)
+    if cls is None:
+        raise ValueError(f"{name}: unknown motor map {spec.motor_map!r}; known: {', '.join(MOTOR_MAPS)}")
+    return cls(spec.name, spec.joints[:n], tuple(lo for lo, _ in spec.limits[:n]),
+               tuple(hi for _, hi in spec.limits[:n]), spec.motor_ids[:n])
+
+
+RY_H2 = hand_model("ry-h2")
+RY_H1 = hand_model("ry-h1")
+RY_H1_16 = hand_model("ry-h1", sixteen=True)
+SHADOW = hand_model("shadow-sim")

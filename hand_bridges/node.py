@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cdf_fabric.errors import DeviceError
+from cdf_fabric.hands import hand_spec
 from cdf_fabric.messages import GloveJoints, HandCommand, HandCurrent, HandState
 from cdf_fabric.node import Node, NodeIdentity, config_hash
 from cdf_fabric.pubsub import Latest
@@ -305,7 +306,7 @@ class HandBridge:
 
 
 def make_transport(cfg: HandBridgeConfig) -> HandTransport | None:
-    if cfg.hand == "shadow-sim":
+    if not hand_spec(cfg.hand).bus:     # a simulated hand: joint targets only, no port
         return None
     if not cfg.port:
         raise DeviceError(f"--port is required for {cfg.hand}")

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from cdf_fabric.errors import ConfigError
+from cdf_fabric.hands import hand_spec
 from cdf_fabric.joints import GLOVE_JOINT_INDEX
 
 from .models import HandModel
@@ -62,7 +63,8 @@ class Retargeter:
 
 
 def default_config_path(hand: str) -> Path:
-    return Path(__file__).resolve().parent / "configs" / f"{hand}.json"
+    """The hand's default retarget file (its registry spec's `retarget`; a bare name is in configs/)."""
+    return Path(__file__).resolve().parent / "configs" / hand_spec(hand).retarget
 
 
 def load_retargeter(model: HandModel, side: str, path: str | Path | None = None) -> Retargeter:

@@ -5,7 +5,8 @@ calibration 1 N = 65 mA by default, overridable per hand and motor.  The
 current is low-pass filtered (first order, time constant `tau_s`, 8 ms by
 default: a step reaches 63 % in 8 ms, so a 1.5 N contact crosses 1 N about
 9 ms after the current does).  The motor used per finger is the one the
-paper reads (the DIP / distal motor; RY-H2 has one motor per finger).
+paper reads (the DIP / distal motor; RY-H2 has one motor per finger), the
+hand registry's `force_motors` (cdf_fabric.hands).
 """
 
 from __future__ import annotations
@@ -15,11 +16,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-# 0-based index into hand/{side}/current of the motor read for each finger (thumb..pinky).
-FINGER_MOTOR_INDEX: dict[str, tuple[int, ...]] = {
-    "ry-h2": (1, 2, 3, 4, 5),          # thumb bend, index, middle, ring, pinky
-    "ry-h1": (2, 5, 8, 11, 14),        # distal motor of each finger
-}
+from cdf_fabric.hands import hand_spec
+
+
+def finger_motor_index(hand: str) -> tuple[int, ...] | None:
+    """0-based index into hand/{side}/current of the motor read per finger (the registry's
+    `force_motors`); None for a hand without force motors or an unknown hand."""
+    try:
+        return hand_spec(hand).force_motors or None
+    except KeyError:
+        return None
 
 
 @dataclass(frozen=True)
@@ -41,7 +47,7 @@ class ForceEstimator:
 
     def update(self, hand: str, current: list[float], t: float) -> np.ndarray | None:
         """Feed one current message (time t in s); returns the filtered forces (N), None for unknown hands."""
-        index = FINGER_MOTOR_INDEX.get(hand)
+        index = finger_motor_index(hand)
         if index is None or max(index) >= len(current):
             return None
         raw = np.array([abs(current[i]) for i in index])

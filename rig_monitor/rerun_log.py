@@ -28,7 +28,8 @@ import rerun as rr
 
 from cdf_fabric import messages as m
 from cdf_fabric.hand_skeleton import finger_polylines
-from cdf_fabric.joints import FINGERS, GLOVE_JOINTS, hand_joint_names
+from cdf_fabric.hands import hand_joint_names
+from cdf_fabric.joints import FINGERS, GLOVE_JOINTS
 
 from .images import log_image
 from .robot_pose import glove_like

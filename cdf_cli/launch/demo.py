@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from cdf_fabric.hands import DEFAULT_HAND
 from cdf_fabric.heartbeat import heartbeat_path
 from cdf_fabric.node import NodeIdentity
 from cdf_fabric.pubsub import Subscription
@@ -39,7 +40,7 @@ LEVEL_CHARS = ".12F"     # none, waveform 1, waveform 2, force feedback
 @dataclass
 class DemoConfig:
     duration_s: float | None = None
-    hands: str = "ry-h2"
+    hands: str = DEFAULT_HAND
     web: bool = False
     web_port: int = 9090
     grpc_port: int = 9876

@@ -34,6 +34,7 @@ from pathlib import Path
 
 from cdf_fabric import config_check as cc
 from cdf_fabric.errors import ConfigError
+from cdf_fabric.hands import DEFAULT_HAND
 from cdf_fabric.heartbeat import heartbeat_path
 from cdf_fabric.node import NodeIdentity
 from cdf_fabric.streams import check_name
@@ -156,13 +157,13 @@ def node_argv(node: NodeEntry, connect: list[str], listen: list[str], namespace:
     elif k == "emulate-glove":
         args = ["emulate", "glove", "--link", _need(node, "link")]
     elif k == "emulate-hand":
-        args = ["emulate", "hand", node.hand or "ry-h2", "--link", _need(node, "link")]
+        args = ["emulate", "hand", node.hand or DEFAULT_HAND, "--link", _need(node, "link")]
     elif k == "glove":
         args = ["glove", *side, "--port", _need(node, "port"), *zc]
         if node.calibration:
             args += ["--calibration", node.calibration]
     elif k == "hand":
-        args = ["hand", node.hand or "ry-h2", *side, *zc]
+        args = ["hand", node.hand or DEFAULT_HAND, *side, *zc]
         if node.port:
             args += ["--port", node.port]
     elif k == "haptics":
