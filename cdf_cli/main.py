@@ -21,6 +21,7 @@ from . import (
     monitor_commands,
     netlab_commands,
     record_commands,
+    sim_commands,
     tracker_commands,
 )
 
@@ -46,6 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
     launch_commands.register(sub)
     arm_commands.register(sub)
     netlab_commands.register(sub)
+    sim_commands.register(sub)
     calibrate = sub.add_parser("calibrate", help="guided calibration of a device")
     calibrate_sub = calibrate.add_subparsers(dest="device", metavar="DEVICE", required=True)
     glove_commands.register_calibration(calibrate_sub)

@@ -226,7 +226,7 @@ class CameraInfo(Message, kw_only=True, tag=1):
 
     SCHEMA: ClassVar[str] = "camera.info"
     name: Annotated[Str, wire("camera name, as in the keys")]
-    source: Annotated[Choice("realsense", "uvc", "emulated"), wire("the bridge's source")]
+    source: Annotated[Choice("realsense", "uvc", "emulated", "sim"), wire("the bridge's source")]
     model: Annotated[Str, wire("device model (e.g. Intel RealSense D455)")]
     serial: Annotated[Str, wire("device serial number (uvc: the device path)")]
     width: Annotated[Int(1, MAX_IMAGE_SIDE), wire("image width", "px")]
@@ -328,3 +328,77 @@ class LiftState(Message, kw_only=True, tag=1):
     SCHEMA: ClassVar[str] = "lift.state"
     position: Annotated[Float(-2.0, 2.0), wire("measured lift position", "m")]
     velocity: Annotated[Float(-5.0, 5.0), wire("measured lift velocity", "m/s")]
+
+
+# ---- simulated workcell (cdf sim <-> emulators in --sim mode, renderers) ----
+SIM_SCENES = ("cups", "film-roll", "shadow-gestures", "empty")
+SIM_MOTORS = (6, 15, 16)
+Stroke = Float(0.0, 1.0)
+
+
+class SimHandCommand(Message, kw_only=True, tag=1):
+    """What an emulated hand's motors were told (its latest 0xAA per motor), for the world's actuators."""
+
+    SCHEMA: ClassVar[str] = "sim.hand.command"
+    hand: Annotated[Choice("ry-h2", "ry-h1"), wire("hand type")]
+    target: Annotated[Array(Stroke, SIM_MOTORS), wire("motor target, fraction of the full stroke (0 open)")]
+    speed: Annotated[Array(Float(0.0, 100.0), same_length_as="target"),
+                     wire("commanded motor speed, full strokes per second", "1/s")]
+    current_limit: Annotated[Array(Float(0.0, 20.0), same_length_as="target"),
+                             wire("commanded current limit per motor", "A")]
+    enabled: Annotated[Array(Bool, same_length_as="target"),
+                       wire("false: the motor is faulted or never commanded (holds still, no torque)")]
+
+
+class SimHandState(Message, kw_only=True, tag=1):
+    """The simulated hand's motors as the world measures them (what the emulator answers on its bus)."""
+
+    SCHEMA: ClassVar[str] = "sim.hand.state"
+    hand: Annotated[Choice("ry-h2", "ry-h1"), wire("hand type")]
+    position: Annotated[Array(Stroke, SIM_MOTORS), wire("motor position, fraction of the full stroke (0 open)")]
+    velocity: Annotated[Array(Float(-100.0, 100.0), same_length_as="position"),
+                        wire("motor velocity, full strokes per second", "1/s")]
+    current: Annotated[Array(Float(-20.0, 20.0), same_length_as="position"),
+                       wire("motor current from the actuator torque (docs/sim.md: N-per-mA map)", "A")]
+    contact: Annotated[Array(Float(0.0, 500.0), same_length_as="position"),
+                       wire("normal contact force on the links this motor drives", "N")]
+    resets: Annotated[Int(0), wire("world resets since start (a reset reopens every hand)")]
+
+
+class SimWorld(Message, kw_only=True, tag=1):
+    """The world's state: enough to render any camera of it again (the recorder stores it)."""
+
+    SCHEMA: ClassVar[str] = "sim.world"
+    scene: Annotated[Choice(*SIM_SCENES), wire("scene name")]
+    sim_time: Annotated[Float(0.0, FLOAT_MAX), wire("simulated time since the last reset", "s")]
+    bodies: Annotated[Array(Str), wire("free bodies, in the order of poses")]
+    poses: Annotated[Array(Float(-100.0, 100.0)),
+                     wire("7 values per body: x, y, z (m), qw, qx, qy, qz, world frame")]
+    joints: Annotated[Map(Float(-100.0, 100.0)), wire("hinge joint -> angle", "rad")]
+    rtf: Annotated[Float(0.0, 1000.0), wire("real-time factor over the last second (sim s per wall s)")]
+    resets: Annotated[Int(0), wire("world resets since start")]
+    success: Annotated[Map(Bool), wire("task detector -> achieved now (e.g. cup_stacked, cup_lifted)")]
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if len(self.poses) != 7 * len(self.bodies):
+            raise MessageError("length", f"poses has {len(self.poses)} values, 7 x {len(self.bodies)} bodies expected")
+
+    def pose(self, body: str) -> list[float]:
+        """The 7-value pose of one body (KeyError if the world has no such free body)."""
+        if body not in self.bodies:
+            raise KeyError(body)
+        i = 7 * self.bodies.index(body)
+        return self.poses[i:i + 7]
+
+
+SIM_EVENTS = ("reset", "start")
+
+
+class SimEvent(Message, kw_only=True, tag=1):
+    """A world event: a start or a reset after an unstable state (logged as well)."""
+
+    SCHEMA: ClassVar[str] = "sim.event"
+    event: Annotated[Choice(*SIM_EVENTS), wire("start or reset")]
+    reason: Annotated[Str, wire("why (non-finite state, speed above the limit, operator request)")]
+    sim_time: Annotated[Float(0.0, FLOAT_MAX), wire("simulated time at the event", "s")]

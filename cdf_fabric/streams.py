@@ -129,13 +129,22 @@ LIFT_COMMAND = StreamSpec("lift/both/command", m.LiftCommand, "arm teleop (the r
                           "arm driver, recorder", "with the arm commands", P.REAL_TIME, CC.DROP, True)
 LIFT_STATE = StreamSpec("lift/both/state", m.LiftState, "arm driver (lift side)", "monitor, recorder",
                         "driver rate", P.DATA_HIGH, CC.DROP, False)
+SIM_HAND_COMMAND = StreamSpec("sim/{side}/hand/command", m.SimHandCommand, "hand emulator (--sim)", "cdf sim",
+                              "on every 0xAA that changes a motor + 20 Hz keepalive", P.REAL_TIME, CC.DROP, True)
+SIM_HAND_STATE = StreamSpec("sim/{side}/hand/state", m.SimHandState, "cdf sim", "hand emulator (--sim)",
+                            "250 Hz (every 2nd physics step)", P.REAL_TIME, CC.DROP, True)
+SIM_WORLD = StreamSpec("sim/both/world", m.SimWorld, "cdf sim", "camera bridge (--source sim), recorder, monitor",
+                       "30 Hz", P.DATA, CC.DROP, False)
+SIM_EVENT = StreamSpec("sim/both/event", m.SimEvent, "cdf sim", "monitor, recorder, operator", "event",
+                       P.INTERACTIVE_HIGH, CC.BLOCK, True)
 NODE_STATUS = StreamSpec("{device}/{side}/status", m.NodeStatus, "every node", "doctor, monitor, launch",
                          "1 Hz", P.DATA_LOW, CC.DROP, False)
 
 STREAMS: tuple[StreamSpec, ...] = (
     GLOVE_RAW, GLOVE_JOINTS, GLOVE_SERVO, HAPTICS_COMMAND, HAPTICS_RELEASE,
     HAND_COMMAND, HAND_STATE, HAND_CURRENT, TRACKER_POSE, RECORDER_EVENT, CAMERA_COLOR, CAMERA_DEPTH, CAMERA_INFO,
-    ARM_COMMAND, ARM_STATE, CLUTCH_STATE, LIFT_COMMAND, LIFT_STATE, NODE_STATUS,
+    ARM_COMMAND, ARM_STATE, CLUTCH_STATE, LIFT_COMMAND, LIFT_STATE,
+    SIM_HAND_COMMAND, SIM_HAND_STATE, SIM_WORLD, SIM_EVENT, NODE_STATUS,
 )
 
 @dataclass(frozen=True)

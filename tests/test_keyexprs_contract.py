@@ -30,7 +30,7 @@ FLOAT_MAX = sys.float_info.max
 # Fields whose values are also tied by a cross-field rule, so a lone value at a bound may be refused.
 CROSS_FIELD = {("tracker.pose", "quat"), ("arm.command", "target_quat"), ("arm.state", "ee_quat"),
                ("arm.command", "joints"), ("arm.command", "velocity"), ("arm.state", "joints"),
-               ("arm.state", "velocity")}
+               ("arm.state", "velocity"), ("sim.world", "bodies"), ("sim.world", "poses")}
 CELLS = ("type", "length", "unit", "range", "meaning")
 
 

@@ -36,4 +36,10 @@ def sample_messages() -> list[m.Message]:
         m.ClutchState(engaged=False, reason="stale_pose", changed_ns=1_700_000_000_000_000_000),
         m.LiftCommand(position=0.1),
         m.LiftState(position=0.1, velocity=0.0),
+        m.SimHandCommand(hand="ry-h2", target=[0.5] * 6, speed=[3.0] * 6, current_limit=[1.0] * 6, enabled=[True] * 6),
+        m.SimHandState(hand="ry-h2", position=[0.4] * 6, velocity=[0.0] * 6, current=[0.065] * 6,
+                       contact=[1.0] * 6, resets=0),
+        m.SimWorld(scene="cups", sim_time=1.5, bodies=["cup_a"], poses=[0.5, 0.1, 0.8, 1.0, 0.0, 0.0, 0.0],
+                   joints={"right_index_mcp": 0.3}, rtf=1.0, resets=0, success={"cup_lifted": False}),
+        m.SimEvent(event="reset", reason="non-finite state", sim_time=2.0),
     ]

@@ -1,0 +1,22 @@
+"""`cdf sim`: the simulated workcell (MuJoCo) behind the emulators."""
+
+from __future__ import annotations
+
+import argparse
+
+from cdf_fabric.messages import SIM_SCENES
+from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
+
+
+def _sim(args: argparse.Namespace) -> int:
+    from workcell.node import SimConfig, run_sim
+
+    return run_sim(SimConfig(scene=args.scene, seed=args.seed), zenoh_config_from_args(args))
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("sim", help="simulated workcell: a MuJoCo world the emulators in --sim mode join")
+    p.add_argument("--scene", choices=SIM_SCENES, default="cups", help="scene (default cups)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the objects' start poses (default 0)")
+    add_zenoh_args(p)
+    p.set_defaults(func=_sim)

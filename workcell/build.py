@@ -1,0 +1,82 @@
+"""Compose a scene's MuJoCo model from this folder's MJCF files.
+
+workcell.xml (table, head camera, physics options) + the scene's objects
+(cups.xml, film_roll.xml, ...) + one RY-H2 per side.  Each hand is a free
+body welded to a mocap body (`<side>_mount`): the wrist pose from the
+tracker moves the mount and the weld drags the hand after it, so a target
+inside the table presses the hand on the table instead of teleporting it
+through.  The left hand is the right-hand file mirrored in y, so both come
+from one model file.
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+MODELS = Path(__file__).resolve().parent / "models"
+SCENE_FILES = {"cups": "cups.xml", "film-roll": "film_roll.xml", "shadow-gestures": None, "empty": None}
+# Neutral mount poses (before the first tracker pose): above the table's near edge, palms facing in.
+HOME = {"left": ((0.40, 0.25, 0.95), (0.7071068, -0.7071068, 0.0, 0.0)),
+        "right": ((0.40, -0.25, 0.95), (0.7071068, 0.7071068, 0.0, 0.0))}
+# D405 wrist camera (fovy 58, ASSUMED mount): 0.04 m behind the wrist, 0.05 m above the back of the hand,
+# looking along the fingers and slightly towards the palm side.
+WRIST_CAMERA = {"pos": (-0.04, 0.0, 0.05), "xyaxes": (0, -1, 0, 0.5, 0, 0.866), "fovy": 58.0}
+
+
+def _mirror_y(spec: mujoco.MjSpec) -> None:
+    """Reflect a model in its xz plane: positions y -> -y, hinge axes a -> -(Ma) (axial vectors)."""
+    for body in spec.bodies:
+        body.pos[1] = -body.pos[1]
+    for geom in spec.geoms:
+        geom.pos[1] = -geom.pos[1]
+        if not np.isnan(geom.fromto[0]):
+            geom.fromto[1], geom.fromto[4] = -geom.fromto[1], -geom.fromto[4]
+    for site in spec.sites:
+        site.pos[1] = -site.pos[1]
+    for joint in spec.joints:
+        joint.axis = [-joint.axis[0], joint.axis[1], -joint.axis[2]]
+
+
+def hand_spec(side: str) -> mujoco.MjSpec:
+    """The RY-H2 model of one side (the file is the right hand)."""
+    spec = mujoco.MjSpec.from_file(str(MODELS / "ry_h2.xml"))
+    if side == "left":
+        _mirror_y(spec)
+    return spec
+
+
+def scene_spec(scene: str) -> mujoco.MjSpec:
+    """The whole world of a scene as an (uncompiled) MjSpec."""
+    if scene not in SCENE_FILES:
+        raise ValueError(f"unknown scene {scene!r}; known: {sorted(SCENE_FILES)}")
+    spec = mujoco.MjSpec.from_file(str(MODELS / "workcell.xml"))
+    objects = SCENE_FILES[scene]
+    if objects:
+        with warnings.catch_warnings():      # object names stay unprefixed (cup_a, roll): they are unique
+            warnings.simplefilter("ignore")
+            spec.attach(mujoco.MjSpec.from_file(str(MODELS / objects)), prefix="", frame=spec.worldbody.add_frame())
+    for side in ("left", "right"):
+        pos, quat = HOME[side]
+        mount = spec.worldbody.add_body(name=f"{side}_mount", mocap=True, pos=pos, quat=quat)
+        mount.add_site(name=f"{side}_mount", size=[0.008, 0, 0], rgba=[0.2, 0.9, 0.2, 0.5])
+        frame = spec.worldbody.add_frame(pos=pos, quat=quat)
+        hand = frame.attach_body(hand_spec(side).body("hand"), f"{side}_", "")
+        hand.add_freejoint(name=f"{side}_wrist")
+        cam = hand.add_camera(name=f"{side}_wrist", pos=list(WRIST_CAMERA["pos"]), fovy=WRIST_CAMERA["fovy"])
+        cam.alt.xyaxes = list(WRIST_CAMERA["xyaxes"])
+        # data: anchor 0, relative pose identity, torque scale 1 (the spec's default data is a joint polycoef)
+        spec.add_equality(type=mujoco.mjtEq.mjEQ_WELD, name1=f"{side}_mount", name2=f"{side}_hand",
+                          objtype=mujoco.mjtObj.mjOBJ_BODY, solref=[0.02, 1.0],
+                          data=[0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 1, 0])
+    return spec
+
+
+def build(scene: str) -> mujoco.MjModel:
+    """Compile a scene."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return scene_spec(scene).compile()
