@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import zenoh
 
 from .errors import MessageError
+from .flood import DEFAULT_LIMIT, FloodGuard, FloodLimit
 from .producers import ProducerGate, producer_token_key
 from .schema import Message, decode
 from .streams import StreamSpec, stream_for_key
@@ -115,13 +116,16 @@ class Subscription:
     and keys outside the contract are counted as `unknown_key` drops.
     With `single_producer=True` (a concrete key) only the bound live producer
     is delivered; the others are counted (cdf_fabric.producers).
+    Samples beyond a key's flood budget (cdf_fabric.flood) are dropped before
+    decoding and counted as `flood`; `flood=None` turns the guard off.
     The handler runs on Zenoh's callback thread: keep it short.
     """
 
     def __init__(self, session: zenoh.Session, key_expr: str, handler: Handler,
                  spec: StreamSpec | None = None, drops: DropCounter | None = None,
                  on_invalid: Callable[[str, MessageError], None] | None = None,
-                 single_producer: bool = False, conflict_hold_s: float = 1.0):
+                 single_producer: bool = False, conflict_hold_s: float = 1.0,
+                 flood: FloodLimit | None = DEFAULT_LIMIT):
         self.key_expr = key_expr
         self.spec = spec
         self.handler = handler
@@ -130,12 +134,16 @@ class Subscription:
         self.received = 0
         self.delivered = 0
         self.gate = ProducerGate(session, key_expr, conflict_hold_s) if single_producer else None
+        self.flood = FloodGuard(flood) if flood is not None else None
         self._sub = session.declare_subscriber(key_expr, self._on_sample)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         recv_ns = time.time_ns()
         key = str(sample.key_expr)
         self.received += 1
+        if self.flood is not None and not self.flood.admit(key):
+            self.drops.drop(key, "flood", f"more than {self.flood.limit.rate_hz:g} samples/s on this key")
+            return
         spec = self.spec or stream_for_key(key)
         try:
             if spec is None:
