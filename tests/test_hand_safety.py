@@ -151,6 +151,29 @@ def test_can_bus_error_degrades_and_recovers(router):
         motors.close()
 
 
+def test_rs485_port_loss_degrades_and_recovers(procs, router, tmp_path, zsession):
+    """The RS485 twin of the CAN test: the adapter vanishes under a running bridge (its emulator is
+    killed, the PTY closes), the bridge degrades and counts, and carries on once the port is back."""
+    emu, link = start_hand_emulator(procs, tmp_path, "ry-h2")
+    status = Collector(zsession(router), "hand/left/status", NODE_STATUS)
+    bridge = procs.cdf("hand", "ry-h2", "--side", "left", "--port", link, "--connect", router)
+    wait_for_line(bridge, "running")
+    wait_until(lambda: (st := _latest_status(status)) and st.health == "ok", 15, "a healthy hand bridge",
+               detail=lambda: _latest_status(status))
+    emu.send_signal(signal.SIGKILL)
+    emu.wait(5)
+    lost = time.monotonic()
+    wait_until(lambda: any(m.health == "degraded" and m.counters.get("bus_errors", 0) > 0
+                           for m in status.since(lost)), 15, "a degraded status counting bus errors",
+               detail=lambda: _latest_status(status))
+    assert bridge.poll() is None, "a lost RS485 port must not kill the hand bridge"
+    start_hand_emulator(procs, tmp_path, "ry-h2")          # the adapter is plugged back in (same path)
+    back = time.monotonic()
+    wait_until(lambda: any(m.health == "ok" for m in status.since(back)), 20, "the bridge healthy again",
+               detail=lambda: _latest_status(status))
+    assert bridge.poll() is None
+
+
 def test_rate_limited_log_says_how_many_it_suppressed(caplog):
     import logging
 

@@ -135,3 +135,42 @@ def test_release_on_force_cap(procs, router, tmp_path, zsession):
     Collector(session, "haptics/left/command", HAPTICS_COMMAND).wait(5)
     glove_emu.send_signal(signal.SIGUSR1)
     events.wait_for(lambda m: m.reason == "force_cap", timeout=15, what="a force_cap release")
+
+
+def test_spoofed_released_false_cannot_lift_an_operator_release(procs, router, tmp_path, zsession):
+    """`cdf haptics release`, then a second producer sends released=false with every finger locked: the glove
+    board gets no torque and no LRA from then on, and only `resume` lifts the release."""
+    _, writes, glove, _, _ = full_rig(procs, router, tmp_path)
+    session = zsession(router)
+    status = Collector(session, "glove/left/status", NODE_STATUS)
+    commands = Collector(session, "haptics/left/command", HAPTICS_COMMAND)
+    commands.wait(5)
+    out = subprocess.run([sys.executable, "-m", "cdf_cli", "haptics", "release", "--side", "left",
+                          "--connect", router], capture_output=True, text=True, timeout=20)
+    assert out.returncode == 0 and "left: manual" in out.stdout, out.stdout + out.stderr
+    service = commands.wait_for(lambda m: m.released and m.reason == "manual", timeout=5,
+                                what="a released command").pid
+    t_released = time.monotonic()
+    spoofer = procs.helper("spoofer", "haptics", "--connect", router, "--hz", "100")
+    wait_for_line(spoofer, "spoofer ready", timeout=15)
+
+    def refused() -> int:
+        counts = [m.counters.get("drop_foreign_producer", 0) for _, m in status.items]
+        return max(counts, default=0)
+
+    wait_until(lambda: len([m for m in commands.since(t_released) if m.pid != service]) >= 100, 20,
+               "100 spoofed released=false commands on the fabric")
+    status_seen = len(status.items)
+    wait_until(lambda: len(status.items) > status_seen + 1, 5, "a fresh glove status")
+    torque = [v for _, v in writes.writes(Reg.TORQUE, since=t_released)]
+    lra = [v for _, v in writes.writes(Reg.LRA, since=t_released)]
+    assert all(w == 0 for v in torque for w in v), f"torque written after the release: {torque[:5]}"
+    assert all(w == LRA_OFF for v in lra for w in v), f"an LRA played after the release: {lra[:5]}"
+    assert refused() >= 50, f"the glove bridge counted {refused()} refused commands"
+    spoofed = [m for m in commands.since(t_released) if m.pid != service]
+    assert spoofed and not any(m.released for m in spoofed), "the spoofer did not send released=false"
+    assert all(m.released for m in commands.since(t_released) if m.pid == service), \
+        "a newer released=false lifted the operator's release in the haptics service"
+    spoofer.send_signal(signal.SIGTERM)
+    assert spoofer.wait(10) == 0
+    assert glove.poll() is None
