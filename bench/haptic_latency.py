@@ -1,6 +1,6 @@
 """Contact -> haptics latency, broken down by hop, on the full emulated rig.
 
-    python bench/haptic_latency.py [--trials 20]
+    python bench/haptic_latency.py [--trials 20]     (>= 200 trials for a p99; fewer print the max)
 
 Processes on loopback: router, glove emulator (operator alternates flat and
 fist on SIGUSR1) + glove bridge, RY-H2 emulator with an object at 40 % of the
@@ -66,9 +66,14 @@ def read_lines(proc, on_line) -> None:
     threading.Thread(target=run, daemon=True).start()
 
 
+P99_MIN_SAMPLES = 200     # below this a "p99" is the maximum of a few trials: call it that
+
+
 def stats(values: list[float]) -> str:
     arr = np.asarray(values)
-    return f"median {np.median(arr):6.2f} ms  p99 {np.percentile(arr, 99):6.2f} ms  (n={len(arr)})"
+    tail = (f"p99 {np.percentile(arr, 99):6.2f} ms" if len(arr) >= P99_MIN_SAMPLES else
+            f"max {np.max(arr):6.2f} ms")
+    return f"median {np.median(arr):6.2f} ms  {tail}  (n={len(arr)})"
 
 
 def main() -> int:
@@ -156,8 +161,10 @@ def main() -> int:
     if rows["total"]:
         software = [f + g for f, g in zip(rows["fabric+policy"], rows["glove"], strict=True)]
         print(f"  {'software (fabric+policy+glove hop)':<24} {stats(software)}")
-        print(f"paper: about 200 ms force-feedback latency; ratio paper / ours (median total): "
-              f"{200 / np.median(rows['total']):.0f}x")
+        # No ratio: the paper's figure includes the real RS485 bus, the real motors' current sensing
+        # and the servo's mechanics; this rig's buses, motors and servos are emulated.
+        print("paper: about 200 ms force-feedback latency on the real hardware (bus, motors, servo mechanics); "
+              "not comparable with this emulated rig, so no ratio is given")
     return 0
 
 
