@@ -195,9 +195,13 @@ class Node:
         self._declared.append(s)
         return s
 
-    def publisher(self, spec: StreamSpec, side: str | None = None) -> Publisher:
-        """A publisher for one stream on this node's side (or the given side)."""
-        pub = Publisher(self.zenoh_session(), spec, spec.key(side or self.identity.side))
+    def publisher(self, spec: StreamSpec, side: str | None = None, takeover: bool = False) -> Publisher:
+        """A publisher for one stream on this node's side (or the given side).
+
+        `takeover=True` (only `cdf replay --force`): single-producer consumers bind to it in place of
+        the live producer while it lives (cdf_fabric.producers).
+        """
+        pub = Publisher(self.zenoh_session(), spec, spec.key(side or self.identity.side), takeover=takeover)
         self._publishers.append(pub)
         return pub
 

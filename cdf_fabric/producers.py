@@ -11,6 +11,11 @@ lives.  A subscription opened with `single_producer=True` puts a
 - when the bound producer's token goes away (clean exit, crash, lease
   expiry) it unbinds, so a restarted service (new session, new pid) is bound
   again by its first sample;
+- a producer whose id starts with the takeover mark (`cdf replay --force`,
+  an explicit operator action) is bound as soon as its token appears, in
+  place of the bound producer, whose samples are then refused; when the
+  takeover token goes away the gate unbinds and the live producer is bound
+  again by its next sample;
 - when two sequence streams interleave under the bound pid (a copied
   producer id), it cannot tell which is real: it delivers nothing until
   `conflict_hold_s` after the last interleaved sample (`interleaved`), so the
@@ -36,6 +41,7 @@ from .schema import Message
 log = logging.getLogger(__name__)
 
 PRODUCER_PREFIX = "producer"
+TAKEOVER_MARK = "takeover-"      # producer ids that take a bound stream over (cdf replay --force)
 WARN_EVERY_S = 5.0
 
 
@@ -69,12 +75,20 @@ class ProducerGate:
         with self._lock:
             if sample.kind == zenoh.SampleKind.PUT:
                 self._alive.add(pid)
-                return
-            self._alive.discard(pid)
-            if pid != self.bound:
-                return
-            self.bound = None
-        log.warning("%s: producer %s is gone; the next live producer will be bound", self.key, pid)
+                if not pid.startswith(TAKEOVER_MARK) or pid == self.bound:
+                    return
+                previous, self.bound, self._last_seq, self._conflict_until = self.bound, pid, -1, 0.0
+                self.binds += 1
+            else:
+                self._alive.discard(pid)
+                if pid != self.bound:
+                    return
+                self.bound, previous = None, None
+        if previous is not None or pid.startswith(TAKEOVER_MARK) and sample.kind == zenoh.SampleKind.PUT:
+            log.warning("%s: taken over by producer %s (cdf replay --force); %s is refused until it ends",
+                        self.key, pid, previous or "any other producer")
+        else:
+            log.warning("%s: producer %s is gone; the next live producer will be bound", self.key, pid)
 
     def admit(self, msg: Message) -> str | None:
         """None to deliver `msg`, else the drop reason (counted by the caller)."""

@@ -20,7 +20,7 @@ import zenoh
 
 from .errors import MessageError
 from .flood import DEFAULT_LIMIT, FloodGuard, FloodLimit
-from .producers import ProducerGate, producer_token_key
+from .producers import TAKEOVER_MARK, ProducerGate, producer_token_key
 from .schema import Message, decode
 from .streams import StreamSpec, stream_for_key
 
@@ -33,12 +33,14 @@ class Publisher:
     Its producer id (`pid`: the session id and a per-process number) goes in
     every header, and it holds the liveliness token producer/<key>/<pid>
     while it lives, for single-producer consumers (cdf_fabric.producers).
+    A `takeover` publisher's id carries the takeover mark: those consumers
+    bind to it in place of the live producer while it lives.
     """
 
-    def __init__(self, session: zenoh.Session, spec: StreamSpec, key: str):
+    def __init__(self, session: zenoh.Session, spec: StreamSpec, key: str, takeover: bool = False):
         self.spec = spec
         self.key = key
-        self.pid = f"{session.info.zid()}-{next(_PUBLISHER_NUMBERS)}"
+        self.pid = f"{TAKEOVER_MARK if takeover else ''}{session.info.zid()}-{next(_PUBLISHER_NUMBERS)}"
         self._token = session.liveliness().declare_token(producer_token_key(key, self.pid))
         self._pub = session.declare_publisher(
             key, priority=spec.priority, congestion_control=spec.congestion, express=spec.express)

@@ -7,7 +7,10 @@ Slices are found by name in meta/info.json, so any dataset written by
 
 A replay never fights a live source: it refuses (exit 2) while a producer of
 a key it would publish is alive (its liveliness token, or anything heard on
-the key for LISTEN_S), unless --force. It keeps the recorded validity: a
+the key for LISTEN_S), unless --force, which takes the producer's place:
+its publishers carry the takeover mark, so single-producer consumers (the
+hand bridges) bind to the replay until it ends (cdf_fabric.producers).
+It keeps the recorded validity: a
 stream is published only for frames where its recorded sample was fresh
 (age below STALE_S), as the consumers saw it live, and a pose keeps its
 recorded `valid` flag. Every message it publishes carries `replay=true`.
@@ -113,9 +116,10 @@ def run_replay(root: str, episode: int, zenoh_cfg: ZenohConfig, speed: float = 1
             raise ConfigError("a live producer already publishes what this replay would: " + "; ".join(others)
                               + ". Stop it first (or --force to publish anyway)")
         for line in others:
-            print(f"cdf replay: --force: publishing beside a live producer ({line})", flush=True)
-        glove_pub = {s: node.publisher(GLOVE_JOINTS_STREAM, s) for s in glove_sides}
-        pose_pub = {s: node.publisher(TRACKER_POSE, s) for s in pose_sides}
+            print(f"cdf replay: --force: taking over from a live producer ({line}); single-producer "
+                  "consumers follow the replay until it ends, then the live producer again", flush=True)
+        glove_pub = {s: node.publisher(GLOVE_JOINTS_STREAM, s, takeover=force) for s in glove_sides}
+        pose_pub = {s: node.publisher(TRACKER_POSE, s, takeover=force) for s in pose_sides}
         video_replay.start(node, videos)
         print(f"cdf replay: episode {episode}, {len(timestamps)} frames at {info['fps']} fps"
               f"{', cameras ' + ', '.join(v.name for v in videos) if videos else ''}", flush=True)

@@ -74,6 +74,31 @@ def test_binds_refuses_others_and_rebinds_when_the_token_goes(fabric):
         sub.close()
 
 
+def test_takeover_producer_replaces_the_bound_one_while_it_lives(fabric):
+    """`cdf replay --force`: its takeover publisher is bound in place of the live producer, which is
+    refused meanwhile and bound again once the takeover ends."""
+    live_s, replay_s, sub_s = fabric(), fabric(), fabric()
+    got: list[GloveJoints] = []
+    sub = Subscription(sub_s, KEY, lambda m, k, t: got.append(m), spec=GLOVE_JOINTS, single_producer=True)
+    live = Publisher(live_s, GLOVE_JOINTS, KEY)
+    try:
+        wait_until(lambda: got, every=lambda: live.put(joints(0.1)), what="first sample of the live producer")
+        replay = Publisher(replay_s, GLOVE_JOINTS, KEY, takeover=True)
+        wait_until(lambda: sub.gate.bound == replay.pid, every=lambda: live.put(joints(0.1)),
+                   what="the takeover token binding the gate")
+        n = len(got)
+        wait_until(lambda: sub.drops.by_reason["foreign_producer"] >= 20 and len(got) > n + 20,
+                   every=lambda: (live.put(joints(0.1)), replay.put(joints(0.7))), what="replay delivered")
+        assert all(m.pid == replay.pid for m in got[n:]), "the live producer was delivered during the takeover"
+        replay.close()                                  # the takeover ends: the live producer is bound again
+        n = len(got)
+        wait_until(lambda: len(got) > n, every=lambda: live.put(joints(0.1)), what="the live producer again")
+        assert sub.gate.bound == live.pid and got[-1].angles[0] == 0.1
+    finally:
+        live.close()
+        sub.close()
+
+
 def test_interleaved_sequence_streams_hold_until_quiet(fabric):
     """A copied producer id (a second sequence stream under the bound pid) stops delivery for a while."""
     a_s, forger_s, sub_s = fabric(), fabric(), fabric()
