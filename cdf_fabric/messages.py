@@ -337,7 +337,9 @@ class LiftState(Message, kw_only=True, tag=1):
 
 # ---- simulated workcell (cdf sim <-> emulators in --sim mode, renderers) ----
 SIM_SCENES = ("cups", "film-roll", "shadow-gestures", "empty")
-SIM_MOTORS = (6, 15, 16)
+# the emulated (Ruiyan bus) hands the world simulates, and their motor counts, from the hand registry
+SIM_HANDS = hand_types(bus="ruiyan")
+SIM_MOTORS = tuple(sorted({n for h in SIM_HANDS for n in hand_spec(h).joint_counts}))
 Stroke = Float(0.0, 1.0)
 
 
@@ -345,7 +347,7 @@ class SimHandCommand(Message, kw_only=True, tag=1):
     """What an emulated hand's motors were told (its latest 0xAA per motor), for the world's actuators."""
 
     SCHEMA: ClassVar[str] = "sim.hand.command"
-    hand: Annotated[Choice("ry-h2", "ry-h1"), wire("hand type")]
+    hand: Annotated[Choice(*SIM_HANDS), wire("hand type")]
     target: Annotated[Array(Stroke, SIM_MOTORS), wire("motor target, fraction of the full stroke (0 open)")]
     speed: Annotated[Array(Float(0.0, 100.0), same_length_as="target"),
                      wire("commanded motor speed, full strokes per second", "1/s")]
@@ -359,7 +361,7 @@ class SimHandState(Message, kw_only=True, tag=1):
     """The simulated hand's motors as the world measures them (what the emulator answers on its bus)."""
 
     SCHEMA: ClassVar[str] = "sim.hand.state"
-    hand: Annotated[Choice("ry-h2", "ry-h1"), wire("hand type")]
+    hand: Annotated[Choice(*SIM_HANDS), wire("hand type")]
     position: Annotated[Array(Stroke, SIM_MOTORS), wire("motor position, fraction of the full stroke (0 open)")]
     velocity: Annotated[Array(Float(-100.0, 100.0), same_length_as="position"),
                         wire("motor velocity, full strokes per second", "1/s")]
