@@ -8,6 +8,8 @@ import sys
 from cdf_fabric.errors import ConfigError
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
 
+from .commands import Commands
+
 
 def _need_arm_extra() -> None:
     try:
@@ -69,7 +71,7 @@ def _clutch(args: argparse.Namespace) -> int:
     return 1 if any(t.startswith("error") for t in texts) else 0
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register(sub: Commands) -> None:
     p = sub.add_parser("arm", help="arm teleop: tracker/{side}/pose -> clutch -> IK -> arm/{side}/command")
     p.add_argument("--side", choices=("left", "right"), required=True)
     p.add_argument("--robot", default=None, metavar="ROBOT_FILE",
@@ -91,9 +93,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="on = engage, off = release; pedal = hold SPACE in this terminal to engage")
     add_zenoh_args(p)
     p.set_defaults(func=_clutch)
+    _register_emulator(sub.group("emulate"))
 
 
-def register_emulators(emulate_sub: argparse._SubParsersAction) -> None:
+def _register_emulator(emulate_sub: argparse._SubParsersAction) -> None:
     p = emulate_sub.add_parser("arm", help="emulated arm driver: arm/{side}/command -> kinematic arm -> state")
     p.add_argument("--side", choices=("left", "right"), required=True)
     p.add_argument("--robot", default=None, metavar="ROBOT_FILE")

@@ -6,6 +6,8 @@ import argparse
 
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
 
+from .commands import Commands
+
 
 def _camera(args: argparse.Namespace) -> int:
     from camera_bridge.node import CameraConfig, run_camera
@@ -19,7 +21,7 @@ def _camera(args: argparse.Namespace) -> int:
     return run_camera(cfg, zenoh_config_from_args(args))
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register(sub: Commands) -> None:
     p = sub.add_parser("camera", help="a RealSense / UVC / emulated camera -> camera/{name}/color, depth, info")
     p.add_argument("--name", required=True, help="camera name in the keys, e.g. head, left_wrist, right_wrist")
     p.add_argument("--source", required=True, choices=("realsense", "uvc", "emulated"))

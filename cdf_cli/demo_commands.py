@@ -8,6 +8,8 @@ import os
 from cdf_fabric.hands import DEFAULT_HAND, hand_types
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
 
+from .commands import Commands
+
 
 def _demo(args: argparse.Namespace) -> int:
     from .launch.demo import DemoConfig, run_demo
@@ -30,7 +32,7 @@ def _size(text: str) -> tuple[int, int]:
     return w, h
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register(sub: Commands) -> None:
     p = sub.add_parser("demo", help="the whole bimanual rig on emulated devices, in one command")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds (default: Ctrl-C)")
     p.add_argument("--hands", choices=hand_types(bus="ruiyan"), default=DEFAULT_HAND,

@@ -7,6 +7,8 @@ import sys
 
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
 
+from .commands import Commands
+
 
 def _router(args: argparse.Namespace) -> int:
     from cdf_fabric.tools.router import run_router
@@ -26,8 +28,8 @@ def _doctor(args: argparse.Namespace) -> int:
     return run_doctor(zenoh_config_from_args(args), duration_s=args.duration, expect=args.expect)
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    register_certs(sub)
+def register(sub: Commands) -> None:
+    _register_certs(sub)
     p = sub.add_parser("router", help="run a Zenoh router (Python session in router mode)")
     add_zenoh_args(p, default_mode="router")
     p.add_argument("--duration", type=float, default=None, help="exit after S seconds (default: run until Ctrl-C)")
@@ -69,7 +71,7 @@ def _certs(args: argparse.Namespace) -> int:
     return 0
 
 
-def register_certs(sub: argparse._SubParsersAction) -> None:
+def _register_certs(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("certs", help="make a lab CA, per-node certificates and TLS + access-control Zenoh configs")
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--node", action="append", required=True, metavar="NAME:ROLE[:DNS,..][:IP,..]",

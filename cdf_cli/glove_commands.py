@@ -8,6 +8,8 @@ import time
 
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
 
+from .commands import Commands
+
 
 def _pose_held(args: argparse.Namespace, settle_s: float = 0.0) -> bool:
     """Wait until the operator holds the pose (Enter, or --yes after --step-delay); False if input ended."""
@@ -42,7 +44,7 @@ def _emulate_glove(args: argparse.Namespace) -> int:
     return run_glove_emulator(cfg)
 
 
-def register_emulators(emulate_sub: argparse._SubParsersAction) -> None:
+def _register_emulator(emulate_sub: argparse._SubParsersAction) -> None:
     p = emulate_sub.add_parser("glove", help="emulate a CDF glove control board on a pseudo-terminal")
     p.add_argument("--link", required=True, metavar="PATH", help="symlink to create for the emulated port")
     p.add_argument("--baud", type=int, default=500_000, help="modelled line rate (default 500000)")
@@ -95,7 +97,7 @@ def _glove(args: argparse.Namespace) -> int:
     return run_glove_bridge(cfg, zenoh_config_from_args(args))
 
 
-def register_nodes(sub: argparse._SubParsersAction) -> None:
+def _register_node(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("glove", help="glove bridge: board -> glove/{side}/joints; haptics -> servos and LRAs")
     _add_board_args(p)
     p.add_argument("--calibration", default=None, metavar="FILE", help="calibration file from `cdf calibrate glove`")
@@ -188,7 +190,7 @@ def _calibrate_cable(args: argparse.Namespace) -> int:
     return 0
 
 
-def register_calibration(calibrate_sub: argparse._SubParsersAction) -> None:
+def _register_calibration(calibrate_sub: argparse._SubParsersAction) -> None:
     p = calibrate_sub.add_parser("glove", help="guided glove calibration: flat (board zero), fist, spread")
     _add_board_args(p)
     p.add_argument("--out", default=None, metavar="FILE", help="output file (default glove-SIDE.calib.json)")
@@ -208,3 +210,10 @@ def register_calibration(calibrate_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--yes", action="store_true", help="no prompts: wait --step-delay seconds per step")
     p.add_argument("--step-delay", type=float, default=3.0, metavar="S", help="seconds per step with --yes")
     p.set_defaults(func=_calibrate_cable)
+
+
+def register(cli: Commands) -> None:
+    """`cdf glove`, `cdf emulate glove`, `cdf calibrate glove|cable`."""
+    _register_node(cli)
+    _register_emulator(cli.group("emulate"))
+    _register_calibration(cli.group("calibrate"))

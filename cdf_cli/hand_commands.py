@@ -7,6 +7,8 @@ import argparse
 from cdf_fabric.hands import hand_spec, hand_types
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
 
+from .commands import Commands
+
 def _pairs(items: list[str], what: str, cast) -> dict:
     out = {}
     for item in items:
@@ -37,7 +39,7 @@ def _emulate_hand(args: argparse.Namespace) -> int:
     return run_hand_emulator(cfg)
 
 
-def register_emulators(emulate_sub: argparse._SubParsersAction) -> None:
+def _register_emulator(emulate_sub: argparse._SubParsersAction) -> None:
     p = emulate_sub.add_parser("hand", help="emulate a Ruiyan RY-H2 / RY-H1 hand on a pseudo-terminal")
     p.add_argument("hand", choices=hand_types(bus="ruiyan"))
     p.add_argument("--link", required=True, metavar="PATH", help="symlink to create for the emulated port")
@@ -70,7 +72,7 @@ def _hand(args: argparse.Namespace) -> int:
     return run_hand_bridge(cfg, zenoh_config_from_args(args))
 
 
-def register_nodes(sub: argparse._SubParsersAction) -> None:
+def _register_node(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("hand", help="hand bridge: glove/{side}/joints -> retarget -> RY-H2 / RY-H1 / Shadow sim")
     p.add_argument("hand", choices=hand_types())
     p.add_argument("--side", required=True, choices=("left", "right"))
@@ -89,3 +91,9 @@ def register_nodes(sub: argparse._SubParsersAction) -> None:
                         "without it a faulted motor stays undriven")
     add_zenoh_args(p)
     p.set_defaults(func=_hand)
+
+
+def register(cli: Commands) -> None:
+    """`cdf hand`, `cdf emulate hand`."""
+    _register_node(cli)
+    _register_emulator(cli.group("emulate"))

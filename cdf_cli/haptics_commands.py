@@ -6,6 +6,8 @@ import argparse
 
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
 
+from .commands import Commands
+
 
 def _haptics(args: argparse.Namespace) -> int:
     if args.action in ("release", "resume"):
@@ -28,7 +30,7 @@ def _haptics(args: argparse.Namespace) -> int:
     return run_haptics(cfg, zenoh_config_from_args(args))
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register(sub: Commands) -> None:
     p = sub.add_parser("haptics", help="haptics service (Table I policy, safety release); or release / resume it")
     p.add_argument("action", nargs="?", choices=("run", "release", "resume"), default="run",
                    help="run the service (default), or release / resume a running one")

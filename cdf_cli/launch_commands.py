@@ -7,6 +7,8 @@ import signal
 import sys
 import time
 
+from .commands import Commands
+
 
 def _launch(args: argparse.Namespace) -> int:
     from .launch.rig import host_children, load_rig
@@ -51,7 +53,7 @@ def _launch(args: argparse.Namespace) -> int:
     return 1 if given_up else 0
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register(sub: Commands) -> None:
     p = sub.add_parser("launch", help="start this host's share of a rig file and supervise it")
     p.add_argument("rig", metavar="RIG.toml")
     p.add_argument("--host", required=True, metavar="NAME", help="which host of the rig this machine is")

@@ -12,7 +12,6 @@ from . import (
     arm_commands,
     camera_commands,
     demo_commands,
-    emulate_commands,
     fabric_commands,
     glove_commands,
     hand_commands,
@@ -24,34 +23,34 @@ from . import (
     sim_commands,
     tracker_commands,
 )
+from .commands import Commands
 
-# Each module exposes register(subparsers); its parsers set `func(args) -> int`.
-COMMAND_MODULES = [fabric_commands, emulate_commands]
+# Every command module exposes register(cli: Commands) (see commands.py), in `cdf --help` order.
+COMMAND_MODULES = (
+    fabric_commands,
+    glove_commands,
+    hand_commands,
+    haptics_commands,
+    tracker_commands,
+    camera_commands,
+    record_commands,
+    monitor_commands,
+    demo_commands,
+    launch_commands,
+    arm_commands,
+    netlab_commands,
+    sim_commands,
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The `cdf` parser: every module of COMMAND_MODULES registers its subcommands."""
     parser = argparse.ArgumentParser(
         prog="cdf", description="CDF-Glove teleoperation fabric: every process of the rig is one subcommand.")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more logging (-vv for debug)")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    cli = Commands(parser.add_subparsers(dest="command", metavar="COMMAND", required=True))
     for module in COMMAND_MODULES:
-        module.register(sub)
-    glove_commands.register_nodes(sub)
-    hand_commands.register_nodes(sub)
-    haptics_commands.register(sub)
-    tracker_commands.register_nodes(sub)
-    camera_commands.register(sub)
-    record_commands.register(sub)
-    monitor_commands.register(sub)
-    demo_commands.register(sub)
-    launch_commands.register(sub)
-    arm_commands.register(sub)
-    netlab_commands.register(sub)
-    sim_commands.register(sub)
-    calibrate = sub.add_parser("calibrate", help="guided calibration of a device")
-    calibrate_sub = calibrate.add_subparsers(dest="device", metavar="DEVICE", required=True)
-    glove_commands.register_calibration(calibrate_sub)
-    tracker_commands.register_calibration(calibrate_sub)
+        module.register(cli)
     return parser
 
 

@@ -7,6 +7,8 @@ import os
 
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
 
+from .commands import Commands
+
 
 def _monitor(args: argparse.Namespace) -> int:
     from rig_monitor.node import MonitorConfig, run_monitor
@@ -18,7 +20,7 @@ def _monitor(args: argparse.Namespace) -> int:
     return run_monitor(cfg, zenoh_config_from_args(args))
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register(sub: Commands) -> None:
     p = sub.add_parser("monitor", help="live rerun view of every stream (viewer, web viewer or .rrd file)")
     out = p.add_mutually_exclusive_group()
     out.add_argument("--spawn", action="store_true", help="start a local rerun viewer (needs a display)")

@@ -6,6 +6,8 @@ import argparse
 import signal
 import threading
 
+from .commands import Commands
+
 
 def _netlab(args: argparse.Namespace) -> int:
     from netlab.profiles import PROFILES, profile
@@ -31,7 +33,7 @@ def _netlab(args: argparse.Namespace) -> int:
     return 0
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register(sub: Commands) -> None:
     p = sub.add_parser("netlab", help="rehearse an impaired link: operator and robot namespaces joined by a "
                                       "delay/jitter/loss/bandwidth-capped link (root)")
     p.add_argument("--profile", default="wifi", help="lan | wifi | wan | bad (default wifi)")

@@ -7,6 +7,8 @@ import argparse
 from cdf_fabric.hands import DEFAULT_HAND, hand_spec, hand_types
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
 
+from .commands import Commands
+
 
 def _record(args: argparse.Namespace) -> int:
     if args.action is not None:
@@ -33,7 +35,7 @@ def _replay(args: argparse.Namespace) -> int:
     return run_replay(args.dir, args.episode, zenoh_config_from_args(args), speed=args.speed, force=args.force)
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register(sub: Commands) -> None:
     p = sub.add_parser(
         "record", help="record episodes of every stream to a LeRobot v3.0 dataset; start|stop|status a running one",
         description="Without ACTION: run a recorder (--out DIR). With ACTION: control the recorder already "

@@ -7,6 +7,8 @@ import argparse
 from cdf_fabric.messages import SIM_SCENES
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
 
+from .commands import Commands
+
 
 def _sim(args: argparse.Namespace) -> int:
     from workcell.node import SimConfig, run_sim
@@ -14,7 +16,7 @@ def _sim(args: argparse.Namespace) -> int:
     return run_sim(SimConfig(scene=args.scene, seed=args.seed), zenoh_config_from_args(args))
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register(sub: Commands) -> None:
     p = sub.add_parser("sim", help="simulated workcell: a MuJoCo world the emulators in --sim mode join")
     p.add_argument("--scene", choices=SIM_SCENES, default="cups", help="scene (default cups)")
     p.add_argument("--seed", type=int, default=0, help="seed of the objects' start poses (default 0)")

@@ -6,6 +6,8 @@ import argparse
 
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
 
+from .commands import Commands
+
 
 def _tracker(args: argparse.Namespace) -> int:
     from arm_tracker.node import TrackerConfig, run_tracker
@@ -24,7 +26,7 @@ def _tracker(args: argparse.Namespace) -> int:
     return run_tracker(cfg, zenoh_config_from_args(args))
 
 
-def register_nodes(sub: argparse._SubParsersAction) -> None:
+def _register_node(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("tracker", help="VIVE wrist trackers -> tracker/{side}/pose")
     p.add_argument("--source", choices=("openvr", "survive", "emulated"), default="emulated")
     p.add_argument("--left-serial", default=None, help="serial (OpenVR) or name (libsurvive) of the left tracker")
@@ -99,7 +101,7 @@ def _calibrate_tracker(args: argparse.Namespace) -> int:
     return 0
 
 
-def register_calibration(calibrate_sub: argparse._SubParsersAction) -> None:
+def _register_calibration(calibrate_sub: argparse._SubParsersAction) -> None:
     p = calibrate_sub.add_parser("tracker", help="solve tracker world -> robot base and tracker -> wrist")
     p.add_argument("--side", required=True, choices=("left", "right"))
     source = p.add_mutually_exclusive_group(required=True)
@@ -112,3 +114,9 @@ def register_calibration(calibrate_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default=None, metavar="FILE")
     add_zenoh_args(p)
     p.set_defaults(func=_calibrate_tracker)
+
+
+def register(cli: Commands) -> None:
+    """`cdf tracker`, `cdf calibrate tracker`."""
+    _register_node(cli)
+    _register_calibration(cli.group("calibrate"))
