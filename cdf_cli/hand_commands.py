@@ -30,12 +30,17 @@ def _emulate_hand(args: argparse.Namespace) -> int:
     from hand_bridges.emulator.main import HandEmulatorProcessConfig, run_hand_emulator
 
     motors = 6 if args.hand == "ry-h2" else (16 if args.sixteen else 15)
+    if args.sim and args.side is None:
+        raise SystemExit("cdf emulate hand --sim: give --side left|right (the world's hand this emulator fronts)")
+    if args.sim and args.hand != "ry-h2":
+        raise SystemExit("cdf emulate hand --sim: the world has RY-H2 hands only so far")
     cfg = HandEmulatorProcessConfig(
         link=LinkConfig(link=args.link, baud=args.baud, drop_pct=args.drop_pct, corrupt_pct=args.corrupt_pct,
                         delay_ms=args.delay_ms, seed=args.seed, gap_s=0.0005),
         hand=HandEmulatorConfig(hand=args.hand, motors=motors, objects=_pairs(args.object, "--object", float),
                                 faults=_pairs(args.fault, "--fault", _fault), silent_motors=tuple(args.silent_motor)),
-        report_s=args.report_s, trace_contact=args.trace_contact)
+        report_s=args.report_s, trace_contact=args.trace_contact,
+        sim_side=args.side if args.sim else None, zenoh=zenoh_config_from_args(args) if args.sim else None)
     return run_hand_emulator(cfg)
 
 
@@ -59,6 +64,10 @@ def register_emulators(emulate_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--trace-contact", action="store_true",
                    help="print a JSON line with the wall time at every contact onset and end")
     p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--sim", action="store_true",
+                   help="front end of a running `cdf sim`: motors measured in the world (needs --side)")
+    p.add_argument("--side", choices=("left", "right"), default=None, help="with --sim: which hand of the world")
+    add_zenoh_args(p)
     p.set_defaults(func=_emulate_hand)
 
 

@@ -100,11 +100,15 @@ class EmulatedHand:
         self.ignored = 0
         self.out_of_range = 0      # 0xAA position words above 4095 (saturated to 4095)
 
-    def advance(self, now: float) -> None:
+    def apply_faults(self, now: float) -> None:
+        """Injected faults whose time has come latch their status code."""
         for m, (code, after) in list(self._pending_faults.items()):
             if now >= after:
                 self.motors[m].status = code
                 del self._pending_faults[m]
+
+    def advance(self, now: float) -> None:
+        self.apply_faults(now)
         dt = max(0.0, now - self._now)
         self._now = now
         if dt == 0:
