@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cdf_fabric.control import query_params
+from cdf_fabric.control import ControlError, query_params
 from cdf_fabric.messages import ArmCommand, ClutchState, LiftCommand, TrackerPose
 from cdf_fabric.node import Node, NodeIdentity, config_hash
 from cdf_fabric.pubsub import Latest
@@ -100,7 +100,10 @@ class ArmTeleop:
                 query = self.queries.get_nowait()
             except queue.Empty:
                 return
-            text = self.on_clutch_query(query_params(query))
+            try:
+                text = self.on_clutch_query(query_params(query))
+            except ControlError as exc:
+                text = f"error: {exc}"
             try:
                 query.reply(query.key_expr, text.encode())
             except Exception as exc:  # the asker may have timed out and gone

@@ -15,6 +15,7 @@ from collections.abc import Callable
 
 import zenoh
 
+from cdf_fabric.control import ask_session
 from cdf_fabric.messages import RecorderEvent
 from cdf_fabric.pubsub import Subscription
 from cdf_fabric.session import ZenohConfig, open_session
@@ -32,11 +33,6 @@ def event_message(event: dict) -> RecorderEvent:
     return RecorderEvent(event=event["event"], episode=event.get("episode", -1), frames=event.get("frames", 0),
                          partial=bool(event.get("partial", False)), late_slots=event.get("late_slots", 0),
                          reason=str(event.get("reason", ""))[:MAX_TEXT], path=str(event.get("path", ""))[:MAX_TEXT])
-
-
-def parse_parameters(text: str) -> dict[str, str]:
-    """`action=start;task=pick cube` (also `&`-separated) -> dict."""
-    return dict(p.partition("=")[::2] for p in text.replace("&", ";").split(";") if p)
 
 
 class ControlWorker:
@@ -73,14 +69,7 @@ def query_control(session: zenoh.Session, action: str, task: str | None = None,
     """Send one control query; returns the text of every reply (one per running recorder)."""
     if action not in ACTIONS:
         raise ValueError(f"action must be one of {ACTIONS}")
-    selector = f"{CONTROL_KEY}?action={action}" + (f";task={task}" if task else "")
-    replies = []
-    for reply in session.get(selector, timeout=timeout_s):
-        if reply.ok is not None:
-            replies.append(reply.ok.payload.to_bytes().decode("utf-8", "replace"))
-        else:
-            replies.append("error: " + reply.err.payload.to_bytes().decode("utf-8", "replace"))
-    return replies
+    return ask_session(session, CONTROL_KEY, {"action": action, **({"task": task} if task else {})}, timeout_s)
 
 
 def run_control(zenoh_cfg: ZenohConfig, action: str, task: str | None, timeout_s: float,

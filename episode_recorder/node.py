@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cdf_fabric.control import ControlError, parse_params
 from cdf_fabric.errors import ConfigError
 from cdf_fabric.hands import DEFAULT_HAND, hand_spec
 from cdf_fabric.node import Node, NodeIdentity
@@ -39,7 +40,7 @@ from cdf_fabric.session import ZenohConfig
 from cdf_fabric.streams import RECORDER_EVENT, stream_for_key
 
 from .cameras import CAMERA_FEATURE, EpisodeCameras, camera_features
-from .control import CONTROL_KEY, EVENT_KEY, ControlWorker, event_message, parse_parameters
+from .control import CONTROL_KEY, EVENT_KEY, ControlWorker, event_message
 from .layout import AGE_STREAMS, extract, features_of, layout
 from .lerobot_writer import LeRobotWriter
 from .saver import Job, Saver, free_bytes
@@ -276,7 +277,10 @@ class Recorder:
     def answer(self, parameters: str) -> str:
         """The reply to one control query (never raises)."""
         try:
-            params = parse_parameters(parameters)
+            params = parse_params(parameters)
+        except ControlError as exc:
+            return f"error: {exc}"
+        try:
             action = params.get("action", "status")
             if action == "start":
                 return self.start(params.get("task") or None)

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import zenoh
 
+from cdf_fabric.control import ControlError, ask, parse_params
 from cdf_fabric.messages import HandCurrent, HapticsRelease, NodeStatus
 from cdf_fabric.node import Node, NodeIdentity, config_hash
 from cdf_fabric.ratelog import RateLimitedLog
@@ -44,15 +45,6 @@ class HapticsConfig:
     force: ForceConfig = field(default_factory=ForceConfig)
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
-
-
-def _parse_params(text: str) -> dict[str, str]:
-    out = {}
-    for part in text.replace("&", ";").split(";"):
-        key, _, value = part.partition("=")
-        if key:
-            out[key] = value
-    return out
 
 
 INBOX_MAX = 1024           # queued inputs; past this the oldest is dropped and counted
@@ -150,18 +142,23 @@ class HapticsService:
 
     def _control(self, query: zenoh.Query) -> None:
         try:
-            params = _parse_params(str(query.parameters))
-            action = params.get("action", "")
-            targets = [s for s in self.sides if params.get("side", "both") in ("both", s)]
-            if action not in ("release", "resume") or not targets:
-                text = f"error: action must be release|resume and side one of {self.sides}"
-            else:
-                detail = params.get("detail", "cdf haptics")
-                states = {s: self.channels[s].manual(action == "release", detail) for s in targets}
-                text = ", ".join(f"{s}: {st}" for s, st in states.items())
-            query.reply(CONTROL_KEY, text.encode())
+            query.reply(CONTROL_KEY, self.answer_control(str(query.parameters)).encode())
         finally:
             query.drop()
+
+    def answer_control(self, parameters: str) -> str:
+        """The reply to one `haptics/control` query (`action=release|resume;side=...;detail=...`)."""
+        try:
+            params = parse_params(parameters)
+        except ControlError as exc:
+            return f"error: {exc}"
+        action = params.get("action", "")
+        targets = [s for s in self.sides if params.get("side", "both") in ("both", s)]
+        if action not in ("release", "resume") or not targets:
+            return f"error: action must be release|resume and side one of {self.sides}"
+        detail = params.get("detail", "cdf haptics")
+        states = {s: self.channels[s].manual(action == "release", detail) for s in targets}
+        return ", ".join(f"{s}: {st}" for s, st in states.items())
 
     def drain(self) -> None:
         while self.inbox:
@@ -227,17 +224,7 @@ def run_haptics(cfg: HapticsConfig, zenoh_cfg: ZenohConfig) -> int:
 
 def send_control(zenoh_cfg: ZenohConfig, action: str, side: str, detail: str, timeout_s: float = 2.0) -> tuple[int, str]:
     """Ask the running haptics service(s) to release or resume; returns (exit code, text)."""
-    from cdf_fabric.session import open_session
-
-    session = open_session(zenoh_cfg)
-    try:
-        replies = session.get(f"{CONTROL_KEY}?action={action};side={side};detail={detail}", timeout=timeout_s)
-        texts = []
-        for reply in replies:
-            if reply.ok is not None:
-                texts.append(reply.ok.payload.to_bytes().decode(errors="replace"))
-    finally:
-        session.close()
+    texts = ask(zenoh_cfg, CONTROL_KEY, {"action": action, "side": side, "detail": detail}, timeout_s)
     if not texts:
         return 1, "no haptics service answered on haptics/control (is `cdf haptics` running in this namespace?)"
     return (1 if any(t.startswith("error") for t in texts) else 0), "; ".join(texts)
