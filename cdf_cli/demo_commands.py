@@ -15,8 +15,22 @@ def _demo(args: argparse.Namespace) -> int:
     cfg = DemoConfig(duration_s=args.duration, hands=args.hands, web=args.web, web_port=args.port,
                      grpc_port=args.grpc_port, web_host=args.web_host, save=args.save,
                      record=args.record, summary_path=args.summary, zenoh=zcfg, cameras=args.cameras == "on",
-                     camera_size=args.camera_size)
+                     camera_size=args.camera_size, arms=_arms(args.arms))
     return run_demo(cfg)
+
+
+def _arms(choice: str) -> bool:
+    """on / off / auto (on when the `arm` extra is installed); `on` without it is a clear error."""
+    import importlib.util
+
+    missing = [m for m in ("mink", "mujoco", "daqp") if importlib.util.find_spec(m) is None]
+    if choice == "on" and missing:
+        raise SystemExit(f"cdf demo: --arms on needs the arm extra ({', '.join(missing)} missing): "
+                         "pip install 'cdf-teleop[arm]'")
+    if choice == "auto" and missing:
+        print(f"cdf demo: no arms ({', '.join(missing)} not installed; pip install 'cdf-teleop[arm]' adds them)",
+              flush=True)
+    return choice == "on" or (choice == "auto" and not missing)
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -46,5 +60,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="three emulated cameras head, left_wrist, right_wrist (default on)")
     p.add_argument("--camera-size", type=_size, default=(320, 240), metavar="WxH",
                    help="emulated camera size (default 320x240)")
+    p.add_argument("--arms", choices=("auto", "on", "off"), default="auto",
+                   help="both arms on the emulated backend, following the emulated wrists with the clutch "
+                        "engaged (default auto: on when the `arm` extra is installed)")
     add_zenoh_args(p, default_mode="router")
     p.set_defaults(func=_demo)

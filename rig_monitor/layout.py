@@ -32,6 +32,10 @@ SIDE_DETAIL_PLOTS = (
     ("haptics/tension_N", "extra cable tension (N)"),
     ("tracker/valid", "tracker valid (0/1)"),
 )
+ARM_PLOTS = (
+    ("arm/joints_rad", "arm joints: command vs measured (rad)"),
+    ("arm/clutch_engaged", "clutch engaged (0/1)"),
+)
 
 
 def _window():
@@ -56,8 +60,8 @@ def side_column(side: str) -> rrb.Vertical:
 
 
 def blueprint(extra_tabs: Sequence[rrb.Container | rrb.View] = ()) -> rrb.Blueprint:
-    """Default layout: "hands" (both sides + alerts), "currents, servos, tracking", "fabric" (rates,
-    latency, health changes), then `extra_tabs`."""
+    """Default layout: "hands" (both sides + alerts), "currents, servos, tracking", "arms", "cameras",
+    "fabric" (rates, latency, health changes), then `extra_tabs`."""
     hands = rrb.Vertical(
         rrb.Horizontal(side_column("left"), side_column("right")),
         rrb.TextLogView(origin="log/alerts", name="ALERTS: releases, faults, unhealthy nodes"),
@@ -69,5 +73,7 @@ def blueprint(extra_tabs: Sequence[rrb.Container | rrb.View] = ()) -> rrb.Bluepr
         rrb.Horizontal(plot("stats/monitor_dropped", "dropped by the monitor (count)"),
                        rrb.TextLogView(origin="log/status", name="node health changes")),
         name="fabric")
+    arms = rrb.Horizontal(*[rrb.Vertical(rrb.Spatial3DView(origin=f"world/{side}", name=f"{side} wrist and arm end effector"),
+                                         *_plots(side, ARM_PLOTS), name=side) for side in ("left", "right")], name="arms")
     cameras = rrb.Horizontal(*camera_views("left"), camera_views("right")[0], name="cameras")  # left wrist, head, right wrist
-    return rrb.Blueprint(rrb.Tabs(hands, detail, cameras, fabric, *extra_tabs), collapse_panels=True)
+    return rrb.Blueprint(rrb.Tabs(hands, detail, arms, cameras, fabric, *extra_tabs), collapse_panels=True)

@@ -8,6 +8,9 @@ Layout (per side S; one entity per quantity, its unit in the name):
   S/tracker/valid                    1 while tracking, 0 when lost
   world/S/operator, world/S/robot    3D skeletons (5 strips each) of the operator's and the commanded robot hand
   world/S/wrist                      tracker pose (Transform3D)
+  S/arm/joints_rad/command|measured  arm joint targets and measured joints (rad), one plot
+  world/S/arm/ee_target, world/S/arm/ee   the arm's end-effector target (commanded) and measured pose
+  S/arm/clutch_engaged               1 while the clutch is engaged; a release is an alert with its reason
   log/alerts                         releases, hand motor faults, nodes turning unhealthy (WARN / ERROR)
   log/status                         node health changes only (not the 1 Hz status stream)
   cameras/NAME/color    camera images (EncodedImage, 5 Hz), cameras/NAME/depth (DepthImage, 2 Hz); see images.py
@@ -50,6 +53,7 @@ class RigLogger:
         self._names_sent: set[str] = set()
         self._health: dict[str, str] = {}
         self._motor_faults: dict[str, tuple[int, ...]] = {}
+        self._arm_faults: dict[str, str] = {}
         self._rate_t0 = time.monotonic()
 
     def _series_names(self, entity: str, names: list[str] | tuple[str, ...]) -> None:
@@ -107,6 +111,24 @@ class RigLogger:
             rr.log(f"world/{side}/wrist", rr.Transform3D(translation=msg.position,
                                                          quaternion=rr.Quaternion(xyzw=msg.quat)))
             rr.log(f"{side}/tracker/valid", rr.Scalars([1.0 if msg.valid else 0.0]))
+        elif isinstance(msg, m.ArmCommand):
+            self._series_names(f"{side}/arm/joints_rad/command", [f"j{i} cmd" for i in range(len(msg.joints))])
+            rr.log(f"{side}/arm/joints_rad/command", rr.Scalars(msg.joints))
+            rr.log(f"world/{side}/arm/ee_target", rr.Transform3D(translation=msg.target_pos,
+                                                                 quaternion=rr.Quaternion(xyzw=msg.target_quat)))
+        elif isinstance(msg, m.ArmState):
+            self._series_names(f"{side}/arm/joints_rad/measured", [f"j{i}" for i in range(len(msg.joints))])
+            rr.log(f"{side}/arm/joints_rad/measured", rr.Scalars(msg.joints))
+            rr.log(f"world/{side}/arm/ee", rr.Transform3D(translation=msg.ee_pos,
+                                                          quaternion=rr.Quaternion(xyzw=msg.ee_quat)))
+            if msg.fault != self._arm_faults.get(side, ""):      # alerts on change only
+                self._arm_faults[side] = msg.fault
+                text, level = (f"{side} arm FAULT {msg.fault}", "ERROR") if msg.fault else (f"{side} arm: fault cleared", "INFO")
+                rr.log("log/alerts", rr.TextLog(text, level=level))
+        elif isinstance(msg, m.ClutchState):
+            rr.log(f"{side}/arm/clutch_engaged", rr.Scalars([1.0 if msg.engaged else 0.0]))
+            if not msg.engaged and msg.reason not in ("start", "operator"):
+                rr.log("log/alerts", rr.TextLog(f"{side} arm clutch released: {msg.reason}", level="WARN"))
         elif isinstance(msg, m.CameraImage):
             log_image(side, parts[2], msg)
         elif isinstance(msg, m.NodeStatus):

@@ -22,12 +22,16 @@ def test_demo_runs_the_whole_rig(tmp_path):
     assert run.returncode == 0, run.stdout[-8000:] + run.stderr[-3000:]
     summary = json.loads(summary_file.read_text())
     assert all(code == 0 for code in summary["exit_codes"].values()), summary["exit_codes"]
-    assert len(summary["exit_codes"]) == 16 and not summary["restarts"]   # 12 rig processes, 3 cameras, recorder
+    # 12 rig processes, 2 arms, 3 cameras, recorder
+    assert len(summary["exit_codes"]) == 18 and not summary["restarts"], summary["events"]
     rates = summary["rates"]
     for side in ("left", "right"):     # every stream flows; how fast is bench/e2e.py's job, not a test's
         for key in ("glove/{}/joints", "hand/{}/command", "tracker/{}/pose", "haptics/{}/command"):
             assert rates[key.format(side)] > 0, (key.format(side), rates)
         assert {1, 2, 3} <= set(summary["levels_seen"][side]), f"{side} haptics: {summary['levels_seen'][side]}"
+        for key in ("arm/{}/command", "arm/{}/state"):
+            assert rates[key.format(side)] > 0, (key.format(side), rates)
+        assert f"{side} arm clutch: engaged" in run.stdout, run.stdout[-3000:]
     for name in ("head", "left_wrist", "right_wrist"):
         assert rates[f"camera/{name}/color"] > 0, (name, rates)
     rows: Counter[str] = Counter()
@@ -36,10 +40,13 @@ def test_demo_runs_the_whole_rig(tmp_path):
             rows[chunk.entity_path] += chunk.num_rows
     for entity in ("/left/glove/joints_rad", "/right/glove/joints_rad", "/left/hand/force_N",
                    "/right/hand/force_N", "/left/haptics/level", "/right/haptics/level", "/world/left/wrist",
-                   "/world/right/wrist"):
+                   "/world/right/wrist", "/left/arm/joints_rad/command", "/right/arm/joints_rad/measured",
+                   "/world/left/arm/ee", "/world/right/arm/ee_target"):
         assert rows[entity] > 0, f"{entity}: {rows[entity]} rows (monitor entities: {sorted(rows)[:40]})"
     info = json.loads((dataset / "meta" / "info.json").read_text())
     assert info["total_episodes"] == 1 and info["total_frames"] > 150
+    state_names = info["features"]["observation.state"]["names"]
+    assert len([n for n in state_names if ".arm." in n or ".lift." in n]) == 15, "14 arm joints + the lift"
     assert "summary" in run.stdout and "haptics left: levels reached" in run.stdout
 
 
@@ -50,7 +57,8 @@ def test_demo_stops_cleanly_on_sigterm_without_orphans(tmp_path):
     import psutil
 
     ep = endpoint(free_port())
-    demo = subprocess.Popen([sys.executable, "-m", "cdf_cli", "demo", "--listen", ep, "--save", str(tmp_path / "d.rrd")],
+    demo = subprocess.Popen([sys.executable, "-m", "cdf_cli", "demo", "--listen", ep, "--save", str(tmp_path / "d.rrd"),
+                             "--cameras", "off", "--arms", "off"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         deadline = time.monotonic() + 60

@@ -123,7 +123,7 @@ def test_demo_reports_a_crash_and_its_restart_while_running(tmp_path) -> None:
 
     ep = endpoint(free_port())
     demo = subprocess.Popen([sys.executable, "-m", "cdf_cli", "demo", "--listen", ep, "--save", str(tmp_path / "d.rrd"),
-                             "--summary", str(tmp_path / "s.json")],
+                             "--summary", str(tmp_path / "s.json"), "--cameras", "off", "--arms", "off"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines: list[str] = []
     reader = threading.Thread(target=lambda: lines.extend(demo.stdout), daemon=True)

@@ -24,11 +24,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from cdf_fabric.control import ask
 from cdf_fabric.heartbeat import heartbeat_path
 from cdf_fabric.node import NodeIdentity
 from cdf_fabric.pubsub import Subscription
 from cdf_fabric.session import ZenohConfig, open_session
-from cdf_fabric.streams import SIDES
+from cdf_fabric.streams import CLUTCH_QUERY, SIDES
 
 from .rig import HANG_TIMEOUT_S, STOP_TIMEOUT_S
 from .supervisor import ChildSpec, StartupError, Supervisor, cdf_argv
@@ -51,8 +52,10 @@ class DemoConfig:
     live_period_s: float = 2.0
     cameras: bool = True
     camera_size: tuple[int, int] = (320, 240)
+    arms: bool = True
 
 
+DEMO_ARM_JOINTS = 7      # the shipped robot file (arm_teleop/robots/agibot-like.toml): 7 per arm + the lift
 # the paper's cameras: a RealSense D455 on the head, a D405 on each wrist (emulated here)
 DEMO_CAMERAS = ("head", "left_wrist", "right_wrist")
 
@@ -189,6 +192,12 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
                            heartbeat=hb("tracker")))
     specs.append(ChildSpec("haptics", cdf_argv("haptics", "--side", "both", *zc), ready="running",
                            heartbeat=hb("haptics")))
+    if cfg.arms:
+        # the emulated tracker's poses are in its own frame: no tracker calibration exists on a demo rig
+        for side in SIDES:
+            specs.append(ChildSpec(f"arm-{side}", cdf_argv("arm", "--side", side, "--backend", "emulated",
+                                                           "--allow-uncalibrated", *zc),
+                                   ready="running", heartbeat=hb("arm_teleop", side)))
     if cfg.cameras:
         w, h = cfg.camera_size
         for name in DEMO_CAMERAS:
@@ -208,6 +217,8 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
                                stop_timeout_s=STOP_TIMEOUT_S["monitor"]))
     if cfg.record:
         cams = ["--cameras", ",".join(DEMO_CAMERAS)] if cfg.cameras else []
+        if cfg.arms:
+            cams += ["--arm-joints", str(DEMO_ARM_JOINTS)]
         specs.append(ChildSpec("recorder", cdf_argv("record", "--out", cfg.record, "--hands", cfg.hands,
                                                     "--task", "demo: reach, grasp, release", *cams, *zc),
                                ready="ready", heartbeat=hb("recorder")))
@@ -246,6 +257,8 @@ def run_demo(cfg: DemoConfig, out=sys.stdout) -> int:
             out.write("\n")
             out.flush()
             watcher = Watcher(connect, cfg.zenoh.namespace)
+            if cfg.arms:
+                _engage_clutches(connect, cfg.zenoh.namespace, out)
             recording = False
             if cfg.record:
                 recording = _recorder(connect, cfg.zenoh.namespace, "start")
@@ -270,6 +283,19 @@ def run_demo(cfg: DemoConfig, out=sys.stdout) -> int:
         return 1
     ran = time.monotonic() - started
     return _summary(cfg, supervisor, watcher, codes, ran, rrd, interrupted, out)
+
+
+def _engage_clutches(connect: str, namespace: str, out, timeout_s: float = 15.0) -> None:
+    """Engage both arms' clutches (the scripted operator's foot on the pedal); retried while a pose is not fresh."""
+    cfg = ZenohConfig(connect=[connect], namespace=namespace)
+    for side in SIDES:
+        deadline, texts = time.monotonic() + timeout_s, []
+        while time.monotonic() < deadline:
+            texts = ask(cfg, CLUTCH_QUERY.key(side), {"action": "engage"})
+            if texts and not any(t.startswith("error") for t in texts):
+                break
+            time.sleep(0.2)       # a retry period: the arm refuses to engage until its inputs are fresh
+        out.write(f"cdf demo: {side} arm clutch: {'; '.join(texts) or 'no reply'}\n")
 
 
 def _recorder(connect: str, namespace: str, action: str) -> bool:

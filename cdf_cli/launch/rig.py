@@ -12,7 +12,8 @@
     [[nodes]]
     name = "glove-left"              # unique
     kind = "glove"                   # router | glove | hand | haptics | tracker | camera | monitor | record
-                                     # | emulate-glove | emulate-hand
+                                     # | arm (source = its backend: zenoh | emulated)
+                                     # | emulate-glove | emulate-hand | emulate-arm
     host = "laptop"
     side = "left"
     port = "/dev/ttyUSB0"
@@ -40,11 +41,11 @@ from cdf_fabric.streams import check_name
 
 from .supervisor import ChildSpec, cdf_argv
 
-KINDS = ("router", "glove", "hand", "haptics", "tracker", "camera", "monitor", "record", "emulate-glove",
-         "emulate-hand")
+KINDS = ("router", "glove", "hand", "haptics", "tracker", "camera", "monitor", "record", "arm", "emulate-glove",
+         "emulate-hand", "emulate-arm")
 READY = {"router": "listening", "emulate-glove": "ready", "emulate-hand": "ready", "glove": "running",
          "hand": "running", "haptics": "running", "tracker": "running", "camera": "-> camera/",
-         "monitor": "cdf monitor", "record": "ready"}
+         "monitor": "cdf monitor", "record": "ready", "arm": "running", "emulate-arm": "running"}
 # Hang timeouts that differ from the supervisor's: the monitor runs niced and drops what it cannot
 # draw, so on a saturated machine its loop may get no CPU for seconds; that is starvation, not a hang.
 # Its stop (the last rows written, rerun and Zenoh closed) is as slow, for the same reason.
@@ -52,9 +53,10 @@ HANG_TIMEOUT_S = {"monitor": 15.0}
 STOP_TIMEOUT_S = {"monitor": 15.0}
 # The fabric identity (device name) of each kind that runs a node; emulators are not on the fabric.
 DEVICE = {"router": "router", "glove": "glove", "hand": "hand", "haptics": "haptics", "tracker": "tracker",
-          "camera": "camera", "monitor": "monitor", "record": "recorder"}
+          "camera": "camera", "monitor": "monitor", "record": "recorder", "arm": "arm_teleop"}
 # Which sides a kind accepts, and whether it needs one.
-SIDES = {"glove": (("left", "right"), True), "hand": (("left", "right"), True),
+SIDES = {"glove": (("left", "right"), True), "hand": (("left", "right"), True), "arm": (("left", "right"), True),
+         "emulate-arm": (("left", "right"), True),
          "haptics": (("left", "right", "both"), False)}
 OPTIONAL_TEXT = ("port", "hand", "calibration", "source", "link")
 
@@ -171,6 +173,10 @@ def node_argv(node: NodeEntry, connect: list[str], listen: list[str], namespace:
         args = ["tracker", "--source", node.source or "emulated", *zc]
     elif k == "camera":     # the camera's name is the node's `side` slot: camera/<side>/color
         args = ["camera", "--name", _need(node, "side"), "--source", node.source or "emulated", *zc]
+    elif k == "arm":        # `source` is the backend: emulated (in-process arm) or zenoh (the lab's driver)
+        args = ["arm", *side, "--backend", node.source or "zenoh", *zc]
+    elif k == "emulate-arm":
+        args = ["emulate", "arm", *side, *zc]
     elif k == "monitor":
         args = ["monitor", *zc]
     else:  # record
