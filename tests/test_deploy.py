@@ -41,10 +41,11 @@ def wait_doctor(ep: str, expect: list[str], timeout: float = 25.0) -> subprocess
 
 def test_example_rigs_parse_and_map_to_valid_commands():
     parser = build_parser()
-    for rig_file, hosts in (("bimanual-ry-h2.toml", ("robot", "laptop")), ("emulated.toml", ("local",)),
-                            ("compose.toml", ("router", "glove-left", "hand-right", "monitor", "recorder"))):
-        rig = load_rig(REPO / "rigs" / rig_file)
-        for host in hosts:
+    rig_files = sorted((REPO / "rigs").glob("*.toml"))
+    assert {"bimanual-ry-h2.toml", "emulated.toml", "compose.toml", "two-routers.toml"} <= {f.name for f in rig_files}
+    for rig_file in rig_files:                       # every shipped rig file, every host of it
+        rig = load_rig(rig_file)
+        for host in rig.hosts:
             for spec in host_children(rig, host):
                 parser.parse_args(spec.argv[3:])       # argv = python -m cdf_cli ...: must be a valid command
 
