@@ -9,6 +9,7 @@ from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
 
 from .commands import Commands
 
+
 def _pairs(items: list[str], what: str, cast) -> dict:
     out = {}
     for item in items:
