@@ -59,7 +59,9 @@ ROLE_RIGHTS: dict[str, RoleRights] = {
                              serve=("teleop/*/clutch",)),
     "arm": RoleRights(devices=("arm",), publish=("arm/*/state", "lift/both/state")),
     "camera": RoleRights(devices=("camera",), publish=("camera/**",), serve=("camera/*/info",)),
-    "recorder": RoleRights(devices=("recorder", "replay"), publish=("recorder/**",), serve=("recorder/control",)),
+    "recorder": RoleRights(devices=("recorder",), publish=("recorder/**",), serve=("recorder/control",)),
+    # `cdf replay`: republishes recorded glove joints, wrist poses and camera images (never commands)
+    "replay": RoleRights(devices=("replay",), publish=("glove/*/joints", "tracker/*/pose", "camera/*/color")),
     # a person at a terminal: release/resume haptics, the clutch, start/stop episodes
     "operator": RoleRights(devices=("operator", "doctor", "echo"),
                            ask=("haptics/control", "teleop/*/clutch", "recorder/control")),

@@ -24,10 +24,12 @@ from .conftest import free_port, wait_for_line
 
 NODES = {"router": "router", "glove": "glove", "haptics": "haptics", "hand": "hand", "tracker": "tracker",
          "armteleop": "arm_teleop", "armdriver": "arm", "camera": "camera", "recorder": "recorder",
-         "operator": "operator", "monitor": "observer", "watcher": "observer", "laptop": "glove+haptics+tracker"}
+         "replay": "replay", "operator": "operator", "monitor": "observer", "watcher": "observer",
+         "laptop": "glove+haptics+tracker"}
 OWN_STATUS = {"glove": "glove/left/status", "haptics": "haptics/both/status", "hand": "hand/left/status",
               "tracker": "tracker/both/status", "armteleop": "arm_teleop/left/status", "armdriver": "arm/left/status",
-              "camera": "camera/head/status", "recorder": "recorder/both/status", "operator": "operator/both/status",
+              "camera": "camera/head/status", "recorder": "recorder/both/status", "replay": "replay/both/status",
+              "operator": "operator/both/status",
               "monitor": "monitor/both/status", "laptop": "glove/right/status"}
 
 
@@ -116,6 +118,8 @@ PUTS = [
     ("armteleop", "lift/both/command", True), ("armdriver", "arm/left/state", True),
     ("camera", "camera/head/color", True), ("recorder", "recorder/events", True),
     ("laptop", "haptics/right/command", True), ("laptop", "glove/right/joints", True),
+    ("replay", "glove/left/joints", True), ("replay", "tracker/right/pose", True),
+    ("replay", "camera/head/color", True),
     # ... and nothing else
     ("monitor", "haptics/left/command", False), ("monitor", "hand/left/command", False),
     ("monitor", "arm/left/command", False), ("monitor", "glove/left/status", False),
@@ -125,6 +129,8 @@ PUTS = [
     ("tracker", "arm/left/command", False), ("armdriver", "arm/left/command", False),
     ("camera", "hand/left/command", False), ("recorder", "glove/left/joints", False),
     ("laptop", "hand/left/command", False), ("laptop", "arm/left/command", False),
+    ("replay", "haptics/left/command", False), ("replay", "hand/left/command", False),
+    ("replay", "glove/left/raw", False), ("replay", "recorder/events", False),
     # status and tokens: only a node's own device names
     ("monitor", "monitor/left/status", True), ("hand", "glove/left/status", False),
     ("monitor", "haptics/both/status", False),
