@@ -12,7 +12,8 @@ import math
 from typing import Annotated, ClassVar
 
 from .errors import MessageError
-from .joints import GLOVE_JOINTS, HAND_JOINT_COUNTS, HAND_TYPES, LRA_CHANNELS, SERVOS
+from .hands import hand_spec, hand_types
+from .joints import GLOVE_JOINTS, LRA_CHANNELS, SERVOS
 from .schema import (
     FLOAT_MAX,
     INT64_MAX,
@@ -38,7 +39,10 @@ HAPTIC_LEVELS = ("none", "wave1", "wave2", "force")
 FF_MODES = ("off", "follow", "lock")
 RELEASE_REASONS = ("manual", "force_cap", "force_rate", "stale_hand", "glove_degraded", "shutdown", "stale_command")
 
-HAND_LENGTHS = (6, 15, 16, 24)
+# Hand types and array lengths come from the hand registry as it stands at import (cdf_fabric.hands).
+HAND_TYPES = hand_types()
+HAND_LENGTHS = tuple(sorted({n for h in HAND_TYPES for n in hand_spec(h).joint_counts}))
+MOTOR_LENGTHS = (0, *sorted({n for h in HAND_TYPES if hand_spec(h).motor_ids for n in hand_spec(h).joint_counts}))
 Angle = Float(-math.pi, math.pi)
 ServoAngle = Float(-TWO_PI * 8, TWO_PI * 8)
 Byte = Int(0, 255)
@@ -100,8 +104,9 @@ class HapticsRelease(Message, kw_only=True, tag=2):
 
 
 def _check_hand_count(n: int, hand: str) -> None:
-    if n not in HAND_JOINT_COUNTS[hand]:
-        raise MessageError("length", f"{hand} has {HAND_JOINT_COUNTS[hand]} joints, message has {n}")
+    counts = hand_spec(hand).joint_counts
+    if n not in counts:
+        raise MessageError("length", f"{hand} has {counts} joints, message has {n}")
 
 
 class HandCommand(Message, kw_only=True, tag=2):
@@ -110,7 +115,7 @@ class HandCommand(Message, kw_only=True, tag=2):
     SCHEMA: ClassVar[str] = "hand.command"
     hand: Annotated[Choice(*HAND_TYPES), wire("hand type")]
     target: Annotated[Array(Angle, HAND_LENGTHS), wire("joint targets in the hand's joint order", "rad")]
-    motor: Annotated[Array(Int(0, 4095), (0, 6, 15, 16)),
+    motor: Annotated[Array(Int(0, 4095), MOTOR_LENGTHS),
                      wire("motor position words sent (0..4095); empty for shadow-sim", "count")]
     holding: Annotated[Bool, wire("true while the bridge holds (glove data stale): the target derives from no "
                                   "glove sample and src_ns is the time the command was made, not a latency "
@@ -226,7 +231,7 @@ class CameraInfo(Message, kw_only=True, tag=1):
 
     SCHEMA: ClassVar[str] = "camera.info"
     name: Annotated[Str, wire("camera name, as in the keys")]
-    source: Annotated[Choice("realsense", "uvc", "emulated"), wire("the bridge's source")]
+    source: Annotated[Choice("realsense", "uvc", "emulated", "sim"), wire("the bridge's source")]
     model: Annotated[Str, wire("device model (e.g. Intel RealSense D455)")]
     serial: Annotated[Str, wire("device serial number (uvc: the device path)")]
     width: Annotated[Int(1, MAX_IMAGE_SIDE), wire("image width", "px")]
@@ -328,3 +333,79 @@ class LiftState(Message, kw_only=True, tag=1):
     SCHEMA: ClassVar[str] = "lift.state"
     position: Annotated[Float(-2.0, 2.0), wire("measured lift position", "m")]
     velocity: Annotated[Float(-5.0, 5.0), wire("measured lift velocity", "m/s")]
+
+
+# ---- simulated workcell (cdf sim <-> emulators in --sim mode, renderers) ----
+SIM_SCENES = ("cups", "film-roll", "shadow-gestures", "empty")
+# the emulated (Ruiyan bus) hands the world simulates, and their motor counts, from the hand registry
+SIM_HANDS = hand_types(bus="ruiyan")
+SIM_MOTORS = tuple(sorted({n for h in SIM_HANDS for n in hand_spec(h).joint_counts}))
+Stroke = Float(0.0, 1.0)
+
+
+class SimHandCommand(Message, kw_only=True, tag=1):
+    """What an emulated hand's motors were told (its latest 0xAA per motor), for the world's actuators."""
+
+    SCHEMA: ClassVar[str] = "sim.hand.command"
+    hand: Annotated[Choice(*SIM_HANDS), wire("hand type")]
+    target: Annotated[Array(Stroke, SIM_MOTORS), wire("motor target, fraction of the full stroke (0 open)")]
+    speed: Annotated[Array(Float(0.0, 100.0), same_length_as="target"),
+                     wire("commanded motor speed, full strokes per second", "1/s")]
+    current_limit: Annotated[Array(Float(0.0, 20.0), same_length_as="target"),
+                             wire("commanded current limit per motor", "A")]
+    enabled: Annotated[Array(Bool, same_length_as="target"),
+                       wire("false: the motor is faulted or never commanded (holds still, no torque)")]
+
+
+class SimHandState(Message, kw_only=True, tag=1):
+    """The simulated hand's motors as the world measures them (what the emulator answers on its bus)."""
+
+    SCHEMA: ClassVar[str] = "sim.hand.state"
+    hand: Annotated[Choice(*SIM_HANDS), wire("hand type")]
+    position: Annotated[Array(Stroke, SIM_MOTORS), wire("motor position, fraction of the full stroke (0 open)")]
+    velocity: Annotated[Array(Float(-100.0, 100.0), same_length_as="position"),
+                        wire("motor velocity, full strokes per second", "1/s")]
+    current: Annotated[Array(Float(-20.0, 20.0), same_length_as="position"),
+                       wire("motor current from the actuator torque (docs/sim.md: N-per-mA map)", "A")]
+    contact: Annotated[Array(Float(0.0, 500.0), same_length_as="position"),
+                       wire("normal contact force on the links this motor drives", "N")]
+    resets: Annotated[Int(0), wire("world resets since start (a reset reopens every hand)")]
+
+
+class SimWorld(Message, kw_only=True, tag=1):
+    """The world's state: enough to render any camera of it again (the recorder stores it)."""
+
+    SCHEMA: ClassVar[str] = "sim.world"
+    scene: Annotated[Choice(*SIM_SCENES), wire("scene name")]
+    sim_time: Annotated[Float(0.0, FLOAT_MAX), wire("simulated time since the last reset", "s")]
+    bodies: Annotated[Array(Str), wire("free bodies, in the order of poses")]
+    poses: Annotated[Array(Float(-100.0, 100.0)),
+                     wire("7 values per body: x, y, z (m), qw, qx, qy, qz, world frame")]
+    joints: Annotated[Map(Float(-100.0, 100.0)), wire("hinge joint -> angle", "rad")]
+    rtf: Annotated[Float(0.0, 1000.0), wire("real-time factor over the last second (sim s per wall s)")]
+    resets: Annotated[Int(0), wire("world resets since start")]
+    success: Annotated[Map(Bool), wire("task detector -> achieved now (e.g. cup_stacked, cup_lifted)")]
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if len(self.poses) != 7 * len(self.bodies):
+            raise MessageError("length", f"poses has {len(self.poses)} values, 7 x {len(self.bodies)} bodies expected")
+
+    def pose(self, body: str) -> list[float]:
+        """The 7-value pose of one body (KeyError if the world has no such free body)."""
+        if body not in self.bodies:
+            raise KeyError(body)
+        i = 7 * self.bodies.index(body)
+        return self.poses[i:i + 7]
+
+
+SIM_EVENTS = ("reset", "start")
+
+
+class SimEvent(Message, kw_only=True, tag=1):
+    """A world event: a start or a reset after an unstable state (logged as well)."""
+
+    SCHEMA: ClassVar[str] = "sim.event"
+    event: Annotated[Choice(*SIM_EVENTS), wire("start or reset")]
+    reason: Annotated[Str, wire("why (non-finite state, speed above the limit, operator request)")]
+    sim_time: Annotated[Float(0.0, FLOAT_MAX), wire("simulated time at the event", "s")]

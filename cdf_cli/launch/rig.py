@@ -12,7 +12,8 @@
     [[nodes]]
     name = "glove-left"              # unique
     kind = "glove"                   # router | glove | hand | haptics | tracker | camera | monitor | record
-                                     # | emulate-glove | emulate-hand
+                                     # | arm (source = its backend: zenoh | emulated)
+                                     # | emulate-glove | emulate-hand | emulate-arm
     host = "laptop"
     side = "left"
     port = "/dev/ttyUSB0"
@@ -34,17 +35,18 @@ from pathlib import Path
 
 from cdf_fabric import config_check as cc
 from cdf_fabric.errors import ConfigError
+from cdf_fabric.hands import DEFAULT_HAND
 from cdf_fabric.heartbeat import heartbeat_path
 from cdf_fabric.node import NodeIdentity
 from cdf_fabric.streams import check_name
 
 from .supervisor import ChildSpec, cdf_argv
 
-KINDS = ("router", "glove", "hand", "haptics", "tracker", "camera", "monitor", "record", "emulate-glove",
-         "emulate-hand")
+KINDS = ("router", "glove", "hand", "haptics", "tracker", "camera", "monitor", "record", "arm", "emulate-glove",
+         "emulate-hand", "emulate-arm")
 READY = {"router": "listening", "emulate-glove": "ready", "emulate-hand": "ready", "glove": "running",
          "hand": "running", "haptics": "running", "tracker": "running", "camera": "-> camera/",
-         "monitor": "cdf monitor", "record": "ready"}
+         "monitor": "cdf monitor", "record": "ready", "arm": "running", "emulate-arm": "running"}
 # Hang timeouts that differ from the supervisor's: the monitor runs niced and drops what it cannot
 # draw, so on a saturated machine its loop may get no CPU for seconds; that is starvation, not a hang.
 # Its stop (the last rows written, rerun and Zenoh closed) is as slow, for the same reason.
@@ -53,9 +55,10 @@ HANG_TIMEOUT_S = {"monitor": 15.0}
 STOP_TIMEOUT_S = {"monitor": 15.0, "record": 60.0}
 # The fabric identity (device name) of each kind that runs a node; emulators are not on the fabric.
 DEVICE = {"router": "router", "glove": "glove", "hand": "hand", "haptics": "haptics", "tracker": "tracker",
-          "camera": "camera", "monitor": "monitor", "record": "recorder"}
+          "camera": "camera", "monitor": "monitor", "record": "recorder", "arm": "arm_teleop"}
 # Which sides a kind accepts, and whether it needs one.
-SIDES = {"glove": (("left", "right"), True), "hand": (("left", "right"), True),
+SIDES = {"glove": (("left", "right"), True), "hand": (("left", "right"), True), "arm": (("left", "right"), True),
+         "emulate-arm": (("left", "right"), True),
          "haptics": (("left", "right", "both"), False)}
 OPTIONAL_TEXT = ("port", "hand", "calibration", "source", "link")
 
@@ -157,13 +160,13 @@ def node_argv(node: NodeEntry, connect: list[str], listen: list[str], namespace:
     elif k == "emulate-glove":
         args = ["emulate", "glove", "--link", _need(node, "link")]
     elif k == "emulate-hand":
-        args = ["emulate", "hand", node.hand or "ry-h2", "--link", _need(node, "link")]
+        args = ["emulate", "hand", node.hand or DEFAULT_HAND, "--link", _need(node, "link")]
     elif k == "glove":
         args = ["glove", *side, "--port", _need(node, "port"), *zc]
         if node.calibration:
             args += ["--calibration", node.calibration]
     elif k == "hand":
-        args = ["hand", node.hand or "ry-h2", *side, *zc]
+        args = ["hand", node.hand or DEFAULT_HAND, *side, *zc]
         if node.port:
             args += ["--port", node.port]
     elif k == "haptics":
@@ -172,6 +175,10 @@ def node_argv(node: NodeEntry, connect: list[str], listen: list[str], namespace:
         args = ["tracker", "--source", node.source or "emulated", *zc]
     elif k == "camera":     # the camera's name is the node's `side` slot: camera/<side>/color
         args = ["camera", "--name", _need(node, "side"), "--source", node.source or "emulated", *zc]
+    elif k == "arm":        # `source` is the backend: emulated (in-process arm) or zenoh (the lab's driver)
+        args = ["arm", *side, "--backend", node.source or "zenoh", *zc]
+    elif k == "emulate-arm":
+        args = ["emulate", "arm", *side, *zc]
     elif k == "monitor":
         args = ["monitor", *zc]
     else:  # record
