@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from cdf_fabric.roles import ROLES
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
 
 from .commands import Commands
@@ -75,8 +76,8 @@ def _register_certs(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("certs", help="make a lab CA, per-node certificates and TLS + access-control Zenoh configs")
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--node", action="append", required=True, metavar="NAME:ROLE[:DNS,..][:IP,..]",
-                   help="a node and its role(s), ROLE+ROLE for several nodes on one machine (router, glove, haptics, "
-                        "hand, tracker, arm_teleop, arm, camera, recorder, operator, observer); repeatable")
+                   help=f"a node and its role(s), ROLE+ROLE for several nodes on one machine ({', '.join(ROLES)}); "
+                        "repeatable")
     p.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
                    help="router TLS endpoints (default tls/0.0.0.0:7447)")
     p.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",

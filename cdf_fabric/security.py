@@ -28,47 +28,8 @@ from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 from .producers import PRODUCER_PREFIX
+from .roles import ROLE_RIGHTS, ROLES, RoleRights  # noqa: F401  (re-exported: the table lives in roles.py)
 
-
-@dataclass(frozen=True)
-class RoleRights:
-    """What the nodes of one role may do on the fabric (everything else is denied).
-
-    devices:  node device names the role runs: it may publish `<device>/*/status`
-              and declare the liveliness token `live/<device>/*` of these only
-    publish:  keys it may put (and delete)
-    serve:    queryables it may declare and answer
-    ask:      control queryables it may query
-    """
-
-    devices: tuple[str, ...]
-    publish: tuple[str, ...] = ()
-    serve: tuple[str, ...] = ()
-    ask: tuple[str, ...] = ()
-
-
-# The one table of who may do what. Every role may also subscribe to everything,
-# watch liveliness and query liveliness (what the monitor and `cdf doctor` need).
-ROLE_RIGHTS: dict[str, RoleRights] = {
-    "router": RoleRights(devices=("router",)),
-    "glove": RoleRights(devices=("glove", "glove_guardian"), publish=("glove/**",)),
-    "haptics": RoleRights(devices=("haptics",), publish=("haptics/**",), serve=("haptics/control",)),
-    "hand": RoleRights(devices=("hand",), publish=("hand/**",)),
-    "tracker": RoleRights(devices=("tracker",), publish=("tracker/**",)),
-    "arm_teleop": RoleRights(devices=("arm_teleop",), publish=("arm/*/command", "teleop/**", "lift/both/command"),
-                             serve=("teleop/*/clutch",)),
-    "arm": RoleRights(devices=("arm",), publish=("arm/*/state", "lift/both/state")),
-    "camera": RoleRights(devices=("camera",), publish=("camera/**",), serve=("camera/*/info",)),
-    "recorder": RoleRights(devices=("recorder",), publish=("recorder/**",), serve=("recorder/control",)),
-    # `cdf replay`: republishes recorded glove joints, wrist poses and camera images (never commands)
-    "replay": RoleRights(devices=("replay",), publish=("glove/*/joints", "tracker/*/pose", "camera/*/color")),
-    # a person at a terminal: release/resume haptics, the clutch, start/stop episodes
-    "operator": RoleRights(devices=("operator", "doctor", "echo"),
-                           ask=("haptics/control", "teleop/*/clutch", "recorder/control")),
-    # the monitor, `cdf doctor`, `cdf echo`: watch only
-    "observer": RoleRights(devices=("monitor", "doctor", "echo")),
-}
-ROLES = tuple(ROLE_RIGHTS)
 # Information queryables anyone may ask (not control: asking changes nothing).
 OPEN_QUERIES = ("camera/*/info",)
 
