@@ -1,6 +1,6 @@
 """Network bench: the rig across impaired links (profile x transport), and many rigs on one router.
 
-    sudo python bench/network.py [--profiles lan,wifi,wan,bad] [--transports tcp,udp] [--seconds 20]
+    sudo python bench/network.py [--profiles lan,wifi,wan,bad] [--transports tcp,udp,tls,quic] [--seconds 20]
                                  [--scale 0,4,8,16] [--scale-seconds 15]
 
 Part 1 (needs root: network namespaces, see docs/deploy.md "Rehearse your link"):
@@ -11,7 +11,11 @@ glove sample -> hand command seen on the robot PC (median, p99; held commands
 counted apart), glove sample -> haptics command seen on the operator side (the
 hand current carries the glove sample's time, so this is the round trip over
 the link), the hand bridge's stale holds, haptic safety releases, and any
-process that died.
+process that died. `tls` and `quic` run the rig as docs/deploy.md deploys it
+across a lab network: `cdf certs` makes a CA and one certificate per machine
+(robot: hand + observer; operator: glove + haptics + observer), the router
+enforces mutual TLS and access control, every process takes its machine's
+`--config`.
 
 Part 2 (loopback, no root): one real rig (emulated glove + RY-H2 bridge) in
 namespace `real`, plus N synthetic rigs (bench/synthetic_rig.py: the traffic
@@ -94,31 +98,50 @@ def counters_from_status(echo: Proc, key: str) -> int:
     return values[-1] if values else 0
 
 
+SECURE = ("tls", "quic")      # transports with TLS and certificate access control
+
+
+def make_certs(transport: str, tmp: str) -> str:
+    """A lab CA and the two machines' certificates + Zenoh configs (cdf certs); returns the directory."""
+    out = os.path.join(tmp, f"certs-{transport}")
+    ep = f"{transport}/{ROBOT_IP}:7447"
+    subprocess.run([PY, "-m", "cdf_cli", "certs", "--out", out, "--node", f"router:router:robot:{ROBOT_IP}",
+                    "--node", "robot:hand+observer", "--node", "operator:glove+haptics+observer",
+                    "--listen", ep, "--connect", ep], check=True, cwd=REPO, capture_output=True, text=True)
+    return out
+
+
 def run_profile(profile_name: str, transport: str, seconds: float, tmp: str) -> dict:
+    certs = make_certs(transport, tmp) if transport in SECURE else ""
     lab = LinkLab(PROFILES[profile_name]).up()
     procs: list[Proc] = []
     try:
         ep = f"{transport}/{ROBOT_IP}:7447"
-        con = ["--connect", ep]
+
+        def zenoh_args(host: str) -> list[str]:
+            return ["--config", os.path.join(certs, f"{host}.json5")] if certs else ["--connect", ep]
 
         def cdf(host, *args, ready=""):
+            if args[0] not in ("emulate", "router"):
+                args = (*args, *zenoh_args(host))
             p = Proc(lab.exec_argv(host, [PY, "-u", "-m", "cdf_cli", *args]), ready=ready)
             procs.append(p)
             return p
 
-        cdf("robot", "router", "--listen", ep, ready="listening")
+        router_args = ["--config", os.path.join(certs, "router.json5")] if certs else ["--listen", ep]
+        cdf("robot", "router", *router_args, ready="listening")
         cdf("robot", "emulate", "hand", "ry-h2", "--link", f"{tmp}/hand", ready="ready")
         cdf("operator", "emulate", "glove", "--link", f"{tmp}/glove", "--pose", "fist", ready="ready")
-        hand = cdf("robot", "hand", "ry-h2", "--side", "left", "--port", f"{tmp}/hand", *con, ready="running")
-        cdf("operator", "glove", "--side", "left", "--port", f"{tmp}/glove", *con, ready="running")
-        cdf("operator", "haptics", "--side", "left", *con, ready="running")
-        status = cdf("robot", "echo", "hand/left/status", *con)
-        releases = cdf("operator", "echo", "haptics/left/release", *con)
+        hand = cdf("robot", "hand", "ry-h2", "--side", "left", "--port", f"{tmp}/hand", ready="running")
+        cdf("operator", "glove", "--side", "left", "--port", f"{tmp}/glove", ready="running")
+        cdf("operator", "haptics", "--side", "left", ready="running")
+        status = cdf("robot", "echo", "hand/left/status")
+        releases = cdf("operator", "echo", "haptics/left/release")
         time.sleep(WARMUP_S)           # start-up transients are not the link's behaviour
-        robot_probe = Proc(lab.exec_argv("robot", [PY, "-u", "bench/net_probe.py", "hand/left/command", *con]),
-                           ready="probe ready")
-        op_probe = Proc(lab.exec_argv("operator", [PY, "-u", "bench/net_probe.py", "haptics/left/command", *con]),
-                        ready="probe ready")
+        robot_probe = Proc(lab.exec_argv("robot", [PY, "-u", "bench/net_probe.py", "hand/left/command",
+                                                   *zenoh_args("robot")]), ready="probe ready")
+        op_probe = Proc(lab.exec_argv("operator", [PY, "-u", "bench/net_probe.py", "haptics/left/command",
+                                                   *zenoh_args("operator")]), ready="probe ready")
         procs += [robot_probe, op_probe]
         time.sleep(seconds)            # the measurement window
         died = [" ".join(p.proc.args[7:9]) for p in procs if p.proc.poll() is not None]
