@@ -89,7 +89,8 @@ def _glove(args: argparse.Namespace) -> int:
     from glove_bridge.run import run_glove_bridge
 
     cfg = GloveBridgeConfig(side=args.side, board=_board_config(args), calibration_file=args.calibration,
-                            rate_hz=args.rate, haptics_timeout_s=args.haptics_timeout_ms / 1000.0,
+                            rate_hz=args.rate, follow_hz=args.follow_rate, aux_hz=args.aux_rate,
+                            haptics_timeout_s=args.haptics_timeout_ms / 1000.0,
                             degraded_after=args.degraded_after, open_wait_s=args.open_wait,
                             guardian_timeout_s=args.guardian_timeout_ms / 1000.0)
     return run_glove_bridge(cfg, zenoh_config_from_args(args))
@@ -99,7 +100,12 @@ def register_nodes(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("glove", help="glove bridge: board -> glove/{side}/joints; haptics -> servos and LRAs")
     _add_board_args(p)
     p.add_argument("--calibration", default=None, metavar="FILE", help="calibration file from `cdf calibrate glove`")
-    p.add_argument("--rate", type=float, default=250.0, help="cycle rate cap in Hz (default 250)")
+    p.add_argument("--rate", type=float, default=0.0,
+                   help="cycle rate cap in Hz (default 0: no cap, back to back at the line's pace)")
+    p.add_argument("--follow-rate", type=float, default=100.0, metavar="HZ",
+                   help="moving servo targets are written at most this often (default 100; a mode change at once)")
+    p.add_argument("--aux-rate", type=float, default=100.0, metavar="HZ",
+                   help="publish rate of glove/{side}/raw and glove/{side}/servo (default 100)")
     p.add_argument("--haptics-timeout-ms", type=float, default=200.0,
                    help="older haptics commands release (LRAs off, torque off); default 200")
     p.add_argument("--degraded-after", type=int, default=5, help="failed cycles before health=degraded (default 5)")

@@ -133,6 +133,11 @@ class GloveBoard:
                 self.counters["stale_bytes"] += len(stale)
             port.write(request)
             reply = port.read(reply_len)
+        except serial.SerialTimeoutException as exc:
+            # the bytes were handed to the driver but its readiness check ran past write_timeout: on a
+            # loaded machine that is this thread starved, not the adapter gone, so no close and reopen
+            self.counters["write_timeouts"] += 1
+            raise DeviceTimeout(f"write to the glove board on {self.cfg.port} timed out: {exc}") from exc
         except (serial.SerialException, OSError) as exc:
             self.counters["port_errors"] += 1
             log.warning("glove board port %s lost: %s", self.cfg.port, exc)

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -109,26 +109,38 @@ def cable_length(theta: tuple[float, float, float], geom: CableGeometry, sigma: 
     """Eq. 5: the cable path length (mm) for joint angles (MCP, PIP, DIP), plus slack sigma.
 
     The same chain as eq. 6-7, unrolled into planar rotations (about 20x
-    faster than the matrix products, which matters at 250 cycles/s).
+    faster than the matrix products, which matters at the board rate).
     """
+    return _unrolled_length(theta[0], theta[1], theta[2], _chain_constants(geom)) + sigma
+
+
+def _chain_constants(geom: CableGeometry) -> tuple[float, ...]:
+    """l0, l1, l2 and the seven guide points flattened (x, y, ...) in path order, for `_unrolled_length`."""
     g = geom.guides
-    phi1 = theta[0]
-    phi2 = phi1 + theta[1]
-    phi3 = phi2 + theta[2]
-    c1, s1 = math.cos(phi1), math.sin(phi1)
+    return (geom.l0, geom.l1, geom.l2, *(v for name in ("O1", "A1", "A2", "B1", "B2", "C1", "C2") for v in g[name]))
+
+
+def _unrolled_length(t1: float, t2: float, t3: float, k: tuple[float, ...]) -> float:
+    """Eq. 5 without slack, plain floats: k from `_chain_constants`."""
+    l0, l1, l2, ox_, oy_, a1x, a1y, a2x, a2y, b1x, b1y, b2x, b2y, c1x, c1y, c2x, c2y = k
+    phi2 = t1 + t2
+    phi3 = phi2 + t3
+    c1, s1 = math.cos(t1), math.sin(t1)
     c2, s2 = math.cos(phi2), math.sin(phi2)
     c3, s3 = math.cos(phi3), math.sin(phi3)
     # frame origins: o1 = (-l0, 0); o_{k+1} = o_k + R(phi_k) (-l_k, 0)
-    o1x, o1y = -geom.l0, 0.0
-    o2x, o2y = o1x - c1 * geom.l1, o1y - s1 * geom.l1
-    o3x, o3y = o2x - c2 * geom.l2, o2y - s2 * geom.l2
-    pts = [g["O1"]]
-    for names, (ox, oy, c, s) in ((("A1", "A2"), (o1x, o1y, c1, s1)), (("B1", "B2"), (o2x, o2y, c2, s2)),
-                                  (("C1", "C2"), (o3x, o3y, c3, s3))):
-        for name in names:
-            x, y = g[name]
-            pts.append((ox + c * x - s * y, oy + s * x + c * y))
-    return sum(math.dist(a, b) for a, b in zip(pts, pts[1:], strict=False)) + sigma
+    o1x = -l0
+    o2x, o2y = o1x - c1 * l1, -s1 * l1
+    o3x, o3y = o2x - c2 * l2, o2y - s2 * l2
+    hyp = math.hypot
+    pa1x, pa1y = o1x + c1 * a1x - s1 * a1y, s1 * a1x + c1 * a1y
+    pa2x, pa2y = o1x + c1 * a2x - s1 * a2y, s1 * a2x + c1 * a2y
+    pb1x, pb1y = o2x + c2 * b1x - s2 * b1y, o2y + s2 * b1x + c2 * b1y
+    pb2x, pb2y = o2x + c2 * b2x - s2 * b2y, o2y + s2 * b2x + c2 * b2y
+    pc1x, pc1y = o3x + c3 * c1x - s3 * c1y, o3y + s3 * c1x + c3 * c1y
+    pc2x, pc2y = o3x + c3 * c2x - s3 * c2y, o3y + s3 * c2x + c3 * c2y
+    return (hyp(pa1x - ox_, pa1y - oy_) + hyp(pa2x - pa1x, pa2y - pa1y) + hyp(pb1x - pa2x, pb1y - pa2y)
+            + hyp(pb2x - pb1x, pb2y - pb1y) + hyp(pc1x - pb2x, pc1y - pb2y) + hyp(pc2x - pc1x, pc2y - pc1y))
 
 
 def finger_chain(joints: np.ndarray, finger: str) -> tuple[float, float, float]:
@@ -148,28 +160,44 @@ class CableFollower:
     """Servo targets that keep each force-feedback cable at `sigma` of slack.
 
     `fit` (from `cdf calibrate cable`) maps the model onto the real glove per
-    finger: ticks = scale x model ticks + offset_ticks.
+    finger: ticks = scale x model ticks + offset_ticks.  Every constant of a
+    finger is folded once here: `servo_ticks` runs every board cycle.
     """
 
     def __init__(self, cfg: CableConfig = CableConfig(), fit: Mapping[str, FingerFit] | None = None):
         self.cfg = cfg
-        # Length in the calibrated flat pose without slack: the servo zero.
-        self._flat = {f: cable_length((0.0, 0.0, 0.0), cfg.geometry[f], 0.0) for f in FINGERS}
-        self._scale = np.array([fit[f].scale if fit else 1.0 for f in FINGERS])
-        self._offset = np.array([fit[f].offset_ticks if fit else 0.0 for f in FINGERS])
+        j = GLOVE_JOINT_INDEX
+        ticks_per_rad = SERVO_TICKS_PER_TURN / (2 * math.pi)
+        self._fingers = []
+        for f in FINGERS:
+            k = _chain_constants(cfg.geometry[f])
+            # Length in the calibrated flat pose without slack: the servo zero.
+            base = cfg.sigma - _unrolled_length(0.0, 0.0, 0.0, k)
+            joints = ((j["thumb_mcp"], j["thumb_ip"], None) if f == "thumb"
+                      else (j[f"{f}_mcp"], j[f"{f}_pip"], j[f"{f}_dip"]))
+            gain = cfg.servo_sign[f] / cfg.r_s
+            self._fingers.append((*joints, k, base, gain, gain * ticks_per_rad,
+                                  fit[f].scale if fit else 1.0, fit[f].offset_ticks if fit else 0.0))
+
+    def _angles(self, joints: Sequence[float]) -> list[float]:
+        out = []
+        for mcp, pip, dip, k, base, gain, _, _, _ in self._fingers:
+            length = _unrolled_length(joints[mcp], joints[pip], 0.0 if dip is None else joints[dip], k)
+            out.append(gain * (length + base))
+        return out
 
     def servo_angles(self, joints: np.ndarray) -> np.ndarray:
         """Eq. 4: servo angle (rad) relative to the servo zero, per finger."""
-        out = np.zeros(len(FINGERS))
-        for i, finger in enumerate(FINGERS):
-            length = cable_length(finger_chain(joints, finger), self.cfg.geometry[finger], self.cfg.sigma)
-            out[i] = self.cfg.servo_sign[finger] * (length - self._flat[finger]) / self.cfg.r_s
-        return out
+        return np.array(self._angles([float(v) for v in joints]))
 
     def model_ticks(self, joints: np.ndarray) -> np.ndarray:
         """The model's servo position (ticks, unrounded, no fit) per finger: what `cdf calibrate cable` fits."""
         return self.servo_angles(joints) * (SERVO_TICKS_PER_TURN / (2 * math.pi))
 
-    def servo_ticks(self, joints: np.ndarray) -> np.ndarray:
-        """Servo targets in ticks relative to the servo zero (4096 ticks per turn), fit applied."""
-        return np.rint(self._scale * self.model_ticks(joints) + self._offset).astype(np.int64)
+    def servo_ticks(self, joints: Sequence[float]) -> list[int]:
+        """Servo targets in ticks relative to the servo zero (4096 ticks per turn), fit applied (plain ints)."""
+        out = []
+        for mcp, pip, dip, k, base, _, gain_ticks, scale, offset in self._fingers:
+            length = _unrolled_length(joints[mcp], joints[pip], 0.0 if dip is None else joints[dip], k)
+            out.append(round(scale * (gain_ticks * (length + base)) + offset))
+        return out

@@ -100,9 +100,7 @@ DEFAULT_CHANNELS = ChannelMap()
 
 def words_to_counts(words: list[int] | np.ndarray) -> np.ndarray:
     """21 board words -> signed counts relative to the stored zero (wrap undone)."""
-    if len(words) != 21:
-        raise ValueError(f"expected 21 words, got {len(words)}")
-    return np.array([signed_offset_word(int(w)) for w in words], dtype=np.int64)
+    return np.array(counts_from_words([int(w) for w in words]), dtype=np.int64)
 
 
 def pip_from_dip(dip: float, cfg: KinematicsConfig) -> float:
@@ -146,6 +144,13 @@ def words_to_joints(words: list[int] | np.ndarray, cfg: KinematicsConfig = Kinem
                     channels: ChannelMap = DEFAULT_CHANNELS) -> np.ndarray:
     """21 board words -> 20 joint angles (rad), uncalibrated."""
     return counts_to_joints(words_to_counts(words), cfg, channels)
+
+
+def counts_from_words(words: list[int]) -> list[int]:
+    """`words_to_counts` as a plain list (the board loop's version)."""
+    if len(words) != 21:
+        raise ValueError(f"expected 21 words, got {len(words)}")
+    return [signed_offset_word(w) for w in words]
 
 
 def joints_to_encoder_angles(joints: np.ndarray, cfg: KinematicsConfig = KinematicsConfig(),

@@ -1,9 +1,13 @@
 """`cdf glove`: the glove bridge node.
 
-Each cycle, at the board's pace: read the 21 position words, turn them into
-20 joint angles (kinematics + calibration), publish glove/{side}/raw and
-glove/{side}/joints, apply the newest haptics command (LRAs, servo follow /
-lock / off) and publish glove/{side}/servo.
+Each cycle, back to back at the pace of the line and the board: read the 21
+position words, turn them into 20 joint angles (kinematics + calibration,
+compiled: cycle_model.py), publish glove/{side}/joints, apply the newest
+haptics command (LRAs, servo follow / lock / off).  Servo targets are written
+when a mode changes at once, when they change at most at `follow_hz`, and on
+refresh; LRA words only on change.  glove/{side}/raw and glove/{side}/servo
+(no consumer needs them at the board rate) are published at `aux_hz`, and
+servo also right after every write to the board.
 
 Safety: a haptics command older than `haptics_timeout_s` (200 ms), a
 command that says released, a board that failed `degraded_after`
@@ -31,7 +35,8 @@ from cdf_fabric.streams import GLOVE_JOINTS, GLOVE_RAW, GLOVE_SERVO, HAPTICS_COM
 from .board import BoardConfig, GloveBoard
 from .cable import CableConfig, CableFollower
 from .calibration import GloveCalibration, load_calibration
-from .kinematics import KinematicsConfig, counts_to_joints, words_to_counts
+from .cycle_model import CycleModel
+from .kinematics import KinematicsConfig, counts_from_words
 from .registers import SERVO_TICKS_PER_TURN, SERVO_WORDS, WORD_OFFSET
 
 log = logging.getLogger(__name__)
@@ -50,7 +55,12 @@ TICK_RAD = 2 * np.pi / SERVO_TICKS_PER_TURN
 class GloveBridgeConfig:
     """Settings of one glove bridge.
 
-    rate_hz: cycle rate cap (the bus allows ~300-400 full cycles/s at 500 kbaud).
+    rate_hz: cycle rate cap; 0 = none, the loop runs back to back at the line's pace (~600 cycles/s
+      at 500 kbaud with the servo targets written at follow_hz).
+    follow_hz: servo targets that changed (follow mode, a new lock tension) are written at most this
+      often; a mode change is written at once.
+    aux_hz: publish rate of glove/{side}/raw and glove/{side}/servo (servo also after every board write).
+    failure_pause_s: pause after a failed cycle (a missing port fails at once: no busy loop).
     haptics_timeout_s: a haptics command older than this releases (safe state).
     degraded_after: consecutive failed cycles before health = degraded.
     torque_pwm: PWM torque limit written for servos that are driven (at most the core cap).
@@ -64,7 +74,10 @@ class GloveBridgeConfig:
     side: str
     board: BoardConfig
     calibration_file: str | None = None
-    rate_hz: float = 250.0
+    rate_hz: float = 0.0
+    follow_hz: float = 100.0
+    aux_hz: float = 100.0
+    failure_pause_s: float = 0.002
     haptics_timeout_s: float = 0.2
     degraded_after: int = 5
     torque_pwm: int = CAPS.pwm
@@ -81,6 +94,11 @@ class GloveBridgeConfig:
         for name in ("torque_pwm", "uncalibrated_follow_pwm"):
             if not 0 < getattr(self, name) <= CAPS.pwm:
                 raise ConfigError(f"{name} must be in 1..{CAPS.pwm} (cdf_fabric.caps), got {getattr(self, name)}")
+        for name in ("follow_hz", "aux_hz"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
+        if not self.rate_hz >= 0:
+            raise ConfigError(f"rate_hz must be >= 0 (0 = no cap), got {self.rate_hz}")
 
 
 @dataclass
@@ -90,7 +108,21 @@ class Outputs:
     lra: list[int] | None = None
     torque: list[int] | None = None
     targets: list[int | None] | None = None   # driven fingers' raw targets of the last 0x0002
+    modes: list[int] | None = None            # the modes those targets were written for
+    targets_at: float = 0.0
     written_at: float = 0.0
+
+
+def targets_due(targets: list[int | None], modes: list[int], out: Outputs, now: float, follow_period: float) -> bool:
+    """Whether a new 0x0002 is due: a driven finger's mode changed (at once), or a driven target moved
+    and the last targets are `follow_period` old (follow mode moves them every cycle)."""
+    last = out.targets or [None] * 5
+    last_modes = out.modes or [FF_OFF] * 5
+    for t, w, m, lm in zip(targets, last, modes, last_modes, strict=True):
+        if t is not None and (w is None or m != lm):
+            return True
+    return now - out.targets_at >= follow_period and any(
+        t is not None and t != w for t, w in zip(targets, last, strict=True))
 
 
 class GloveBridge:
@@ -107,19 +139,23 @@ class GloveBridge:
                               f"not the {cfg.side} one")
         self.calib_hash = self.calibration.hash if cfg.calibration_file else ""
         self.cable_calibrated = self.calibration.cable is not None
+        self.model = CycleModel(cfg.kinematics, self.calibration)
         self.follower = CableFollower(cfg.cable, self.calibration.cable)
         self.haptics = Latest()
         self.pub_raw = node.publisher(GLOVE_RAW)
         self.pub_joints = node.publisher(GLOVE_JOINTS)
         self.pub_servo = node.publisher(GLOVE_SERVO)
         node.subscribe(HAPTICS_COMMAND.key(cfg.side), self.haptics, spec=HAPTICS_COMMAND, single_producer=True)
-        self.servo_zero_raw: np.ndarray | None = None
-        self.lock_ticks = np.zeros(5)
+        self.servo_zero_raw: list[int] | None = None
+        self.lock_ticks = [0] * 5
         self.modes = [FF_OFF] * 5
         self.out = Outputs()
         self.safe = True
         self.guardian: Guard | None = None     # armed while anything is torqued or playing
         self._armed = False
+        self._follow_period = 1.0 / cfg.follow_hz
+        self._aux_period = 1.0 / cfg.aux_hz
+        self._aux_due = 0.0
         self._sw_us: list[float] = []
         self._sw_cpu_us: list[float] = []
         node.extra_counters = lambda: {f"board_{k}": v for k, v in board.counters.items()}
@@ -138,8 +174,7 @@ class GloveBridge:
         """Servo targets are raw ticks but reads are relative: learn each servo's zero (0x0080 + 0x0001)."""
         raw, _, _ = self.board.read_servo_raw()
         words = self.board.read_positions()
-        rel = np.array([words[w] for w in SERVO_WORDS], dtype=np.int64) - WORD_OFFSET
-        self.servo_zero_raw = np.asarray(raw, dtype=np.int64) - rel
+        self.servo_zero_raw = [int(r) - (words[w] - WORD_OFFSET) for r, w in zip(raw, SERVO_WORDS, strict=True)]
 
     # one cycle -------------------------------------------------------------
     def step(self) -> None:
@@ -152,15 +187,16 @@ class GloveBridge:
             return
         t_ns = time.time_ns()
         t0, c0 = time.perf_counter(), time.thread_time()
-        counts = words_to_counts(words)
-        angles = self.calibration.apply(counts_to_joints(counts, self.cfg.kinematics), self.cfg.kinematics)
-        self.pub_raw.put(GloveRaw(words=list(words), src_ns=t_ns))
-        self.pub_joints.put(GloveJoints(angles=angles.tolist(), calib_hash=self.calib_hash, src_ns=t_ns))
-        follow_ticks = self.follower.servo_ticks(angles)
-        targets, torque, lra = self._outputs(follow_ticks, counts)
+        counts = counts_from_words(words)
+        angles = self.model.angles(counts)
+        self.pub_joints.put(GloveJoints(angles=angles, calib_hash=self.calib_hash, src_ns=t_ns))
+        targets, torque, lra = self._outputs(angles)
+        zero = self.servo_zero_raw
+        assert zero is not None
+        servo_counts = [counts[w] for w in SERVO_WORDS]
         software_s, software_cpu_s = time.perf_counter() - t0, time.thread_time() - c0
         try:
-            self._write(targets, torque, lra, self.servo_zero_raw + counts[list(SERVO_WORDS)])
+            wrote = self._write(targets, torque, lra, [z + c for z, c in zip(zero, servo_counts, strict=True)])
         except DeviceError as exc:
             self._cycle_failed(exc)
             return
@@ -168,11 +204,18 @@ class GloveBridge:
         if self.node.health == "degraded":
             log.warning("glove %s: board answering again", self.cfg.side)
         self.node.set_health("ok")
-        measured = (counts[list(SERVO_WORDS)] * TICK_RAD).tolist()
-        target_rel = [(t - z) * TICK_RAD if t is not None else m
-                      for t, z, m in zip(targets, self.servo_zero_raw, measured, strict=True)]
-        self.pub_servo.put(GloveServo(position=measured, target=target_rel, mode=list(self.modes),
-                                      torque=list(torque), src_ns=t_ns))
+        now = time.monotonic()
+        aux = now >= self._aux_due
+        if aux:
+            due = self._aux_due + self._aux_period
+            self._aux_due = due if due > now else now + self._aux_period
+            self.pub_raw.put(GloveRaw(words=words, src_ns=t_ns))
+        if aux or wrote:
+            measured = [c * TICK_RAD for c in servo_counts]
+            target_rel = [(t - z) * TICK_RAD if t is not None else m
+                          for t, z, m in zip(targets, zero, measured, strict=True)]
+            self.pub_servo.put(GloveServo(position=measured, target=target_rel, mode=list(self.modes),
+                                          torque=torque, src_ns=t_ns))
         # software time of the cycle, wall and CPU: everything but the bus transactions
         self._sw_us.append((software_s + time.perf_counter() - t1) * 1e6)
         self._sw_cpu_us.append((software_cpu_s + time.thread_time() - c1) * 1e6)
@@ -192,8 +235,9 @@ class GloveBridge:
             self._arm(not self.safe)
             self.modes = [FF_OFF] * 5
             self.out = Outputs()
+        self.node.stop.wait(self.cfg.failure_pause_s)    # a missing port fails at once: no busy loop
 
-    def _outputs(self, follow_ticks: np.ndarray, counts: np.ndarray):
+    def _outputs(self, angles: list[float]):
         """Servo targets (raw, None = not driven), torque words and LRA words for this cycle.
 
         Whatever the command asks, tension, PWM and LRA bytes are clamped to
@@ -207,6 +251,7 @@ class GloveBridge:
             self.modes = [FF_OFF] * 5
             return [None] * 5, [0] * 5, [LRA_OFF_WORD] * 6
         assert self.servo_zero_raw is not None
+        follow_ticks = self.follower.servo_ticks(angles) if any(cmd.ff_mode) else [0] * 5
         targets: list[int | None] = []
         torque: list[int] = []
         for i in range(5):
@@ -235,29 +280,32 @@ class GloveBridge:
             self.node.counters["capped_lra"] += 1
         return targets, torque, lra
 
-    def _write(self, targets: list[int | None], torque: list[int], lra: list[int], held: np.ndarray) -> None:
-        """Write what changed.  `held`: raw ticks where each servo is now (its last read position).
+    def _write(self, targets: list[int | None], torque: list[int], lra: list[int], held: list[int]) -> bool:
+        """Write what changed; True if anything was written.  `held`: raw ticks where each servo is now.
 
         0x0002 turns every servo on, so it is written only when a driven
-        finger needs a new target (or on refresh), undriven fingers get their
-        own position as target, and the torque words follow at once.
+        finger needs a new target: at once when a finger's mode changed, at
+        most at `follow_hz` when a target moved, and on refresh.  Undriven
+        fingers get their own position as target, and the torque words
+        follow at once.
         """
         now = time.monotonic()
         refresh = now - self.out.written_at > self.cfg.refresh_s
         driven = [t is not None for t in targets]
-        hot = any(driven) or any(w != LRA_OFF_WORD for w in lra)
+        any_driven = any(driven)
+        hot = any_driven or any(w != LRA_OFF_WORD for w in lra)
         if hot:
             self._arm(True)              # before anything is switched on
-        mixed = any(driven) and not all(driven)
-        last = self.out.targets or [None] * 5
-        if any(driven) and (refresh or any(t is not None and t != w for t, w in zip(targets, last, strict=True))):
+        mixed = any_driven and not all(driven)
+        wrote = False
+        if any_driven and (refresh or targets_due(targets, self.modes, self.out, now, self._follow_period)):
             self.out.targets = None
+            wrote = True
             try:
                 # a lost echo is not retried: the torque words must follow without delay
-                self.board.write_servo_targets([t if t is not None else int(h)
-                                                for t, h in zip(targets, held, strict=True)],
+                self.board.write_servo_targets([t if t is not None else h for t, h in zip(targets, held, strict=True)],
                                                retries=0 if mixed else None)
-                self.out.targets = list(targets)
+                self.out.targets, self.out.modes, self.out.targets_at = list(targets), list(self.modes), now
             finally:
                 if mixed or torque != self.out.torque or refresh:
                     self.out.torque = None
@@ -265,11 +313,13 @@ class GloveBridge:
                     self.out.torque = list(torque)
         elif refresh or torque != self.out.torque:
             self.out.torque = None
+            wrote = True
             self.board.write_torque(torque)
             self.out.torque = list(torque)
         if self.out.targets is not None:
             self.out.targets = [w if d else None for w, d in zip(self.out.targets, driven, strict=True)]
         if refresh or lra != self.out.lra:
+            wrote = True
             self.board.write_lra_words(lra)
             self.out.lra = list(lra)
         if refresh:
@@ -277,6 +327,7 @@ class GloveBridge:
         self.safe = not hot
         if self.safe:
             self._arm(False)             # after the safe state was acknowledged
+        return wrote
 
     def _arm(self, on: bool) -> None:
         if self.guardian is None or on == self._armed:

@@ -13,6 +13,7 @@ from .guardian import start_guardian
 from .node import GloveBridge, GloveBridgeConfig
 
 log = logging.getLogger(__name__)
+UNCAPPED_NOMINAL_HZ = 1000.0
 
 
 def run_glove_bridge(cfg: GloveBridgeConfig, zenoh_cfg: ZenohConfig) -> int:
@@ -27,7 +28,8 @@ def run_glove_bridge(cfg: GloveBridgeConfig, zenoh_cfg: ZenohConfig) -> int:
     safe = board.safe_state()     # first writes at every start: whatever a previous run left on
     if not safe:
         log.warning("glove %s: torque off / LRAs off at start not acknowledged; the loop retries", cfg.side)
-    digest = config_hash({"side": cfg.side, "board": cfg.board.__dict__, "rate": cfg.rate_hz})
+    digest = config_hash({"side": cfg.side, "board": cfg.board.__dict__, "rate": cfg.rate_hz,
+                            "follow": cfg.follow_hz, "aux": cfg.aux_hz})
     guardian = None
     try:
         guardian = start_guardian(cfg.board, heartbeat_path(identity, zenoh_cfg.namespace), cfg.guardian_timeout_s)
@@ -46,7 +48,8 @@ def run_glove_bridge(cfg: GloveBridgeConfig, zenoh_cfg: ZenohConfig) -> int:
             bridge.guardian = guardian
             board.progress = node.beat
             try:
-                node.run_loop(cfg.rate_hz, bridge.step)
+                # no cap: back to back, each cycle paced by the board's replies (the nominal rate is for stats)
+                node.run_loop(cfg.rate_hz or UNCAPPED_NOMINAL_HZ, bridge.step, paced=cfg.rate_hz > 0)
             finally:
                 bridge.shutdown()
                 guardian.disarm()        # stopping on purpose: no more heartbeats from here

@@ -49,3 +49,20 @@ def test_work_longer_than_the_line_time_replies_at_once() -> None:
     dev = device(clock, 0.002, sleeps)
     dev._answer([b"q" * 13] * 6, clock.t)      # 12 ms of work against 3.4 ms of line
     assert sleeps[0] <= 0
+
+
+def test_device_reports_its_own_service_time_and_late_replies() -> None:
+    """The emulator shows how long its own work takes per request, and counts replies its work made late."""
+    from cdf_fabric.emulation.pty import service_summary
+
+    clock, sleeps = FakeClock(), []
+    dev = device(clock, 0.0001, sleeps)
+    dev._answer([b"q" * 13] * 6, clock.t)       # 0.6 ms of work within 3.4 ms of line: on time
+    assert dev.counters.late == 0
+    assert service_summary(dev)["service_p50_us"] == pytest.approx(100.0)
+    slow = device(clock, 0.002, sleeps)
+    slow._answer([b"q" * 13] * 6, clock.t)      # 12 ms of work against 3.4 ms of line: late
+    assert slow.counters.late == 1
+    summary = service_summary(slow)
+    assert summary["service_p50_us"] == pytest.approx(2000.0)
+    assert summary["late"] == 1

@@ -22,6 +22,7 @@ import signal
 import threading
 import time
 import tty
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,6 +32,7 @@ import numpy as np
 from .uart import client_baud, reframe
 
 log = logging.getLogger(__name__)
+SERVICE_WINDOW = 20_000      # recent requests kept for the service-time summary
 
 
 @dataclass
@@ -64,6 +66,7 @@ class LinkCounters:
     corrupted: int = 0
     disconnects: int = 0
     baud_mismatch_chunks: int = 0   # request chunks the client sent at a rate other than the device's
+    late: int = 0                   # replies whose device work took longer than their line time
 
 
 class PtyDevice:
@@ -85,6 +88,9 @@ class PtyDevice:
         self._master: int | None = None
         self._slave: int | None = None
         self._client_baud: int | None = None    # set while answering a client at another rate
+        # per answered request: the device's own time from the request's last byte to its reply being ready
+        # (Python work + wake-up), against the modelled line time it must fit in
+        self.service_s: deque[float] = deque(maxlen=SERVICE_WINDOW)
 
     def now(self) -> float:
         return time.monotonic() - self._t0
@@ -208,11 +214,24 @@ class PtyDevice:
         if self._client_baud is not None:
             out = reframe(out, self.cfg.baud, self._client_baud)
         wait = wire_bytes * 10.0 / self.cfg.baud + self.cfg.processing_s * len(frames) + self.cfg.delay_ms / 1000.0
+        service = self._clock() - rx_at
+        self.service_s.append(service / len(frames))
+        if service > wait:
+            self.counters.late += 1
         self._sleep(rx_at + wait - self._clock())
         try:
             os.write(self._master, out)
         except OSError as exc:
             log.debug("reply not written: %s", exc)
+
+
+def service_summary(device: PtyDevice) -> dict[str, float]:
+    """The device's own service time per request (median, p99, in us) over the recent window, and late replies."""
+    times = np.asarray(device.service_s) * 1e6
+    if not len(times):
+        return {"service_p50_us": 0.0, "service_p99_us": 0.0, "late": device.counters.late}
+    return {"service_p50_us": round(float(np.median(times)), 1),
+            "service_p99_us": round(float(np.percentile(times, 99)), 1), "late": device.counters.late}
 
 
 def _sleep_precise(seconds: float) -> None:

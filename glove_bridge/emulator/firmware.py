@@ -109,11 +109,13 @@ class BoardFirmware:
         self.write_log: list[tuple[float, int, list[int]]] = []   # (time, address, values) of FC 0x10
         self._now = 0.0
         err = self._rng.normal(0.0, cfg.zero_error_counts, 21) if cfg.zero_error_counts else np.zeros(21)
-        self.zeros = np.zeros(21)
+        # plain floats: numpy scalars would cost more than the arithmetic on every read
+        self.zeros = [0.0] * 21
         for w, _, _ in POT_WORDS:
-            self.zeros[w] = self._base(w) + err[w]
+            self.zeros[w] = float(self._base(w) + err[w])
         for w in SERVO_WORDS:
-            self.zeros[w] = cfg.servo_home + err[w]
+            self.zeros[w] = float(cfg.servo_home + err[w])
+        self._pots = tuple((w, w in INVERTED_WORDS, float(self._base(w))) for w, _, _ in POT_WORDS)
         self._servo_snapshot = [s.position for s in self.servos]
         self._last_poll = -1.0
 
@@ -137,18 +139,17 @@ class BoardFirmware:
     def raw_adc(self, now: float) -> dict[int, float]:
         """Raw 12-bit ADC value per potentiometer word at time `now`."""
         counts = self.hand.counts(now)
-        out = {}
-        for w, _, _ in POT_WORDS:
-            polarity = -1.0 if w in INVERTED_WORDS else 1.0
-            out[w] = min(float(ADC_MAX), max(0.0, self._base(w) + polarity * counts[w]))
-        return out
+        top = float(ADC_MAX)
+        return {w: min(top, max(0.0, base - counts[w] if inverted else base + counts[w]))
+                for w, inverted, base in self._pots}
 
     def position_words(self, now: float) -> list[int]:
         raw = self.raw_adc(now)
+        zeros = self.zeros
         words = [0] * 21
-        for w, r in raw.items():
-            delta = self.zeros[w] - r if w in INVERTED_WORDS else r - self.zeros[w]
-            words[w] = int(round(delta + WORD_OFFSET)) & 0xFFFF
+        for w, inverted, _ in self._pots:
+            delta = zeros[w] - raw[w] if inverted else raw[w] - zeros[w]
+            words[w] = round(delta + WORD_OFFSET) & 0xFFFF
         for i, w in enumerate(SERVO_WORDS):
             words[w] = int(round(self._servo_snapshot[i] - self.zeros[w] + WORD_OFFSET)) & 0xFFFF
         return words
@@ -171,7 +172,9 @@ class BoardFirmware:
         if frame[0] != self.cfg.slave:
             return c.silence("slave")
         fc = frame[1]
-        self.advance(now)
+        if fc != Fn.READ_HOLDING or now - self._last_poll >= SERVO_POLL_S:
+            # reads between two servo polls see the same snapshot: the servos need not move for them
+            self.advance(now)
         if fc == Fn.READ_HOLDING and len(frame) == 8:
             address, _count_ignored = struct.unpack(">HH", frame[2:6])
             return self._read(address, now)

@@ -9,7 +9,7 @@ import sys
 import time
 from dataclasses import asdict, dataclass, field
 
-from cdf_fabric.emulation.pty import LinkConfig, PtyDevice, install_stop_signals
+from cdf_fabric.emulation.pty import LinkConfig, PtyDevice, install_stop_signals, service_summary
 
 from ..rtu import request_length
 from .firmware import BoardFirmware, FirmwareConfig
@@ -58,7 +58,7 @@ def run_glove_emulator(cfg: GloveEmulatorConfig) -> int:
     tty_name = device.open()
     print(f"cdf emulate glove: ready {cfg.link.link} -> {tty_name} at {cfg.link.baud} baud", flush=True)
     device.serve()
-    summary = {**asdict(device.counters), "silent": firmware.counters.silent,
+    summary = {**asdict(device.counters), **service_summary(device), "silent": firmware.counters.silent,
                "zero_calibrations": firmware.zero_calibrations}
     print(f"cdf emulate glove: stopped {json.dumps(summary)}", file=sys.stderr, flush=True)
     return 0

@@ -121,6 +121,8 @@ class OperatorHand:
         counts = self.physics.counts(self.joints(t))
         if not noisy:
             return counts
-        drift = self.cfg.drift_counts_per_min * np.sin(2 * math.pi * t / 60.0 + self._drift_phase)
-        noise = self._rng.normal(0.0, self.cfg.noise_counts, 21) if self.cfg.noise_counts else np.zeros(21)
-        return {w: c + float(drift[w] + noise[w]) for w, c in counts.items()}
+        drift = (self.cfg.drift_counts_per_min * np.sin(2 * math.pi * t / 60.0 + self._drift_phase)).tolist()
+        if self.cfg.noise_counts:
+            noise = self._rng.normal(0.0, self.cfg.noise_counts, 21).tolist()
+            return {w: c + drift[w] + noise[w] for w, c in counts.items()}
+        return {w: c + drift[w] for w, c in counts.items()}

@@ -8,7 +8,7 @@ import threading
 import time
 from dataclasses import asdict, dataclass
 
-from cdf_fabric.emulation.pty import LinkConfig, PtyDevice, install_stop_signals
+from cdf_fabric.emulation.pty import LinkConfig, PtyDevice, install_stop_signals, service_summary
 
 from .hand import EmulatedHand, HandEmulatorConfig, frame_length
 
@@ -48,7 +48,7 @@ def run_hand_emulator(cfg: HandEmulatorProcessConfig) -> int:
         reporter = threading.Thread(target=report, daemon=True)
         reporter.start()
     device.serve()
-    summary = {**asdict(device.counters), "requests": hand.requests, "ignored": hand.ignored,
+    summary = {**asdict(device.counters), **service_summary(device), "requests": hand.requests, "ignored": hand.ignored,
                "out_of_range": hand.out_of_range}
     print(f"cdf emulate hand: stopped {json.dumps(summary)}", file=sys.stderr, flush=True)
     return 0
