@@ -9,12 +9,16 @@ Starts the board emulator (a separate process on a pseudo-terminal at
     unthrottled, for --seconds;
  2. the lab host driver's approach on the same emulator: write the request,
     sleep 5 ms, then poll for the reply, one read per cycle, unthrottled.
-Prints achieved rates, software time per cycle (median, p99) and the ratio.
+Prints achieved rates, software time per cycle (median, p99), the emulator's
+own service time per request (its Python work, which must fit in the
+modelled line time; late = did not), the ratio, and the issue's targets
+(glove loop >= 450 Hz, software CPU <= 100 us median) next to the figures.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import socket
 import subprocess
@@ -43,10 +47,18 @@ def free_port() -> int:
 
 def start_emulator(link: str) -> subprocess.Popen:
     proc = subprocess.Popen([sys.executable, "-m", "cdf_cli", "emulate", "glove", "--link", link],
-                            stdout=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     while "ready" not in proc.stdout.readline():
         pass
     return proc
+
+
+def stop_emulator(proc: subprocess.Popen) -> dict:
+    """Stop the emulator; its summary (counters, service time), or {} if it printed none."""
+    proc.terminate()
+    _, err = proc.communicate(timeout=10)
+    line = next((x for x in err.splitlines() if "stopped " in x), "")
+    return json.loads(line.split("stopped ", 1)[1]) if line else {}
 
 
 def bench_bridge(link: str, seconds: float) -> dict[str, float]:
@@ -114,9 +126,8 @@ def main() -> int:
             ours = bench_bridge(link, args.seconds)
             lab = bench_lab_approach(link, args.seconds)
         finally:
-            emu.terminate()
-            emu.wait(5)
-    print(f"emulated board at 500000 baud, {args.seconds:.0f} s per approach, unthrottled")
+            emu_summary = stop_emulator(emu)
+    print(f"emulated board at 500000 baud, {args.seconds:.0f} s per approach, unthrottled; load {os.getloadavg()}")
     print(f"bridge cycle (read + models + 3 publishes + servo write): {ours['rate_hz']:.0f} Hz, "
           f"failed transactions {ours['failures']}")
     print("  software share per cycle (decode + kinematics + calibration + cable following + 3 publishes):")
@@ -128,6 +139,11 @@ def main() -> int:
           f"(the lab runs it at 30 Hz)")
     print(f"ratio bridge/lab approach: {ours['rate_hz'] / lab['rate_hz']:.2f}x rate; "
           f"bridge vs the lab's 30 Hz: {ours['rate_hz'] / 30:.1f}x")
+    print(f"emulator service time per request (both runs): median {emu_summary.get('service_p50_us', 0):.0f} us, "
+          f"p99 {emu_summary.get('service_p99_us', 0):.0f} us; late replies {emu_summary.get('late', 0)} of "
+          f"{emu_summary.get('replies', 0)}")
+    print(f"target glove loop >= 450 Hz: {ours['rate_hz']:.0f} Hz; "
+          f"target software CPU <= 100 us median: {ours['cpu_p50_us']:.0f} us")
     return 0
 
 

@@ -94,11 +94,13 @@ class StreamSpec:
 P, CC = zenoh.Priority, zenoh.CongestionControl
 
 GLOVE_RAW = StreamSpec("glove/{side}/raw", m.GloveRaw, "glove bridge", "recorder, monitor",
-                       "board rate (>= 200 Hz)", P.DATA, CC.DROP, False)
+                       "decimated: 100 Hz (`cdf glove --aux-rate`), every Nth board cycle", P.DATA, CC.DROP, False)
 GLOVE_JOINTS = StreamSpec("glove/{side}/joints", m.GloveJoints, "glove bridge",
-                          "hand bridge, monitor, recorder", "board rate (>= 200 Hz)", P.REAL_TIME, CC.DROP, True)
+                          "hand bridge, monitor, recorder", "board rate, every cycle (~450-600 Hz at 500 kbaud)",
+                          P.REAL_TIME, CC.DROP, True)
 GLOVE_SERVO = StreamSpec("glove/{side}/servo", m.GloveServo, "glove bridge", "monitor, recorder",
-                         "board rate (>= 200 Hz)", P.DATA, CC.DROP, False)
+                         "decimated: 100 Hz (`cdf glove --aux-rate`), plus right after every write to the board",
+                         P.DATA, CC.DROP, False)
 HAPTICS_COMMAND = StreamSpec("haptics/{side}/command", m.HapticsCommand, "haptics", "glove bridge, monitor, recorder",
                              "on change + 50 Hz keepalive", P.REAL_TIME, CC.DROP, True)
 HAPTICS_RELEASE = StreamSpec("haptics/{side}/release", m.HapticsRelease, "haptics", "monitor, recorder, operator",

@@ -146,11 +146,15 @@ def words_to_joints(words: list[int] | np.ndarray, cfg: KinematicsConfig = Kinem
     return counts_to_joints(words_to_counts(words), cfg, channels)
 
 
+_SIGNED_COUNTS = tuple(signed_offset_word(w) for w in range(0x10000))   # every word's counts: a lookup per word
+
+
 def counts_from_words(words: list[int]) -> list[int]:
     """`words_to_counts` as a plain list (the board loop's version)."""
     if len(words) != 21:
         raise ValueError(f"expected 21 words, got {len(words)}")
-    return [signed_offset_word(w) for w in words]
+    table = _SIGNED_COUNTS
+    return [table[w] for w in words]
 
 
 def joints_to_encoder_angles(joints: np.ndarray, cfg: KinematicsConfig = KinematicsConfig(),

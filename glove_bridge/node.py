@@ -156,6 +156,9 @@ class GloveBridge:
         self._follow_period = 1.0 / cfg.follow_hz
         self._aux_period = 1.0 / cfg.aux_hz
         self._aux_due = 0.0
+        self._follow: list[int] = [0] * 5
+        self._follow_at = -1.0
+        self._cached: tuple = (None, None, None)
         self._sw_us: list[float] = []
         self._sw_cpu_us: list[float] = []
         node.extra_counters = lambda: {f"board_{k}": v for k, v in board.counters.items()}
@@ -235,6 +238,7 @@ class GloveBridge:
             self._arm(not self.safe)
             self.modes = [FF_OFF] * 5
             self.out = Outputs()
+            self._cached = (None, None, None)
         self.node.stop.wait(self.cfg.failure_pause_s)    # a missing port fails at once: no busy loop
 
     def _outputs(self, angles: list[float]):
@@ -249,9 +253,12 @@ class GloveBridge:
             if cmd is None and any(m != FF_OFF for m in self.modes):
                 self.node.counters["stale_command_releases"] += 1
             self.modes = [FF_OFF] * 5
+            self._cached = (None, None, None)
             return [None] * 5, [0] * 5, [LRA_OFF_WORD] * 6
         assert self.servo_zero_raw is not None
-        follow_ticks = self.follower.servo_ticks(angles) if any(cmd.ff_mode) else [0] * 5
+        follow_ticks = self._follow_ticks(cmd, angles)
+        if cmd is self._cached[0] and follow_ticks is self._cached[1]:
+            return self._cached[2]        # same command, same cable targets: same outputs (clamps counted once)
         targets: list[int | None] = []
         torque: list[int] = []
         for i in range(5):
@@ -278,7 +285,19 @@ class GloveBridge:
         asked = [((m & 0xFF) << 8) | (g & 0xFF) for m, g in zip(cmd.lra_mode, cmd.lra_gain, strict=True)]
         if lra != asked:
             self.node.counters["capped_lra"] += 1
+        self._cached = (cmd, follow_ticks, (targets, torque, lra))
         return targets, torque, lra
+
+    def _follow_ticks(self, cmd: HapticsCommand, angles: list[float]) -> list[int]:
+        """Cable-following servo ticks, computed at `follow_hz` (targets are written no faster) and at once
+        when a mode changes (a lock takes the cable length at contact)."""
+        now = time.monotonic()
+        if not any(cmd.ff_mode):
+            return self._follow
+        if now - self._follow_at >= self._follow_period or cmd.ff_mode != self.modes:
+            self._follow = self.follower.servo_ticks(angles)
+            self._follow_at = now
+        return self._follow
 
     def _write(self, targets: list[int | None], torque: list[int], lra: list[int], held: list[int]) -> bool:
         """Write what changed; True if anything was written.  `held`: raw ticks where each servo is now.
