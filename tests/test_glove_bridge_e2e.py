@@ -46,10 +46,14 @@ def test_moving_hand_tracks_script(procs, router, tmp_path, zsession):
     _, link = start_glove_emulator(procs, tmp_path)
     start_bridge(procs, router, link)
     joints = Collector(zsession(router), "glove/left/joints", GLOVE_JOINTS)
-    msgs = joints.wait(400, timeout=15)
-    mcp = np.array([m.angles[5] for m in msgs])   # index_mcp
-    assert mcp.max() - mcp.min() > math.radians(20), "hand did not move"
-    seqs = [m.seq for m in msgs]
+
+    def index_mcp_span() -> float:
+        mcp = np.array([m.angles[5] for _, m in list(joints.items)])
+        return float(mcp.max() - mcp.min()) if len(mcp) else 0.0
+
+    # the loop runs at the line's pace: wait for the motion itself, not for a number of samples
+    wait_until(lambda: index_mcp_span() > math.radians(20), 15, "the index MCP moving 20 deg")
+    seqs = [m.seq for _, m in list(joints.items)]
     assert seqs == sorted(seqs)
 
 
