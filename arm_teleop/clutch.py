@@ -82,17 +82,3 @@ def clamp_to_box(pos: np.ndarray, lo, hi) -> tuple[np.ndarray, bool]:
     """`pos` clamped into the workspace box, and whether it had to be."""
     clamped = np.clip(pos, lo, hi)
     return clamped, bool(np.any(clamped != pos))
-
-
-def quat_xyzw_to_matrix(q) -> np.ndarray:
-    """Rotation matrix of a unit quaternion in the wire's (x, y, z, w) order."""
-    x, y, z, w = q
-    return mink.SO3(np.array([w, x, y, z], float)).normalize().as_matrix()
-
-
-def matrix_to_quat_xyzw(r: np.ndarray) -> list[float]:
-    """Unit quaternion (x, y, z, w) of a rotation matrix, w >= 0."""
-    w, x, y, z = mink.SO3.from_matrix(r).wxyz
-    if w < 0:
-        w, x, y, z = -w, -x, -y, -z
-    return [float(x), float(y), float(z), float(w)]

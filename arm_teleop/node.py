@@ -28,8 +28,9 @@ from cdf_fabric.node import Node, NodeIdentity, config_hash
 from cdf_fabric.pubsub import Latest
 from cdf_fabric.session import ZenohConfig
 from cdf_fabric.streams import ARM_COMMAND, ARM_STATE, CLUTCH_QUERY, CLUTCH_STATE, LIFT_COMMAND, TRACKER_POSE
+from cdf_fabric.transforms import matrix_to_quat, quat_to_matrix
 
-from .clutch import Clutch, MappingConfig, clamp_to_box, matrix_to_quat_xyzw, quat_xyzw_to_matrix
+from .clutch import Clutch, MappingConfig, clamp_to_box
 from .ik import ArmIK, IKConfig
 from .robot import RobotSpec, load_robot
 
@@ -142,7 +143,7 @@ class ArmTeleop:
                 return True, "engaged"
             pose = self.last_pose[0]
             ee_pos, ee_rot = self.ik.forward(self.q_cmd)      # the commanded pose: no jump
-            self.clutch.engage(pose.position, quat_xyzw_to_matrix(pose.quat), ee_pos, ee_rot)
+            self.clutch.engage(pose.position, quat_to_matrix(pose.quat), ee_pos, ee_rot)
             self.v_cmd[:] = 0.0
         self.publish_clutch()
         log.warning("arm %s: clutch ENGAGED", self.cfg.side)
@@ -206,7 +207,7 @@ class ArmTeleop:
         with self.lock:
             if self.clutch.engaged and fresh is not None:
                 pose = fresh[0]
-                target_pos, target_rot = self.clutch.target(pose.position, quat_xyzw_to_matrix(pose.quat))
+                target_pos, target_rot = self.clutch.target(pose.position, quat_to_matrix(pose.quat))
                 target_pos, clamped = clamp_to_box(target_pos, self.arm.workspace_min, self.arm.workspace_max)
                 t0 = time.perf_counter()
                 self.q_cmd, self.v_cmd = self.ik.step(self.q_cmd, self.v_cmd, target_pos, target_rot, dt)
@@ -219,7 +220,7 @@ class ArmTeleop:
             src_ns = fresh[0].src_ns if fresh is not None else time.time_ns()
             cmd = ArmCommand(robot=self.robot.name, joints=self.q_cmd.tolist(), velocity=self.v_cmd.tolist(),
                              engaged=self.clutch.engaged, target_pos=np.asarray(target_pos).tolist(),
-                             target_quat=matrix_to_quat_xyzw(target_rot), clamped=clamped, src_ns=src_ns)
+                             target_quat=matrix_to_quat(target_rot).tolist(), clamped=clamped, src_ns=src_ns)
         self.cmd_pub.put(cmd)
         self.node.counters["commands"] += 1
         if self.lift_pub is not None:

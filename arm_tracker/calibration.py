@@ -23,7 +23,7 @@ import numpy as np
 
 from cdf_fabric.errors import ConfigError
 
-from .transforms import homogeneous, project_to_so3, rotation_angle
+from cdf_fabric.transforms import homogeneous, project_to_so3, rotation_angle
 
 FORMAT = "cdf-tracker-calibration"
 VERSION = 1

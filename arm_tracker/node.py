@@ -28,7 +28,7 @@ from cdf_fabric.streams import SIDES, TRACKER_POSE
 from .calibration import TrackerCalibration, load_tracker_calibration
 from .sources import PoseSource, TrackerSample, make_source
 from .sources.emulated import DEFAULT_SERIALS
-from .transforms import matrix_to_quat, pose_matrix, rotation_angle
+from cdf_fabric.transforms import matrix_to_quat, pose_matrix, rotation_angle
 
 log = logging.getLogger(__name__)
 

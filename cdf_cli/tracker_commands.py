@@ -78,7 +78,7 @@ def _calibrate_tracker(args: argparse.Namespace) -> int:
     import json
 
     from arm_tracker.calibration import TrackerCalibration, residuals, solve_ax_yb
-    from arm_tracker.transforms import pose_matrix
+    from cdf_fabric.transforms import pose_matrix
 
     if args.pairs:
         pairs = json.loads(open(args.pairs).read())

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from arm_teleop.clutch import Clutch, MappingConfig, clamp_to_box, matrix_to_quat_xyzw, quat_xyzw_to_matrix
+from arm_teleop.clutch import Clutch, MappingConfig, clamp_to_box
+from cdf_fabric.transforms import matrix_to_quat, quat_to_matrix
 from arm_teleop.emulator.kinematic import ForwardKinematics, KinematicJoints
 from arm_teleop.ik import ArmIK, rotation_error
 from arm_teleop.robot import DEFAULT_ROBOT, load_robot
@@ -55,7 +56,7 @@ def test_engage_never_jumps(robot, ik):
     q = np.clip(home + rng.uniform(-0.8, 0.8, home.size), ik.lower, ik.upper)
     ee_pos, ee_rot = ik.forward(q)
     clutch = Clutch(MappingConfig(position_scale=1.5, rotation_scale=0.7))
-    wrist_pos, wrist_rot = np.array([0.4, 0.3, 1.0]), quat_xyzw_to_matrix([0.3, -0.2, 0.1, 0.93])
+    wrist_pos, wrist_rot = np.array([0.4, 0.3, 1.0]), quat_to_matrix([0.3, -0.2, 0.1, 0.93])
     clutch.engage(wrist_pos, wrist_rot, ee_pos, ee_rot)
     t_pos, t_rot = clutch.target(wrist_pos, wrist_rot)
     assert np.allclose(t_pos, ee_pos) and rotation_error(t_rot, ee_rot) < 1e-9
@@ -101,7 +102,7 @@ def test_through_singularity_velocity_and_acceleration_bounded(robot, ik):
 def test_quaternion_round_trip():
     q = np.array([0.1, -0.4, 0.3, 0.86])
     q /= np.linalg.norm(q)
-    assert np.allclose(matrix_to_quat_xyzw(quat_xyzw_to_matrix(q)), q, atol=1e-9)
+    assert np.allclose(matrix_to_quat(quat_to_matrix(q)), q, atol=1e-9)
 
 
 def test_kinematic_arm_respects_limits(robot):

@@ -18,9 +18,9 @@ from cdf_fabric.messages import ArmCommand, ArmState, LiftState
 from cdf_fabric.node import Node, NodeIdentity, config_hash
 from cdf_fabric.pubsub import Latest
 from cdf_fabric.session import ZenohConfig
+from cdf_fabric.transforms import matrix_to_quat
 from cdf_fabric.streams import ARM_COMMAND, ARM_STATE, LIFT_COMMAND, LIFT_STATE
 
-from ..clutch import matrix_to_quat_xyzw
 from ..robot import RobotSpec
 from .kinematic import ForwardKinematics, KinematicJoints
 
@@ -79,7 +79,7 @@ class EmulatedArm:
         extra = {"src_ns": src_ns} if src_ns is not None else {}
         self.state_pub.put(ArmState(robot=self.robot.name, joints=self.joints.q.tolist(),
                                     velocity=self.joints.v.tolist(), ee_pos=pos.tolist(),
-                                    ee_quat=matrix_to_quat_xyzw(rot), fault="", **extra))
+                                    ee_quat=matrix_to_quat(rot).tolist(), fault="", **extra))
         if self.lift_pub is not None:
             self.lift_pub.put(LiftState(position=float(self.lift.q[0]), velocity=float(self.lift.v[0])))
 

@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from ..transforms import matrix_to_quat
+from cdf_fabric.transforms import matrix_to_quat
 from . import MissingExtra, PoseSource, TrackerSample
 
 

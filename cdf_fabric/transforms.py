@@ -1,4 +1,7 @@
-"""Rigid transforms and quaternions (x, y, z, w), with numpy only."""
+"""Rigid transforms and quaternions in the wire's (x, y, z, w) order, with numpy only.
+
+Shared by the tracker (poses, calibration) and arm teleop (clutch, IK targets).
+"""
 
 from __future__ import annotations
 
@@ -8,6 +11,7 @@ import numpy as np
 
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a quaternion (x, y, z, w), normalised first."""
     x, y, z, w = np.asarray(q, dtype=float) / np.linalg.norm(q)
     return np.array([
         [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
