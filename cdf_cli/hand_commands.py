@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import argparse
 
+from cdf_fabric.hands import hand_spec, hand_types
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
 
-HAND_CHOICES = ("ry-h2", "ry-h1", "shadow-sim")
+from .commands import Commands
 
 
 def _pairs(items: list[str], what: str, cast) -> dict:
@@ -29,19 +30,24 @@ def _emulate_hand(args: argparse.Namespace) -> int:
     from hand_bridges.emulator.hand import HandEmulatorConfig
     from hand_bridges.emulator.main import HandEmulatorProcessConfig, run_hand_emulator
 
-    motors = 6 if args.hand == "ry-h2" else (16 if args.sixteen else 15)
+    motors = hand_spec(args.hand).count(args.sixteen)
+    if args.sim and args.side is None:
+        raise SystemExit("cdf emulate hand --sim: give --side left|right (the world's hand this emulator fronts)")
+    if args.sim and args.hand != "ry-h2":
+        raise SystemExit("cdf emulate hand --sim: the world has RY-H2 hands only so far")
     cfg = HandEmulatorProcessConfig(
         link=LinkConfig(link=args.link, baud=args.baud, drop_pct=args.drop_pct, corrupt_pct=args.corrupt_pct,
                         delay_ms=args.delay_ms, seed=args.seed, gap_s=0.0005),
         hand=HandEmulatorConfig(hand=args.hand, motors=motors, objects=_pairs(args.object, "--object", float),
                                 faults=_pairs(args.fault, "--fault", _fault), silent_motors=tuple(args.silent_motor)),
-        report_s=args.report_s, trace_contact=args.trace_contact)
+        report_s=args.report_s, trace_contact=args.trace_contact,
+        sim_side=args.side if args.sim else None, zenoh=zenoh_config_from_args(args) if args.sim else None)
     return run_hand_emulator(cfg)
 
 
-def register_emulators(emulate_sub: argparse._SubParsersAction) -> None:
+def _register_emulator(emulate_sub: argparse._SubParsersAction) -> None:
     p = emulate_sub.add_parser("hand", help="emulate a Ruiyan RY-H2 / RY-H1 hand on a pseudo-terminal")
-    p.add_argument("hand", choices=("ry-h2", "ry-h1"))
+    p.add_argument("hand", choices=hand_types(bus="ruiyan"))
     p.add_argument("--link", required=True, metavar="PATH", help="symlink to create for the emulated port")
     p.add_argument("--baud", type=int, default=460_800, help="modelled line rate (default 460800)")
     p.add_argument("--sixteen", action="store_true", help="RY-H1 with the optional 16th motor")
@@ -59,6 +65,10 @@ def register_emulators(emulate_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--trace-contact", action="store_true",
                    help="print a JSON line with the wall time at every contact onset and end")
     p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--sim", action="store_true",
+                   help="front end of a running `cdf sim`: motors measured in the world (needs --side)")
+    p.add_argument("--side", choices=("left", "right"), default=None, help="with --sim: which hand of the world")
+    add_zenoh_args(p)
     p.set_defaults(func=_emulate_hand)
 
 
@@ -72,9 +82,9 @@ def _hand(args: argparse.Namespace) -> int:
     return run_hand_bridge(cfg, zenoh_config_from_args(args))
 
 
-def register_nodes(sub: argparse._SubParsersAction) -> None:
+def _register_node(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("hand", help="hand bridge: glove/{side}/joints -> retarget -> RY-H2 / RY-H1 / Shadow sim")
-    p.add_argument("hand", choices=HAND_CHOICES)
+    p.add_argument("hand", choices=hand_types())
     p.add_argument("--side", required=True, choices=("left", "right"))
     p.add_argument("--port", default=None, metavar="PATH",
                    help="RS485 port (or can:INTERFACE:CHANNEL); not used by shadow-sim")
@@ -91,3 +101,9 @@ def register_nodes(sub: argparse._SubParsersAction) -> None:
                         "without it a faulted motor stays undriven")
     add_zenoh_args(p)
     p.set_defaults(func=_hand)
+
+
+def register(cli: Commands) -> None:
+    """`cdf hand`, `cdf emulate hand`."""
+    _register_node(cli)
+    _register_emulator(cli.group("emulate"))

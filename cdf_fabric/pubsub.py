@@ -19,7 +19,8 @@ from dataclasses import dataclass
 import zenoh
 
 from .errors import MessageError
-from .producers import ProducerGate, producer_token_key
+from .flood import DEFAULT_LIMIT, FloodGuard, FloodLimit
+from .producers import TAKEOVER_MARK, ProducerGate, producer_token_key
 from .schema import Message, decode
 from .streams import StreamSpec, stream_for_key
 
@@ -32,12 +33,14 @@ class Publisher:
     Its producer id (`pid`: the session id and a per-process number) goes in
     every header, and it holds the liveliness token producer/<key>/<pid>
     while it lives, for single-producer consumers (cdf_fabric.producers).
+    A `takeover` publisher's id carries the takeover mark: those consumers
+    bind to it in place of the live producer while it lives.
     """
 
-    def __init__(self, session: zenoh.Session, spec: StreamSpec, key: str):
+    def __init__(self, session: zenoh.Session, spec: StreamSpec, key: str, takeover: bool = False):
         self.spec = spec
         self.key = key
-        self.pid = f"{session.info.zid()}-{next(_PUBLISHER_NUMBERS)}"
+        self.pid = f"{TAKEOVER_MARK if takeover else ''}{session.info.zid()}-{next(_PUBLISHER_NUMBERS)}"
         self._token = session.liveliness().declare_token(producer_token_key(key, self.pid))
         self._pub = session.declare_publisher(
             key, priority=spec.priority, congestion_control=spec.congestion, express=spec.express)
@@ -115,13 +118,16 @@ class Subscription:
     and keys outside the contract are counted as `unknown_key` drops.
     With `single_producer=True` (a concrete key) only the bound live producer
     is delivered; the others are counted (cdf_fabric.producers).
+    Samples beyond a key's flood budget (cdf_fabric.flood) are dropped before
+    decoding and counted as `flood`; `flood=None` turns the guard off.
     The handler runs on Zenoh's callback thread: keep it short.
     """
 
     def __init__(self, session: zenoh.Session, key_expr: str, handler: Handler,
                  spec: StreamSpec | None = None, drops: DropCounter | None = None,
                  on_invalid: Callable[[str, MessageError], None] | None = None,
-                 single_producer: bool = False, conflict_hold_s: float = 1.0):
+                 single_producer: bool = False, conflict_hold_s: float = 1.0,
+                 flood: FloodLimit | None = DEFAULT_LIMIT):
         self.key_expr = key_expr
         self.spec = spec
         self.handler = handler
@@ -130,12 +136,16 @@ class Subscription:
         self.received = 0
         self.delivered = 0
         self.gate = ProducerGate(session, key_expr, conflict_hold_s) if single_producer else None
+        self.flood = FloodGuard(flood) if flood is not None else None
         self._sub = session.declare_subscriber(key_expr, self._on_sample)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         recv_ns = time.time_ns()
         key = str(sample.key_expr)
         self.received += 1
+        if self.flood is not None and not self.flood.admit(key):
+            self.drops.drop(key, "flood", f"more than {self.flood.limit.rate_hz:g} samples/s on this key")
+            return
         spec = self.spec or stream_for_key(key)
         try:
             if spec is None:

@@ -31,14 +31,16 @@ from pathlib import Path
 
 import numpy as np
 
+from cdf_fabric.control import ControlError, parse_params
 from cdf_fabric.errors import ConfigError
+from cdf_fabric.hands import DEFAULT_HAND, hand_spec
 from cdf_fabric.node import Node, NodeIdentity
 from cdf_fabric.pubsub import Latest
 from cdf_fabric.session import ZenohConfig
 from cdf_fabric.streams import RECORDER_EVENT, stream_for_key
 
 from .cameras import CAMERA_FEATURE, EpisodeCameras, camera_features
-from .control import CONTROL_KEY, EVENT_KEY, ControlWorker, event_message, parse_parameters
+from .control import CONTROL_KEY, EVENT_KEY, ControlWorker, event_message
 from .layout import AGE_STREAMS, extract, features_of, layout
 from .lerobot_writer import LeRobotWriter
 from .saver import Job, Saver, free_bytes
@@ -56,8 +58,8 @@ class RecorderConfig:
     fps: int = 30
     task: str = "teleoperation"
     duration_s: float | None = None
-    hand: str = "ry-h2"
-    hand_joints: int = 6
+    hand: str = DEFAULT_HAND
+    hand_joints: int = hand_spec(DEFAULT_HAND).count()
     arm_joints: int = 0                   # joints per arm recorded with the lift (0 = no arms in the layout)
     interactive: bool = True
     cameras: tuple[str, ...] = ()         # camera names recorded as video features (episode_recorder/cameras.py)
@@ -275,7 +277,10 @@ class Recorder:
     def answer(self, parameters: str) -> str:
         """The reply to one control query (never raises)."""
         try:
-            params = parse_parameters(parameters)
+            params = parse_params(parameters)
+        except ControlError as exc:
+            return f"error: {exc}"
+        try:
             action = params.get("action", "status")
             if action == "start":
                 return self.start(params.get("task") or None)
