@@ -18,7 +18,7 @@
     side = "left"
     port = "/dev/ttyUSB0"
     calibration = "calib/glove-left.json"
-    args = ["--rate", "250"]         # any extra flags, passed through
+    args = ["--follow-rate", "100"]  # any extra flags, passed through
 
 Every node of a host connects to that host's `connect` endpoints (the
 router node listens on its host's `listen` endpoints); `--connect` /
