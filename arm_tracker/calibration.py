@@ -22,7 +22,6 @@ from pathlib import Path
 import numpy as np
 
 from cdf_fabric.errors import ConfigError
-
 from cdf_fabric.transforms import homogeneous, project_to_so3, rotation_angle
 
 FORMAT = "cdf-tracker-calibration"

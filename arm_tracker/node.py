@@ -24,11 +24,11 @@ from cdf_fabric.messages import TrackerPose
 from cdf_fabric.node import Node, NodeIdentity, config_hash
 from cdf_fabric.session import ZenohConfig
 from cdf_fabric.streams import SIDES, TRACKER_POSE
+from cdf_fabric.transforms import matrix_to_quat, pose_matrix, rotation_angle
 
 from .calibration import TrackerCalibration, load_tracker_calibration
 from .sources import PoseSource, TrackerSample, make_source
 from .sources.emulated import DEFAULT_SERIALS
-from cdf_fabric.transforms import matrix_to_quat, pose_matrix, rotation_angle
 
 log = logging.getLogger(__name__)
 

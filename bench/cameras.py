@@ -20,58 +20,27 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
 import sys
 import tempfile
-import threading
 import time
 
 import numpy as np
-import psutil
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, REPO)
-from rig import free_port  # noqa: E402
+from rig import ChildCpu, start_demo  # noqa: E402
 
 CAMERAS = ("head", "left_wrist", "right_wrist")
 
 
 def run_block(seconds: float, cameras: bool, size: str, tmp: str) -> dict:
     """One `cdf demo` run; returns its summary, per-process CPU and (cameras on) the episode QA."""
-    ep = f"tcp/127.0.0.1:{free_port()}"
-    summary_file = os.path.join(tmp, f"summary-{time.monotonic_ns()}.json")
     dataset = os.path.join(tmp, f"ds-{time.monotonic_ns()}")
-    argv = [sys.executable, "-m", "cdf_cli", "demo", "--duration", str(seconds), "--listen", ep,
-            "--save", os.path.join(tmp, "demo.rrd"), "--summary", summary_file]
-    argv += ["--record", dataset] + (["--camera-size", size] if cameras else ["--cameras", "off"])
-    demo = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=REPO)
-    cpu: dict[str, tuple[float, float]] = {}          # name -> (cpu seconds, wall seconds)
-    seen: dict[int, tuple[str, psutil.Process, float]] = {}
-    stop = threading.Event()
-
-    def sample() -> None:
-        parent = psutil.Process(demo.pid)
-        while not stop.wait(1.0):
-            try:
-                for p in parent.children(recursive=True):
-                    if p.pid not in seen:
-                        cmd = p.cmdline()
-                        name = " ".join(cmd[3:6]) if len(cmd) > 3 else str(p.pid)
-                        seen[p.pid] = (name, p, time.monotonic())
-                for _, (name, p, t0) in list(seen.items()):
-                    try:
-                        t = p.cpu_times()
-                        cpu[name] = (t.user + t.system, time.monotonic() - t0)
-                    except psutil.Error:
-                        pass
-            except psutil.Error:
-                return
-
-    thread = threading.Thread(target=sample, daemon=True)
-    thread.start()
+    extra = ["--record", dataset] + (["--camera-size", size] if cameras else ["--cameras", "off"])
+    demo, _, summary_file = start_demo(seconds, tmp, *extra)
+    sampler = ChildCpu(demo.pid, lambda cmd: " ".join(cmd[3:6]))
     demo.wait(timeout=seconds + 180)
-    stop.set()
-    thread.join()
+    cpu = sampler.stop()
     out = {"summary": json.loads(open(summary_file).read()), "cpu": cpu, "qa": None}
     if cameras:
         sidecar = os.path.join(dataset, "meta", "cdf_episodes.json")

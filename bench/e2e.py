@@ -21,59 +21,34 @@ import contextlib
 import io
 import json
 import os
-import subprocess
 import sys
 import tempfile
-import threading
 import time
 
 import fabric_latency
 import glove_loop
 import haptic_latency
 import numpy as np
-import psutil
-from rig import REPO, free_port  # noqa: I001
+from rig import REPO, ChildCpu, start_demo  # noqa: I001
 
 from cdf_fabric.pubsub import Subscription
 from cdf_fabric.session import ZenohConfig, open_session
 
 
 def run_demo(seconds: float, tmp: str) -> tuple[dict, dict, dict]:
-    ep = f"tcp/127.0.0.1:{free_port()}"
-    summary_file = os.path.join(tmp, "summary.json")
-    demo = subprocess.Popen([sys.executable, "-m", "cdf_cli", "demo", "--duration", str(seconds), "--listen", ep,
-                             "--save", os.path.join(tmp, "demo.rrd"), "--summary", summary_file],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=REPO)
+    demo, ep, summary_file = start_demo(seconds, tmp)
     time.sleep(8)   # processes up
     session = open_session(ZenohConfig(connect=[ep]))
     statuses: dict[str, object] = {}
     sub = Subscription(session, "*/*/status", lambda m, k, t: statuses.__setitem__(m.node, m))
-    cpu: dict[str, list[float]] = {}
-    procs: dict[int, tuple[str, psutil.Process]] = {}
-    stop = threading.Event()
-
-    def sample() -> None:
-        parent = psutil.Process(demo.pid)
-        while not stop.wait(1.0):
-            try:
-                for p in parent.children(recursive=True):
-                    if p.pid not in procs:
-                        cmd = [c for c in p.cmdline()[3:] if not c.startswith(("tcp/", "/tmp", "--connect"))]
-                        procs[p.pid] = (" ".join(cmd[:5]) or str(p.pid), p)
-                        p.cpu_percent(None)          # first call starts the measurement
-                for name, proc in procs.values():
-                    with contextlib.suppress(psutil.Error):
-                        cpu.setdefault(name, []).append(proc.cpu_percent(None))
-            except psutil.Error:
-                pass
-
-    threading.Thread(target=sample, daemon=True).start()
+    sampler = ChildCpu(demo.pid, lambda cmd: " ".join(
+        [c for c in cmd[3:] if not c.startswith(("tcp/", "/tmp", "--connect"))][:5]))
     demo.wait(seconds + 120)
-    stop.set()
+    usage = sampler.stop()
     sub.close()
     session.close()
     summary = json.loads(open(summary_file).read())
-    return summary, {n: s for n, s in statuses.items()}, {k: float(np.mean(v)) for k, v in cpu.items() if v}
+    return summary, dict(statuses), {k: 100 * c / w for k, (c, w) in usage.items() if w > 0}
 
 
 def quiet(fn, *args):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import socket
@@ -9,6 +10,9 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
+
+import psutil
 
 REPO = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 sys.path.insert(0, REPO)
@@ -18,6 +22,58 @@ def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def start_demo(seconds: float, tmp: str, *extra: str) -> tuple[subprocess.Popen, str, str]:
+    """`cdf demo` for `seconds` on a free loopback port, saving tmp/demo.rrd and a JSON summary
+    (output discarded); returns (process, its router endpoint, the summary file)."""
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    summary = os.path.join(tmp, f"summary-{time.monotonic_ns()}.json")
+    argv = [sys.executable, "-m", "cdf_cli", "demo", "--duration", str(seconds), "--listen", ep,
+            "--save", os.path.join(tmp, "demo.rrd"), "--summary", summary, *extra]
+    return subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=REPO), ep, summary
+
+
+class ChildCpu:
+    """CPU time of every descendant of a process, sampled once a second on a thread.
+
+    Per child (named by `name(cmdline)`): CPU seconds and wall seconds since it was first
+    seen, so start-up before the first sample is left out.  `stop()` returns them.
+    """
+
+    def __init__(self, pid: int, name: Callable[[list[str]], str]):
+        self._parent = psutil.Process(pid)
+        self._name = name
+        self._seen: dict[int, tuple[str, psutil.Process, float, float]] = {}
+        self.usage: dict[str, tuple[float, float]] = {}       # name -> (cpu seconds, wall seconds)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    @staticmethod
+    def _cpu(p: psutil.Process) -> float:
+        t = p.cpu_times()
+        return t.user + t.system
+
+    def _run(self) -> None:
+        while not self._stop.wait(1.0):
+            try:
+                children = self._parent.children(recursive=True)
+            except psutil.Error:
+                return                                           # the parent is gone
+            for p in children:
+                if p.pid not in self._seen:
+                    with contextlib.suppress(psutil.Error):
+                        self._seen[p.pid] = (self._name(p.cmdline()) or str(p.pid), p, self._cpu(p), time.monotonic())
+            for name, p, cpu0, t0 in list(self._seen.values()):
+                with contextlib.suppress(psutil.Error):
+                    self.usage[name] = (self._cpu(p) - cpu0, time.monotonic() - t0)
+
+    def stop(self) -> dict[str, tuple[float, float]]:
+        """Stop sampling; per child name (cpu seconds, wall seconds)."""
+        self._stop.set()
+        self._thread.join()
+        return dict(self.usage)
 
 
 class Rig:

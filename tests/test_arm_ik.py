@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from arm_teleop.clutch import Clutch, MappingConfig, clamp_to_box
-from cdf_fabric.transforms import matrix_to_quat, quat_to_matrix
 from arm_teleop.emulator.kinematic import ForwardKinematics, KinematicJoints
 from arm_teleop.ik import ArmIK, rotation_error
 from arm_teleop.robot import DEFAULT_ROBOT, load_robot
 from cdf_fabric.errors import ConfigError
+from cdf_fabric.transforms import matrix_to_quat, quat_to_matrix
 
 DT = 0.01
 

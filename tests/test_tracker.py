@@ -14,9 +14,9 @@ import pytest
 
 from arm_tracker.calibration import TrackerCalibration, load_tracker_calibration, solve_ax_yb
 from arm_tracker.sources import MissingExtra, make_source
-from cdf_fabric.transforms import axis_angle_matrix, homogeneous, matrix_to_quat, pose_matrix, rotation_angle
 from cdf_fabric.errors import ConfigError
 from cdf_fabric.streams import TRACKER_POSE
+from cdf_fabric.transforms import axis_angle_matrix, homogeneous, matrix_to_quat, pose_matrix, rotation_angle
 
 from .conftest import wait_for_line
 from .helpers.fabric import Collector

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from cdf_fabric.transforms import axis_angle_matrix, matrix_to_quat
+
 from . import PoseSource, TrackerSample
 
 DEFAULT_SERIALS = ("EMU-LEFT-0001", "EMU-RIGHT-0001")

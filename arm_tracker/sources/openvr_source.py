@@ -7,6 +7,7 @@ import time
 import numpy as np
 
 from cdf_fabric.transforms import matrix_to_quat
+
 from . import MissingExtra, PoseSource, TrackerSample
 
 
