@@ -11,9 +11,11 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from .errors import ConfigError
+
+T = TypeVar("T")
 
 
 def show(key: object) -> str:
@@ -85,6 +87,21 @@ def known_keys(data: dict[str, Any], allowed: Iterable[str], where: str) -> None
     if unknown:
         raise ConfigError(f"{where}: unknown key(s) {', '.join(map(show, unknown))} "
                           f"(known: {', '.join(sorted(allowed))})")
+
+
+def number_records(value: object, names: Iterable[str], record: type[T], where: str, what: str,
+                   finite: bool = True) -> dict[str, T]:
+    """A table with one entry per name (none missing), each a table of numbers for the fields of the
+    dataclass `record` (unknown keys refused, absent ones left at the field's default)."""
+    data = table(value, where)
+    out = {}
+    for name in names:
+        if name not in data:
+            raise ConfigError(f"{where}: table incomplete ({what} {show(name)} missing)")
+        entry = table(data[name], f"{where}.{name}")
+        known_keys(entry, record.__dataclass_fields__, f"{where}.{name}")
+        out[name] = record(**{k: number(v, f"{where}.{name}.{k}", finite=finite) for k, v in entry.items()})
+    return out
 
 
 def read_text(path: str | Path, what: str) -> str:

@@ -134,15 +134,8 @@ def load_calibration(path: str | Path) -> GloveCalibration:
         raise ConfigError(f"{path} is not a glove calibration file (format != {FORMAT!r})")
     if type(data.get("version")) is not int or data.get("version") not in READS_VERSIONS:
         raise ConfigError(f"{path}: calibration version {data.get('version')!r}, this build reads {READS_VERSIONS}")
-    table = cc.table(data.get("joints"), f"{path}: joints")
-    joints = {}
-    for n in GLOVE_JOINTS:
-        if n not in table:
-            raise ConfigError(f"{path}: joint table incomplete or malformed (joint {n} missing)")
-        entry = cc.table(table[n], f"{path}: joints.{n}")
-        cc.known_keys(entry, JointCalibration.__dataclass_fields__, f"{path}: joints.{n}")
-        joints[n] = JointCalibration(**{k: cc.number(v, f"{path}: joints.{n}.{k}", finite=False)
-                                        for k, v in entry.items()})
+    joints = cc.number_records(data.get("joints"), GLOVE_JOINTS, JointCalibration, f"{path}: joints", "joint",
+                               finite=False)
     for name, c in joints.items():
         if not all(math.isfinite(x) for x in (c.scale, c.offset, c.lo, c.hi)) or c.lo >= c.hi:
             raise ConfigError(f"{path}: joint {name} has invalid values {c}")
@@ -157,18 +150,11 @@ def load_calibration(path: str | Path) -> GloveCalibration:
 
 
 def _load_cable(data: dict, path: str | Path) -> dict[str, CableCalibration]:
-    table = cc.table(data.get("cable"), f"{path}: cable")
-    out = {}
-    for f in FINGERS:
-        if f not in table:
-            raise ConfigError(f"{path}: cable table incomplete (finger {f} missing)")
-        entry = cc.table(table[f], f"{path}: cable.{f}")
-        cc.known_keys(entry, CableCalibration.__dataclass_fields__, f"{path}: cable.{f}")
-        fit = CableCalibration(**{k: cc.number(v, f"{path}: cable.{f}.{k}") for k, v in entry.items()})
+    out = cc.number_records(data.get("cable"), FINGERS, CableCalibration, f"{path}: cable", "finger")
+    for f, fit in out.items():
         if fit.scale <= 0:
             raise ConfigError(f"{path}: cable fit of {f} has invalid values {fit}")
         fit.samples = int(fit.samples)
-        out[f] = fit
     return out
 
 

@@ -203,3 +203,25 @@ def test_mutated_calibration_files_load_or_raise_config_error(tmp_path_factory, 
         return
     assert isinstance(cal.side, str)
     assert all(isinstance(getattr(c, f), float) for c in cal.joints.values() for f in ("scale", "offset", "lo", "hi"))
+
+
+def test_number_records_refuses_missing_unknown_and_non_numbers():
+    from dataclasses import dataclass
+
+    from cdf_fabric.config_check import number_records
+
+    @dataclass
+    class Fit:
+        scale: float = 1.0
+        offset: float = 0.0
+
+    assert number_records({"a": {"scale": 2}, "b": {}}, ("a", "b"), Fit, "f: fits", "finger") == \
+        {"a": Fit(2.0, 0.0), "b": Fit()}
+    for data, match in (({"a": {}}, r"f: fits: table incomplete \(finger b missing\)"),
+                        ({"a": {}, "b": {"scal": 1}}, r"f: fits.b: unknown key\(s\) scal"),
+                        ({"a": {}, "b": {"scale": "2"}}, r"f: fits.b.scale: expected a number"),
+                        ({"a": {}, "b": {"scale": float("nan")}}, r"f: fits.b.scale: expected a finite number"),
+                        ({"a": {}, "b": [1]}, r"f: fits.b: expected a table"),
+                        ([1], r"f: fits: expected a table")):
+        with pytest.raises(ConfigError, match=match):
+            number_records(data, ("a", "b"), Fit, "f: fits", "finger")
