@@ -12,6 +12,8 @@ import re
 import signal
 import time
 
+import pytest
+
 from cdf_fabric.caps import FF_FOLLOW, LRA_OFF_WORD
 from cdf_fabric.streams import GLOVE_RAW
 from glove_bridge.registers import Reg
@@ -78,36 +80,24 @@ def test_first_writes_of_a_start_are_torque_off_and_lras_off(procs, router, tmp_
     assert writes[k]["values"] == [LRA_OFF_WORD] * 6
 
 
-def test_sigkill_bridge_guardian_writes_torque_off_and_lras_off(procs, router, tmp_path, zsession):
+@pytest.mark.parametrize("sig, word", [(signal.SIGKILL, "dead"), (signal.SIGSTOP, "hung")], ids=["sigkill", "sigstop"])
+def test_dead_or_hung_bridge_guardian_writes_torque_off_and_lras_off(sig, word, procs, router, tmp_path, zsession):
+    """SIGKILL: the bridge is dead; SIGSTOP: it is hung and the guardian kills it. Either way the
+    guardian writes torque off and LRAs off to the board, then exits."""
     _, trace, bridge, guardian_pid, keep, _, _ = torqued_bridge(procs, router, tmp_path, zsession)
     try:
-        t_kill = time.time_ns()
-        bridge.send_signal(signal.SIGKILL)
-        torque_off, lra_off = wait_until(lambda: both(safe_writes_after(trace, t_kill)), 5, "torque off + LRAs off")
-    finally:
-        keep.close()
-    latency_ms = (max(torque_off, lra_off) - t_kill) / 1e6
-    print(f"SIGKILL -> torque off + LRAs off on the board: {latency_ms:.0f} ms")
-    assert latency_ms < 1000, latency_ms
-    wait_until(lambda: process_gone(guardian_pid), 5, "the guardian to exit")
-    assert "dead" in bridge.stderr.read()
-
-
-def test_sigstop_bridge_guardian_kills_it_and_writes_torque_off(procs, router, tmp_path, zsession):
-    _, trace, bridge, guardian_pid, keep, _, _ = torqued_bridge(procs, router, tmp_path, zsession)
-    try:
-        t_stop = time.time_ns()
-        bridge.send_signal(signal.SIGSTOP)
-        wait_until(lambda: bridge.poll() is not None, 5, "the guardian to kill the hung bridge")
-        torque_off, lra_off = wait_until(lambda: both(safe_writes_after(trace, t_stop)), 5, "torque off + LRAs off")
+        t_signal = time.time_ns()
+        bridge.send_signal(sig)
+        wait_until(lambda: bridge.poll() is not None, 5, "the bridge to be gone (a hung one killed by the guardian)")
+        torque_off, lra_off = wait_until(lambda: both(safe_writes_after(trace, t_signal)), 5, "torque off + LRAs off")
     finally:
         keep.close()
     assert bridge.returncode == -signal.SIGKILL
-    latency_ms = (max(torque_off, lra_off) - t_stop) / 1e6
-    print(f"SIGSTOP -> bridge killed, torque off + LRAs off on the board: {latency_ms:.0f} ms")
+    latency_ms = (max(torque_off, lra_off) - t_signal) / 1e6
+    print(f"{sig.name} -> bridge gone, torque off + LRAs off on the board: {latency_ms:.0f} ms")
     assert latency_ms < 1000, latency_ms
     wait_until(lambda: process_gone(guardian_pid), 5, "the guardian to exit")
-    assert "hung" in bridge.stderr.read()
+    assert word in bridge.stderr.read()
 
 
 def test_live_bridge_guardian_writes_nothing(procs, router, tmp_path, zsession):
