@@ -78,7 +78,7 @@ def main() -> int:
                 cam_cpu = next((c / w for k, (c, w) in on["cpu"].items() if f"--name {name}" in k), float("nan"))
                 print(f"  {name:<12} {rates.get(f'camera/{name}/color', 0):5.1f} Hz  rows {q.get('rows', 0)} "
                       f"received {q.get('received', 0)} lost {q.get('lost', '?')} skipped {q.get('skipped', '?')} "
-                      f"repeated {q.get('repeated', '?')} missing {q.get('missing', '?')}  "
+                      f"repeated {q.get('repeated', '?')} missing {q.get('missing', '?')} late {q.get('late', '?')}  "
                       f"capture->recorder median {q.get('latency_ms', {}).get('median', float('nan'))} ms "
                       f"p99 {q.get('latency_ms', {}).get('p99', float('nan'))} ms  "
                       f"bridge CPU {100 * cam_cpu:.1f} %  encoder CPU "

@@ -52,6 +52,8 @@ def _probe(url: str, tmp: Path, name: str, seconds: float, netns: str | None = N
 def _check_live(report: dict) -> None:
     assert report.get("streams", 0) >= 1, "the viewer never opened its data stream: the URL did not connect it"
     assert "first_data_s" in report, "the viewer connected but no data arrived"
+    lags = [c["lag_s"] for c in report["checkpoints"] if c.get("lag_s") is not None]
+    assert lags, "the viewer's own state never held any data time (window._handle.viewer_state())"
     last_two = [c["bytes"] for c in report["checkpoints"][-2:]]
     assert len(last_two) == 2 and last_two[1] > last_two[0], f"data stopped coming: {report['checkpoints']}"
     assert Path(report["screenshot"]).stat().st_size > 10_000, "screenshot of the viewer"
@@ -90,7 +92,7 @@ def test_web_viewer_is_connected_live_and_remote(remote_host, tmp_path):
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path)
     monitor = None
     try:
-        local = _probe(_url(demo, "cdf demo: viewer at"), tmp_path, "demo-local", seconds=15)
+        local = _probe(_url(demo, "cdf demo: viewer at"), tmp_path, "demo-local", seconds=6)
         _check_live(local)
         # a second monitor on the same fabric, watched from the other host through the host's address
         grpc_port = free_port()
@@ -99,7 +101,7 @@ def test_web_viewer_is_connected_live_and_remote(remote_host, tmp_path):
                                    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path)
         url = _url(monitor, "cdf monitor: viewer at")
         assert url.startswith(f"http://{HOST_IP}:") and f"?url=rerun+http://{HOST_IP}:" in url
-        remote = _probe(url, tmp_path, "monitor-remote", seconds=15, netns=remote_host)
+        remote = _probe(url, tmp_path, "monitor-remote", seconds=6, netns=remote_host)
         _check_live(remote)
         # stopping with a viewer that has fallen behind never blocks
         viewer = subprocess.Popen([sys.executable, "-m", "tests.helpers.viewer_probe", url.replace(HOST_IP, "127.0.0.1"),

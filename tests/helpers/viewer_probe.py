@@ -4,7 +4,12 @@
 
 Prints one JSON line: when the viewer opened its data stream (`ReadMessages`),
 when the first data arrived, the bytes the viewer had read at each 5 s
-checkpoint, and whether the screenshot was taken.  The bytes are counted by
+checkpoint with the viewer's lag then, and whether the screenshot was taken.
+The lag is read from the viewer itself: its page keeps the app's `WebHandle`
+as `window._handle`, whose `viewer_state()` is the Viewer Control API's
+encoded `GetStateResponse`; the newest wall-clock time in it (the monitor's
+`time` timeline is wall clock) is the newest data the viewer has ingested,
+so lag = now - that time.  The bytes are counted by
 wrapping the page's `fetch` (the viewer reads its gRPC-web stream through it),
 so they are what the viewer itself consumed, not merely what the socket got.
 Runs as its own process so it can be started inside another network namespace.
@@ -44,6 +49,59 @@ window.fetch = async (input, init) => {
 """
 
 
+STATE = "window._handle && window._handle.viewer_state ? Array.from(window._handle.viewer_state()) : null"
+
+
+def _times_ns(buf: bytes, near_ns: int, depth: int = 0) -> list[int]:
+    """Every protobuf varint / fixed64 in `buf` (walked generically, nested messages too) within a day of near_ns."""
+    out: list[int] = []
+
+    def varint(i: int) -> tuple[int, int]:
+        v = shift = 0
+        while i < len(buf):
+            b = buf[i]
+            i += 1
+            v |= (b & 0x7F) << shift
+            shift += 7
+            if not b & 0x80:
+                return v, i
+        raise ValueError("truncated")
+
+    i = 0
+    try:
+        while i < len(buf):
+            key, i = varint(i)
+            kind = key & 7
+            if kind == 0:
+                v, i = varint(i)
+            elif kind == 1:
+                v, i = int.from_bytes(buf[i:i + 8], "little", signed=True), i + 8
+            elif kind == 5:
+                i += 4
+                continue
+            elif kind == 2:
+                n, i = varint(i)
+                if depth < 10:
+                    out += _times_ns(buf[i:i + n], near_ns, depth + 1)
+                i += n
+                continue
+            else:
+                break
+            if abs(v - near_ns) < 86_400 * 10**9:
+                out.append(v)
+    except ValueError:
+        pass
+    return out
+
+
+def viewer_lag_s(page) -> float | None:
+    """now - the newest wall-clock time in the viewer's state (None before it has any)."""
+    state = page.evaluate(STATE)
+    now = time.time_ns()
+    times = _times_ns(bytes(state), now) if state else []
+    return round((now - max(times)) / 1e9, 2) if times else None
+
+
 def probe(url: str, seconds: float, screenshot: str | None, user_data_dir: str,
           connect_timeout_s: float = 120.0) -> dict:
     """Load `url`; once data arrives (within connect_timeout_s) watch `seconds` more; report."""
@@ -62,7 +120,8 @@ def probe(url: str, seconds: float, screenshot: str | None, user_data_dir: str,
                 page.wait_for_timeout(5000)
                 state = page.evaluate("window.__cdf") or {}
                 now = time.time()
-                report["checkpoints"].append({"t_s": round(now - t0, 1), "bytes": state.get("bytes", 0)})
+                report["checkpoints"].append({"t_s": round(now - t0, 1), "bytes": state.get("bytes", 0),
+                                              "lag_s": viewer_lag_s(page)})
                 report["streams"] = state.get("streams", 0)
                 if state.get("first") is not None:
                     report["first_data_s"] = round(state["first"] / 1000 - t0, 1)

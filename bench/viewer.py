@@ -1,0 +1,99 @@
+"""The web viewer with the full rig: time to first data and how far behind it is after a minute.
+
+    python bench/viewer.py [--seconds 60] [--repeats 1] [--cameras on|off]
+
+Starts `cdf demo --web` (the whole emulated rig, cameras on) and opens the
+printed URL in headless Chromium (Debian's, through Playwright:
+tests/helpers/viewer_probe.py).  Reports, per run: how long from opening the
+page until the viewer's first data (`first_data_s`; the wasm viewer loads and
+compiles first), the bytes per second the viewer read, and its lag every 5 s:
+now minus the newest wall-clock time the viewer itself holds (its
+`viewer_state()`), so it is what the operator sees, not what the socket got.
+The figure that counts is the lag after --seconds of data (target <= 2 s);
+printed with the median and max of the last half of the checkpoints.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO / "bench"))
+from rig import free_port  # noqa: E402
+
+
+def run_once(seconds: float, cameras: str, tmp: Path, n: int) -> dict:
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    demo = subprocess.Popen([sys.executable, "-m", "cdf_cli", "demo", "--web", "--listen", ep, "--port", str(free_port()),
+                             "--grpc-port", str(free_port()), "--web-host", "127.0.0.1", "--cameras", cameras],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=REPO)
+    try:
+        url, t_demo = None, time.monotonic()
+        for line in demo.stdout:
+            if "viewer at " in line:
+                url = line.split("viewer at ", 1)[1].strip()
+                break
+        if url is None:
+            raise RuntimeError("cdf demo --web printed no viewer URL")
+        ready_s = time.monotonic() - t_demo
+        threading_drain(demo)
+        probe = subprocess.run([sys.executable, "-m", "tests.helpers.viewer_probe", url, "--seconds", str(seconds),
+                                "--screenshot", str(tmp / f"viewer-{n}.png"), "--user-data-dir",
+                                str(tmp / f"chromium-{n}")], capture_output=True, text=True, cwd=REPO,
+                               timeout=seconds + 400)
+        if probe.returncode != 0:
+            raise RuntimeError(probe.stderr[-3000:])
+        report = json.loads(probe.stdout.strip().splitlines()[-1])
+        report["demo_ready_s"] = round(ready_s, 1)
+        return report
+    finally:
+        demo.send_signal(signal.SIGINT)
+        try:
+            demo.wait(90)
+        except subprocess.TimeoutExpired:
+            demo.kill()
+            demo.wait()
+
+
+def threading_drain(proc: subprocess.Popen) -> None:
+    """Keep reading the demo's output so it never blocks on a full pipe."""
+    import threading
+
+    threading.Thread(target=lambda: [None for _ in proc.stdout], daemon=True).start()
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--cameras", choices=("on", "off"), default="on")
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory(prefix="cdf-bench-viewer-") as tmpdir:
+        for n in range(args.repeats):
+            r = run_once(args.seconds, args.cameras, Path(tmpdir), n)
+            cps = r["checkpoints"]
+            lags = [c["lag_s"] for c in cps if c.get("lag_s") is not None]
+            tail = lags[len(lags) // 2:] or [float("nan")]
+            first = next((c for c in cps if c["bytes"]), None)
+            rate = ((cps[-1]["bytes"] - first["bytes"]) / max(cps[-1]["t_s"] - first["t_s"], 1e-9) / 1024
+                    if first else float("nan"))
+            print(f"run {n + 1}: demo ready {r['demo_ready_s']} s; page -> first data {r.get('first_data_s')} s; "
+                  f"viewer read {rate:.0f} KiB/s; lag after {cps[-1]['t_s']:.0f} s on the page: {lags[-1] if lags else None} s "
+                  f"(last half of {len(lags)} checkpoints: median {np.median(tail):.2f} s, max {max(tail):.2f} s; "
+                  f"target <= 2 s)", flush=True)
+            print("  lag per checkpoint (page s: lag s): " +
+                  ", ".join(f"{c['t_s']:.0f}: {c.get('lag_s')}" for c in cps), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
