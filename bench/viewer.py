@@ -49,7 +49,7 @@ def run_once(seconds: float, cameras: str, tmp: Path, n: int) -> dict:
         probe = subprocess.run([sys.executable, "-m", "tests.helpers.viewer_probe", url, "--seconds", str(seconds),
                                 "--screenshot", str(tmp / f"viewer-{n}.png"), "--user-data-dir",
                                 str(tmp / f"chromium-{n}")], capture_output=True, text=True, cwd=REPO,
-                               timeout=seconds + 400)
+                               timeout=seconds + 600)
         if probe.returncode != 0:
             raise RuntimeError(probe.stderr[-3000:])
         report = json.loads(probe.stdout.strip().splitlines()[-1])

@@ -15,8 +15,11 @@ import rerun as rr
 from cdf_fabric import messages as m
 from cdf_fabric.imagecodec import decode_png16
 
-IMAGE_HZ = 5.0
-DEPTH_HZ = 2.0
+# The viewer's data budget for images (docs/monitor-record.md): a 320x240 JPEG is about 10 kB, so three
+# cameras at 2 Hz are about 60 kB/s, still most of the monitor's stream; at 5 Hz they were 85 % of it and
+# a software-rendered browser viewer fell behind.
+IMAGE_HZ = 2.0
+DEPTH_HZ = 1.0
 # the paper's cameras: each side's tab shows its wrist camera and the head camera
 SIDE_CAMERAS = {"left": ("left_wrist", "head"), "right": ("right_wrist", "head")}
 

@@ -13,7 +13,7 @@ Layout (per side S; one entity per quantity, its unit in the name):
   S/arm/clutch_engaged               1 while the clutch is engaged; a release is an alert with its reason
   log/alerts                         releases, hand motor faults, nodes turning unhealthy (WARN / ERROR)
   log/status                         node health changes only (not the 1 Hz status stream)
-  cameras/NAME/color    camera images (EncodedImage, 5 Hz), cameras/NAME/depth (DepthImage, 2 Hz); see images.py
+  cameras/NAME/color    camera images (EncodedImage, 2 Hz), cameras/NAME/depth (DepthImage, 1 Hz); see images.py
   stats/rate_hz/KEY, stats/latency_ms/KEY, stats/monitor_dropped   per data stream, 1 Hz
 
 Data budget (what keeps a software-rendered browser viewer live): each stream
