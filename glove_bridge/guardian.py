@@ -44,6 +44,7 @@ from pathlib import Path
 
 from cdf_fabric.errors import DeviceError
 from cdf_fabric.heartbeat import read_age_s, read_beat_ns
+from cdf_fabric.priority import GLOVE_NICE, raise_priority
 
 from .board import BoardConfig, GloveBoard
 
@@ -219,6 +220,7 @@ def main(argv: list[str] | None = None) -> int:
     # guardian exits right after it (having written the safe state if the bridge could not).
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGTSTP):
         signal.signal(sig, signal.SIG_IGN)
+    raise_priority(GLOVE_NICE)    # it inherits the bridge's; asked again in case it was started otherwise
     return guard(args.bridge_pid, BoardConfig(**json.loads(args.board)), args.heartbeat, args.timeout_s)
 
 

@@ -6,6 +6,7 @@ import logging
 
 from cdf_fabric.heartbeat import heartbeat_path
 from cdf_fabric.node import Node, NodeIdentity, config_hash
+from cdf_fabric.priority import GLOVE_NICE, raise_priority
 from cdf_fabric.session import ZenohConfig
 
 from .board import open_board
@@ -23,6 +24,7 @@ def run_glove_bridge(cfg: GloveBridgeConfig, zenoh_cfg: ZenohConfig) -> int:
     (guardian.py), armed while the loop runs, so a dead or hung bridge still
     leaves the glove safe.
     """
+    priority = raise_priority(GLOVE_NICE)      # first: every thread started later inherits it
     identity = NodeIdentity("glove", cfg.side)
     board = open_board(cfg.board, cfg.open_wait_s)
     safe = board.safe_state()     # first writes at every start: whatever a previous run left on
@@ -42,7 +44,7 @@ def run_glove_bridge(cfg: GloveBridgeConfig, zenoh_cfg: ZenohConfig) -> int:
                      f"cable NOT calibrated: follow at low torque, PWM {cfg.uncalibrated_follow_pwm} of "
                      f"{cfg.torque_pwm}; run `cdf calibrate cable`")
             print(f"cdf glove {cfg.side}: running on {cfg.board.port} "
-                  f"(calibration {bridge.calib_hash or 'none'}; {cable}; guardian pid {guardian.pid})", flush=True)
+                  f"(calibration {bridge.calib_hash or 'none'}; {cable}; guardian pid {guardian.pid}; {priority})", flush=True)
             if not bridge.cable_calibrated:
                 log.warning("glove %s: %s", cfg.side, cable)
             bridge.guardian = guardian
