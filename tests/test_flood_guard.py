@@ -14,6 +14,7 @@ from cdf_fabric.pubsub import Publisher, Subscription
 from cdf_fabric.streams import GLOVE_JOINTS
 
 from .conftest import endpoint, free_port
+from .helpers.fabric import routed
 from .helpers.wait import wait_until
 
 
@@ -61,17 +62,6 @@ def test_bad_limits_are_refused(bad):
         FloodLimit(**bad)
 
 
-def routed(raw, payload: bytes, sub: Subscription) -> int:
-    """Publish single samples until the subscriber has one (the route exists); returns what it received."""
-    def arrived() -> bool:
-        if sub.received == 0:
-            raw.put(payload)
-            return False
-        return True
-    wait_until(arrived, 10, what="the subscriber's route", interval=0.02)
-    return sub.received
-
-
 def test_flood_over_zenoh_is_dropped_undecoded_and_counted(zsession):
     ep = endpoint(free_port())
     zsession(mode="router", listen=ep)
@@ -88,7 +78,7 @@ def test_flood_over_zenoh_is_dropped_undecoded_and_counted(zsession):
     payload = GloveJoints(angles=[0.0] * 20, calib_hash="", seq=1, src_ns=1, pub_ns=1).encode()
     sent = 5000
     try:
-        routed(raw, payload, sub)
+        routed(lambda: raw.put(payload), sub)
         base, started = sub.received, time.monotonic()
         for _ in range(sent):
             raw.put(payload)
@@ -118,7 +108,7 @@ def test_guard_off_delivers_everything(zsession):
     raw = sender.declare_publisher("glove/left/joints", congestion_control=zenoh.CongestionControl.BLOCK)
     payload = GloveJoints(angles=[0.0] * 20, calib_hash="", seq=1, src_ns=1, pub_ns=1).encode()
     try:
-        base = routed(raw, payload, sub)
+        base = routed(lambda: raw.put(payload), sub)
         for _ in range(2000):
             raw.put(payload)
         wait_until(lambda: sub.received >= base + 2000, 20, what="2000 samples")

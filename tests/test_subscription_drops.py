@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 
 import msgpack
 from hypothesis import HealthCheck, given, settings
@@ -14,6 +13,8 @@ from cdf_fabric.pubsub import Latest, Publisher, Subscription
 from cdf_fabric.streams import GLOVE_JOINTS
 
 from .conftest import endpoint, free_port
+from .helpers.fabric import routed
+from .helpers.wait import wait_until
 
 
 def _valid_dict() -> dict:
@@ -47,7 +48,10 @@ def test_hypothesis_malformed_payloads_are_dropped_over_zenoh(zsession):
     delivered = []
     sub = Subscription(receiver, "glove/left/joints", lambda msg, key, t: delivered.append(msg), spec=GLOVE_JOINTS)
     raw_pub = sender.declare_publisher("glove/left/joints")
-    time.sleep(0.5)
+    probe = GloveJoints(angles=[0.0] * 20, calib_hash="", seq=1, src_ns=1, pub_ns=1).encode()
+    base = routed(lambda: raw_pub.put(probe), sub)
+    wait_until(lambda: len(delivered) == base, 5, "the route probes' handlers")
+    delivered.clear()
     sent = []
 
     @settings(max_examples=300, deadline=None, suppress_health_check=list(HealthCheck))
@@ -61,10 +65,8 @@ def test_hypothesis_malformed_payloads_are_dropped_over_zenoh(zsession):
         # A valid sentinel proves the path works and orders after the garbage.
         good = Publisher(sender, GLOVE_JOINTS, "glove/left/joints")
         good.put(GloveJoints(angles=[0.1] * 20, calib_hash=""))
-        deadline = time.monotonic() + 10
-        while sub.received < len(sent) + 1 and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert sub.received == len(sent) + 1
+        wait_until(lambda: delivered, 10, "the valid sentinel after the garbage")
+        assert sub.received == base + len(sent) + 1
         assert sub.drops.total == len(sent)
         assert sub.drops.by_key["glove/left/joints"] == len(sent)
         assert len(delivered) == 1 and delivered[0].angles == [0.1] * 20
@@ -81,17 +83,12 @@ def test_latest_reports_staleness(zsession):
     latest = Latest()
     sub = Subscription(sub_s, "glove/left/joints", latest, spec=GLOVE_JOINTS)
     pub = Publisher(pub_s, GLOVE_JOINTS, "glove/left/joints")
-    time.sleep(0.3)
     try:
         assert latest.get() is None
-        pub.put(GloveJoints(angles=[0.0] * 20, calib_hash=""))
-        deadline = time.monotonic() + 5
-        while latest.get() is None and time.monotonic() < deadline:
-            time.sleep(0.01)
+        routed(lambda: pub.put(GloveJoints(angles=[0.0] * 20, calib_hash="")), sub)
         assert latest.get(max_age_s=1.0) is not None
-        time.sleep(0.25)
-        assert latest.get(max_age_s=0.2) is None
-        assert latest.get(max_age_s=5.0).msg.seq == 0
+        wait_until(lambda: latest.get(max_age_s=0.2) is None, 5, "the newest sample to be older than 0.2 s")
+        assert latest.get(max_age_s=5.0).msg.angles == [0.0] * 20
     finally:
         pub.close()
         sub.close()
@@ -107,13 +104,10 @@ def test_handler_exception_is_counted_not_raised(zsession):
 
     sub = Subscription(sub_s, "glove/left/joints", boom, spec=GLOVE_JOINTS)
     pub = Publisher(pub_s, GLOVE_JOINTS, "glove/left/joints")
-    time.sleep(0.3)
     try:
-        pub.put(GloveJoints(angles=[0.0] * 20, calib_hash=""))
-        deadline = time.monotonic() + 5
-        while sub.drops.total == 0 and time.monotonic() < deadline:
-            time.sleep(0.01)
-        assert sub.drops.by_reason["handler_error"] == 1
+        sent = routed(lambda: pub.put(GloveJoints(angles=[0.0] * 20, calib_hash="")), sub)
+        wait_until(lambda: sub.drops.by_reason["handler_error"] == sent, 5, "every sample's handler error counted")
+        assert sub.drops.total == sent
     finally:
         pub.close()
         sub.close()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import threading
 import time
+from collections.abc import Callable
 
 from cdf_fabric.pubsub import Subscription
 
@@ -65,3 +66,22 @@ class LineLog:
                 if d.get("write") == address:
                     out.append((t, d["values"]))
         return out
+
+
+def routed(send: Callable[[], object], sub: Subscription, timeout: float = 10.0) -> int:
+    """Call `send` (one sample) until the subscriber has received one (the route exists), then wait
+    until every sample sent has arrived; returns how many were sent (= received).
+
+    Declarations travel asynchronously: a sample sent before the route exists is lost, so a test
+    proves the route instead of sleeping for it."""
+    sends = 0
+
+    def arrived() -> bool:
+        nonlocal sends
+        if sub.received == 0:
+            send()
+            sends += 1
+            return False
+        return sub.received >= sends
+    wait_until(arrived, timeout, what="the subscriber's route", interval=0.02)
+    return sends
