@@ -21,20 +21,9 @@ from .conftest import endpoint, free_port, wait_for_line
 from .helpers.fabric import Collector, LineLog
 from .helpers.glove import index_command, start_bridge, start_glove_emulator
 from .helpers.hand import start_hand_emulator
+from .helpers.wait import wait_until
 
 KEY = "glove/left/joints"
-
-
-def wait_until(cond, timeout: float = 10.0, every=None, what: str = "condition"):
-    """Poll cond() (calling every() before each poll) until true; fail after timeout."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if every is not None:
-            every()
-        if cond():
-            return
-        time.sleep(0.02)
-    raise AssertionError(f"no {what} within {timeout} s")
 
 
 def joints(value: float = 0.0, **header) -> GloveJoints:

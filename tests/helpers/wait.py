@@ -16,15 +16,18 @@ T = TypeVar("T")
 
 def wait_until(condition: Callable[[], T], timeout: float = 10.0, what: str = "condition",
                interval: float = 0.01, detail: Callable[[], object] | None = None,
-               poll_s: float | None = None) -> T:
+               poll_s: float | None = None, every: Callable[[], object] | None = None) -> T:
     """Poll `condition` until it returns something truthy (returned) or fail after `timeout` seconds.
 
-    `poll_s` is another name for `interval`.
+    `poll_s` is another name for `interval`; `every` is called before each poll (e.g. to keep
+    publishing while waiting for the effect).
     """
     if poll_s is not None:
         interval = poll_s
     deadline = time.monotonic() + timeout
     while True:
+        if every is not None:
+            every()
         value = condition()
         if value:
             return value
