@@ -4,6 +4,8 @@ Each error also inherits the closest builtin so callers that only know the
 builtins still catch it (the pattern of python-can's exceptions module).
 """
 
+import importlib
+
 
 class FabricError(Exception):
     """Base of every error raised by this project."""
@@ -36,3 +38,16 @@ class DeviceError(FabricError, OSError):
 
 class DeviceTimeout(DeviceError, TimeoutError):
     """A device did not answer within its timeout."""
+
+
+class MissingExtra(DeviceError):
+    """A hardware source's optional Python module is not installed (see `import_extra`)."""
+
+
+def import_extra(module: str, needed_by: str, extra: str, see: str = ""):
+    """Import an optional hardware module; MissingExtra naming the pip extra that installs it."""
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        raise MissingExtra(f"{needed_by} needs the `{module}` module: pip install 'cdf-teleop[{extra}]'"
+                           + (f" ({see})" if see else "")) from exc

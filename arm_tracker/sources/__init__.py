@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cdf_fabric.errors import DeviceError
+from cdf_fabric.errors import DeviceError, MissingExtra  # noqa: F401  (MissingExtra: re-exported for callers)
 
 
 @dataclass
@@ -33,10 +33,6 @@ class PoseSource:
 
     def poll(self) -> list[TrackerSample]:
         raise NotImplementedError
-
-
-class MissingExtra(DeviceError):
-    """A hardware source's Python module is not installed."""
 
 
 def make_source(kind: str, **options) -> PoseSource:

@@ -6,18 +6,14 @@ import time
 
 import numpy as np
 
+from cdf_fabric.errors import MissingExtra, import_extra
 from cdf_fabric.transforms import matrix_to_quat
 
-from . import MissingExtra, PoseSource, TrackerSample
+from . import PoseSource, TrackerSample
 
 
 def _import_openvr():
-    try:
-        import openvr
-    except ImportError as exc:
-        raise MissingExtra("the OpenVR source needs the `openvr` module: pip install 'cdf-teleop[openvr]' "
-                           "(and SteamVR running, see docs/tracker.md)") from exc
-    return openvr
+    return import_extra("openvr", "the OpenVR source", "openvr", "and SteamVR running, see docs/tracker.md")
 
 
 class OpenVRSource(PoseSource):

@@ -7,16 +7,13 @@ import time
 
 import numpy as np
 
-from . import MissingExtra, PoseSource, TrackerSample
+from cdf_fabric.errors import import_extra
+
+from . import PoseSource, TrackerSample
 
 
 def _import_pysurvive():
-    try:
-        import pysurvive
-    except ImportError as exc:
-        raise MissingExtra("the libsurvive source needs the `pysurvive` module: pip install 'cdf-teleop[pysurvive]'"
-                           ) from exc
-    return pysurvive
+    return import_extra("pysurvive", "the libsurvive source", "pysurvive")
 
 
 class SurviveSource(PoseSource):

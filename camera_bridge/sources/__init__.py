@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cdf_fabric.errors import DeviceError
+from cdf_fabric.errors import DeviceError, MissingExtra  # noqa: F401  (MissingExtra: re-exported for callers)
 
 SOURCES = ("realsense", "uvc", "emulated")
 
@@ -55,10 +55,6 @@ class Frame:
 
 class CameraUnplugged(DeviceError):
     """The camera is not there (never plugged, or unplugged while running)."""
-
-
-class MissingExtra(DeviceError):
-    """A hardware source's Python module is not installed."""
 
 
 class CameraSource:

@@ -12,18 +12,13 @@ import time
 
 import numpy as np
 
-from cdf_fabric.errors import DeviceError, DeviceTimeout
+from cdf_fabric.errors import DeviceError, DeviceTimeout, import_extra
 
-from . import CameraSource, CameraUnplugged, Frame, Intrinsics, MissingExtra, SourceInfo
+from . import CameraSource, CameraUnplugged, Frame, Intrinsics, SourceInfo
 
 
 def _import_rs():
-    try:
-        import pyrealsense2 as rs
-    except ImportError as exc:
-        raise MissingExtra("the RealSense source needs the `pyrealsense2` module: "
-                           "pip install 'cdf-teleop[realsense]' (see docs/cameras.md)") from exc
-    return rs
+    return import_extra("pyrealsense2", "the RealSense source", "realsense", "see docs/cameras.md")
 
 
 class RealSenseCamera(CameraSource):

@@ -9,17 +9,13 @@ from __future__ import annotations
 import os
 import time
 
-from cdf_fabric.errors import DeviceTimeout
+from cdf_fabric.errors import DeviceTimeout, import_extra
 
-from . import CameraSource, CameraUnplugged, Frame, MissingExtra, SourceInfo
+from . import CameraSource, CameraUnplugged, Frame, SourceInfo
 
 
 def _import_cv2():
-    try:
-        import cv2
-    except ImportError as exc:
-        raise MissingExtra("the UVC source needs OpenCV: pip install 'cdf-teleop[uvc]' (see docs/cameras.md)") from exc
-    return cv2
+    return import_extra("cv2", "the UVC source (OpenCV)", "uvc", "see docs/cameras.md")
 
 
 class UVCCamera(CameraSource):
