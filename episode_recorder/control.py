@@ -72,36 +72,48 @@ def query_control(session: zenoh.Session, action: str, task: str | None = None,
     return ask_session(session, CONTROL_KEY, {"action": action, **({"task": task} if task else {})}, timeout_s)
 
 
+def request(zenoh_cfg: ZenohConfig, action: str, task: str | None = None, timeout_s: float = 5.0,
+            wait_s: float = 0.0) -> tuple[list[str], RecorderEvent | None]:
+    """One control query: every recorder's answer and, for an accepted stop, the write's outcome
+    (the first `recorder/event` within wait_s; None when none came)."""
+    session = open_session(zenoh_cfg)
+    events: queue.SimpleQueue = queue.SimpleQueue()
+    try:
+        sub = Subscription(session, EVENT_KEY, lambda msg, key, recv_ns: events.put(msg), spec=RECORDER_EVENT)
+        replies = query_control(session, action, task, timeout_s)
+        event = None
+        if action == "stop" and replies and wait_s > 0 and not any(t.startswith("error:") for t in replies):
+            try:
+                event = events.get(timeout=wait_s)
+            except queue.Empty:
+                pass
+        sub.close()
+        return replies, event
+    finally:
+        session.close()
+
+
 def run_control(zenoh_cfg: ZenohConfig, action: str, task: str | None, timeout_s: float,
                 wait_s: float = 0.0) -> int:
     """`cdf record start|stop|status`: print each recorder's answer (and, for a stop, the write's outcome).
 
     Exit 0 when every answer is positive, 1 when none came, one refused, or a write failed.
     """
-    session = open_session(zenoh_cfg)
-    events: queue.SimpleQueue = queue.SimpleQueue()
-    try:
-        sub = Subscription(session, EVENT_KEY, lambda msg, key, recv_ns: events.put(msg), spec=RECORDER_EVENT)
-        replies = query_control(session, action, task, timeout_s)
-        if not replies:
-            print(f"cdf record {action}: no recorder answered on {CONTROL_KEY} within {timeout_s:g} s "
-                  "(is `cdf record --out DIR` running in this namespace?)", file=sys.stderr)
-            return 1
-        for text in replies:
-            print(text, flush=True)
-        code = 1 if any(t.startswith("error:") for t in replies) else 0
-        if action == "stop" and code == 0 and wait_s > 0:
-            code = _wait_for_write(events, wait_s)
-        sub.close()
-        return code
-    finally:
-        session.close()
+    replies, event = request(zenoh_cfg, action, task, timeout_s, wait_s)
+    if not replies:
+        print(f"cdf record {action}: no recorder answered on {CONTROL_KEY} within {timeout_s:g} s "
+              "(is `cdf record --out DIR` running in this namespace?)", file=sys.stderr)
+        return 1
+    for text in replies:
+        print(text, flush=True)
+    code = 1 if any(t.startswith("error:") for t in replies) else 0
+    if action == "stop" and code == 0 and wait_s > 0:
+        code = _report_write(event, wait_s)
+    return code
 
 
-def _wait_for_write(events: queue.SimpleQueue, wait_s: float) -> int:
-    try:
-        event: RecorderEvent = events.get(timeout=wait_s)
-    except queue.Empty:
+def _report_write(event: RecorderEvent | None, wait_s: float) -> int:
+    if event is None:
         print(f"the episode is still being written after {wait_s:g} s; watch {EVENT_KEY} or `cdf record status`",
               flush=True)
         return 0
