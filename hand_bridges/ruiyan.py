@@ -1,4 +1,4 @@
-"""The Ruiyan hand protocol (protocols.md section 2): frames, payloads, reply bit field.
+"""The Ruiyan hand protocol (docs/hands.md, "Protocol"): frames, payloads, reply bit field.
 
 RS485 frame, 13 bytes:  A5 | id_lo | id_hi | 08 | 8 data bytes | sum
 where sum = (sum of the 12 preceding bytes) & 0xFF.  Replies carry the motor
