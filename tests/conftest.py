@@ -190,4 +190,12 @@ def zsession():
         s.close()
 
 
+@pytest.fixture
+def fabric(zsession):
+    """Factory of client sessions of a private in-test router session on a free loopback port."""
+    ep = endpoint(free_port())
+    zsession(mode="router", listen=ep)
+    return lambda: zsession(ep)
+
+
 from .helpers.glove import flat_board  # noqa: E402,F401  (fixture shared by the glove tests)

@@ -13,7 +13,6 @@ from cdf_fabric.messages import GloveJoints
 from cdf_fabric.pubsub import Publisher, Subscription
 from cdf_fabric.streams import GLOVE_JOINTS
 
-from .conftest import endpoint, free_port
 from .helpers.fabric import routed
 from .helpers.wait import wait_until
 
@@ -62,10 +61,8 @@ def test_bad_limits_are_refused(bad):
         FloodLimit(**bad)
 
 
-def test_flood_over_zenoh_is_dropped_undecoded_and_counted(zsession):
-    ep = endpoint(free_port())
-    zsession(mode="router", listen=ep)
-    sender, receiver = zsession(ep), zsession(ep)
+def test_flood_over_zenoh_is_dropped_undecoded_and_counted(fabric):
+    sender, receiver = fabric(), fabric()
     limit = FloodLimit(rate_hz=200.0, burst=50)
     flooded, quiet = [], []
     sub = Subscription(receiver, "glove/left/joints", lambda m, k, t: flooded.append(m), spec=GLOVE_JOINTS,
@@ -99,10 +96,8 @@ def test_flood_over_zenoh_is_dropped_undecoded_and_counted(zsession):
         other.close()
 
 
-def test_guard_off_delivers_everything(zsession):
-    ep = endpoint(free_port())
-    zsession(mode="router", listen=ep)
-    sender, receiver = zsession(ep), zsession(ep)
+def test_guard_off_delivers_everything(fabric):
+    sender, receiver = fabric(), fabric()
     got = []
     sub = Subscription(receiver, "glove/left/joints", lambda m, k, t: got.append(m), spec=GLOVE_JOINTS, flood=None)
     raw = sender.declare_publisher("glove/left/joints", congestion_control=zenoh.CongestionControl.BLOCK)

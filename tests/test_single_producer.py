@@ -17,7 +17,7 @@ from cdf_fabric.pubsub import Publisher, Subscription
 from cdf_fabric.streams import GLOVE_JOINTS, GLOVE_SERVO, HAND_COMMAND, HAPTICS_COMMAND, NODE_STATUS
 from glove_bridge.registers import LRA_OFF, Reg
 
-from .conftest import endpoint, free_port, wait_for_line
+from .conftest import wait_for_line
 from .helpers.fabric import Collector, LineLog
 from .helpers.glove import index_command, start_bridge, start_glove_emulator
 from .helpers.hand import start_hand_emulator
@@ -28,13 +28,6 @@ KEY = "glove/left/joints"
 
 def joints(value: float = 0.0, **header) -> GloveJoints:
     return GloveJoints(angles=[value] * 20, calib_hash="", **header)
-
-
-@pytest.fixture
-def fabric(zsession):
-    ep = endpoint(free_port())
-    zsession(mode="router", listen=ep)
-    return lambda: zsession(ep)
 
 
 def test_binds_refuses_others_and_rebinds_when_the_token_goes(fabric):

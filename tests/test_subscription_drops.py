@@ -12,7 +12,6 @@ from cdf_fabric.messages import GloveJoints
 from cdf_fabric.pubsub import Latest, Publisher, Subscription
 from cdf_fabric.streams import GLOVE_JOINTS
 
-from .conftest import endpoint, free_port
 from .helpers.fabric import routed
 from .helpers.wait import wait_until
 
@@ -40,11 +39,8 @@ def _bad_payloads():
     return st.one_of(garbage, wrong_length, non_finite, wrong_version, wrong_type)
 
 
-def test_hypothesis_malformed_payloads_are_dropped_over_zenoh(zsession):
-    ep = endpoint(free_port())
-    zsession(mode="router", listen=ep)
-    sender = zsession(ep)
-    receiver = zsession(ep)
+def test_hypothesis_malformed_payloads_are_dropped_over_zenoh(fabric):
+    sender, receiver = fabric(), fabric()
     delivered = []
     sub = Subscription(receiver, "glove/left/joints", lambda msg, key, t: delivered.append(msg), spec=GLOVE_JOINTS)
     raw_pub = sender.declare_publisher("glove/left/joints")
@@ -76,10 +72,8 @@ def test_hypothesis_malformed_payloads_are_dropped_over_zenoh(zsession):
         sub.close()
 
 
-def test_latest_reports_staleness(zsession):
-    ep = endpoint(free_port())
-    zsession(mode="router", listen=ep)
-    pub_s, sub_s = zsession(ep), zsession(ep)
+def test_latest_reports_staleness(fabric):
+    pub_s, sub_s = fabric(), fabric()
     latest = Latest()
     sub = Subscription(sub_s, "glove/left/joints", latest, spec=GLOVE_JOINTS)
     pub = Publisher(pub_s, GLOVE_JOINTS, "glove/left/joints")
@@ -94,10 +88,8 @@ def test_latest_reports_staleness(zsession):
         sub.close()
 
 
-def test_handler_exception_is_counted_not_raised(zsession):
-    ep = endpoint(free_port())
-    zsession(mode="router", listen=ep)
-    pub_s, sub_s = zsession(ep), zsession(ep)
+def test_handler_exception_is_counted_not_raised(fabric):
+    pub_s, sub_s = fabric(), fabric()
 
     def boom(msg, key, t):
         raise RuntimeError("app bug")
