@@ -73,8 +73,9 @@ def test_takeover_producer_replaces_the_bound_one_while_it_lives(fabric):
                    every=lambda: (live.put(joints(0.1)), replay.put(joints(0.7))), what="replay delivered")
         assert all(m.pid == replay.pid for m in got[n:]), "the live producer was delivered during the takeover"
         replay.close()                                  # the takeover ends: the live producer is bound again
-        n = len(got)
-        wait_until(lambda: len(got) > n, every=lambda: live.put(joints(0.1)), what="the live producer again")
+        # the replay's last samples may still be in flight when its token goes: wait for a live one
+        wait_until(lambda: got[-1].pid == live.pid, every=lambda: live.put(joints(0.1)),
+                   what="the live producer delivered again")
         assert sub.gate.bound == live.pid and got[-1].angles[0] == 0.1
     finally:
         live.close()
