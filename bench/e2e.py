@@ -1,17 +1,23 @@
-"""End-to-end report of the demo rig, with baselines, as markdown + PNG plots.
+"""End-to-end report of the demo rig, with baselines and the fast-path targets, as markdown + PNG plots.
 
-    python bench/e2e.py [--seconds 60] [--out docs/e2e-report]      (needs the `bench` extra: matplotlib)
+    python bench/e2e.py [--seconds 60] [--repeats 3] [--out docs/e2e-report]   (needs the `bench` extra)
 
 1. `cdf demo` runs headless for --seconds (bimanual, RY-H2, every device
-   emulated); this script samples every node's status (loop rates, drops,
-   errors) and each process's CPU (psutil) and reads the demo's summary
-   (stream rates, glove sample -> hand command latency at the fabric).
+   emulated, recorder on, cameras and arms off: the rig of issue 15); this
+   script samples every node's status (loop rates, drops, errors, the glove
+   bridges' software time, the hand bridges' glove sample -> first frame
+   written, stamped by the bridge itself over its last 10000 cycles) and
+   each process's CPU (psutil; emulators and the demo's own supervisor are
+   listed apart from the real rig), subscribes hand/*/command to time glove
+   sample -> command seen on the fabric, and, under the full rig, measures
+   the Zenoh round trip against one raw UDP hop in interleaved blocks.
 2. Contact -> haptics latency by hop (bench/haptic_latency.py, 10 trials).
-3. Baselines in the same run: the lab host's approach for the glove (request,
-   sleep 5 ms, poll; it runs at 30 Hz) against our bridge cycle
-   (bench/glove_loop.py), and one raw UDP hop against one Zenoh hop
-   (bench/fabric_latency.py).
-Writes OUT.md and OUT-*.png.
+3. Baselines after the demo, interleaved (ours, lab, ours, lab, ...;
+   --repeats each): the lab host's approach for the glove (request, sleep
+   5 ms, poll; it runs at 30 Hz) against our bridge cycle (bench/glove_loop.py).
+Every with/without figure is the median of the blocks with its spread
+(min..max over the blocks).  Prints each issue target next to its measured
+figure and writes OUT.md and OUT-*.png.
 """
 
 from __future__ import annotations
@@ -21,34 +27,120 @@ import contextlib
 import io
 import json
 import os
+import subprocess
 import sys
 import tempfile
+import threading
 import time
 
 import fabric_latency
 import glove_loop
 import haptic_latency
 import numpy as np
-from rig import REPO, ChildCpu, start_demo  # noqa: I001
+import psutil
+from rig import REPO, free_port  # noqa: I001
 
 from cdf_fabric.pubsub import Subscription
 from cdf_fabric.session import ZenohConfig, open_session
+from cdf_fabric.streams import HAND_COMMAND
+
+EMULATOR_WORDS = ("emulate",)          # processes that stand in for hardware: listed apart from the rig
 
 
-def run_demo(seconds: float, tmp: str) -> tuple[dict, dict, dict]:
-    demo, ep, summary_file = start_demo(seconds, tmp)
+def process_name(p: psutil.Process) -> str:
+    cmd = [c for c in p.cmdline()[3:] if not c.startswith(("tcp/", "/tmp", "--connect", "--listen"))]
+    return " ".join(cmd[:4]) or str(p.pid)
+
+
+def spread(blocks: list[float]) -> str:
+    """median of the blocks [min..max]"""
+    return f"{np.median(blocks):.3g} [{min(blocks):.3g}..{max(blocks):.3g}]"
+
+
+def rtt_blocks(repeats: int, n: int = 1000) -> dict[str, list[tuple[float, float]]]:
+    """Zenoh and UDP round trips (median, p99 in ms) in interleaved blocks: zenoh, udp, zenoh, udp..."""
+    payload = fabric_latency.make_payload(200)
+    out: dict[str, list[tuple[float, float]]] = {"zenoh": [], "udp": []}
+    for _ in range(repeats):
+        for name, fn in (("zenoh", fabric_latency.bench_zenoh), ("udp", fabric_latency.bench_udp)):
+            rtt = fn(n, 200, payload)
+            out[name].append((float(np.median(rtt)), float(np.percentile(rtt, 99))))
+    return out
+
+
+def run_demo(seconds: float, tmp: str, repeats: int) -> dict:
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    summary_file = os.path.join(tmp, "summary.json")
+    demo = subprocess.Popen([sys.executable, "-m", "cdf_cli", "demo", "--duration", str(seconds), "--listen", ep,
+                             "--save", os.path.join(tmp, "demo.rrd"), "--summary", summary_file,
+                             "--record", os.path.join(tmp, "episodes"), "--cameras", "off", "--arms", "off"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=REPO)
     time.sleep(8)   # processes up
     session = open_session(ZenohConfig(connect=[ep]))
     statuses: dict[str, object] = {}
     sub = Subscription(session, "*/*/status", lambda m, k, t: statuses.__setitem__(m.node, m))
-    sampler = ChildCpu(demo.pid, lambda cmd: " ".join(
-        [c for c in cmd[3:] if not c.startswith(("tcp/", "/tmp", "--connect"))][:5]))
+    fabric_ms: list[float] = []
+
+    def on_command(msg, key: str, recv_ns: int) -> None:
+        if not msg.holding:                       # a hold carries its own time, not a glove sample's
+            fabric_ms.append((recv_ns - msg.src_ns) / 1e6)
+
+    cmd_sub = Subscription(session, "hand/*/command", on_command, spec=HAND_COMMAND)
+    cpu: dict[str, list[float]] = {}
+    rig_total: list[float] = []
+    procs: dict[int, tuple[str, psutil.Process]] = {}
+    stop = threading.Event()
+
+    def sample() -> None:
+        parent = psutil.Process(demo.pid)
+        with contextlib.suppress(psutil.Error):
+            procs[parent.pid] = ("demo supervisor + watcher", parent)
+            parent.cpu_percent(None)
+        while not stop.wait(1.0):
+            try:
+                for p in parent.children(recursive=True):
+                    if p.pid not in procs:
+                        procs[p.pid] = (process_name(p), p)
+                        p.cpu_percent(None)          # first call starts the measurement
+                total = 0.0
+                for name, proc in list(procs.values()):
+                    with contextlib.suppress(psutil.Error):
+                        pct = proc.cpu_percent(None)
+                        cpu.setdefault(name, []).append(pct)
+                        if not name.startswith(EMULATOR_WORDS) and not name.startswith("demo "):
+                            total += pct
+                rig_total.append(total)
+            except psutil.Error:
+                pass
+
+    threading.Thread(target=sample, daemon=True).start()
+    time.sleep(max(0.0, seconds / 2 - 8))
+    load_mid = os.getloadavg()
+    rtts = rtt_blocks(repeats)                 # under the full rig
     demo.wait(seconds + 120)
-    usage = sampler.stop()
+    stop.set()
     sub.close()
+    cmd_sub.close()
     session.close()
     summary = json.loads(open(summary_file).read())
-    return summary, dict(statuses), {k: 100 * c / w for k, (c, w) in usage.items() if w > 0}
+    return {"summary": summary, "statuses": dict(statuses), "cpu": {k: float(np.mean(v)) for k, v in cpu.items() if v},
+            "rig_cores": float(np.mean(rig_total[3:] or rig_total)) / 100.0, "fabric_ms": fabric_ms, "rtt": rtts,
+            "load_mid": load_mid}
+
+
+def glove_blocks(repeats: int, seconds: float) -> dict[str, list[dict]]:
+    """Our bridge cycle and the lab approach on one emulator, interleaved: ours, lab, ours, lab..."""
+    out: dict[str, list[dict]] = {"ours": [], "lab": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        link = os.path.join(tmp, "glove")
+        emu = glove_loop.start_emulator(link)
+        try:
+            for _ in range(repeats):
+                out["ours"].append(glove_loop.bench_bridge(link, seconds))
+                out["lab"].append(glove_loop.bench_lab_approach(link, seconds))
+        finally:
+            out["emulator"] = [glove_loop.stop_emulator(emu)]
+    return out
 
 
 def quiet(fn, *args):
@@ -85,31 +177,75 @@ def plots(out: str, summary: dict, cpu: dict, hops: str) -> list[str]:
     return files
 
 
+def stat(statuses: dict, node: str, key: str) -> float:
+    st = statuses.get(node)
+    return float(st.stats.get(key, float("nan"))) if st is not None else float("nan")
+
+
+def targets(r: dict, glove: dict) -> list[tuple[str, str, bool | None]]:
+    """(target, measured, met) for every issue-15 target this run measures."""
+    st, out = r["statuses"], []
+    for side in ("left", "right"):
+        g = f"glove/{side}"
+        cpu_us, hz = stat(st, g, "software_cpu_p50_us"), stat(st, g, "loop_hz")
+        out.append((f"{g} software CPU per cycle <= 100 us median (in situ)", f"{cpu_us:.0f} us", cpu_us <= 100))
+        out.append((f"{g} loop >= 450 Hz (in situ)", f"{hz:.0f} Hz", hz >= 450))
+    for side in ("left", "right"):
+        h = f"hand/{side}"
+        hz = stat(st, h, "loop_hz")
+        p50, p99 = stat(st, h, "glove_to_command_p50_us") / 1000, stat(st, h, "glove_to_command_p99_us") / 1000
+        n = stat(st, h, "glove_to_command_n")
+        out.append((f"{h} RY-H2 loop >= 260 Hz", f"{hz:.0f} Hz", hz >= 260))
+        out.append((f"{h} glove sample -> first frame written median <= 1.5 ms", f"{p50:.2f} ms (n={n:.0f})",
+                    p50 <= 1.5))
+        out.append((f"{h} glove sample -> first frame written p99 <= 3 ms", f"{p99:.2f} ms (n={n:.0f})", p99 <= 3))
+        timeouts = st[h].counters.get("bus_reply_timeouts", 0) if h in st else -1
+        out.append((f"{h} zero reply timeouts (fault-free line)", f"{timeouts}", timeouts == 0))
+    fab = np.asarray(r["fabric_ms"])
+    if len(fab):
+        out.append(("glove sample -> hand/command on the fabric p99 <= 9 ms",
+                    f"{np.percentile(fab, 99):.2f} ms (median {np.median(fab):.2f}, n={len(fab)})",
+                    float(np.percentile(fab, 99)) <= 9))
+    out.append(("whole real rig <= 0.8 cores (both sides, monitor, recorder)", f"{r['rig_cores']:.2f} cores",
+                r["rig_cores"] <= 0.8))
+    ratios = [p99 / med for med, p99 in r["rtt"]["zenoh"]]
+    out.append(("Zenoh round trip p99 <= 2x median under the full rig", f"{spread(ratios)}x (blocks)",
+                max(ratios) <= 2))
+    ours = [b["cpu_p50_us"] for b in glove["ours"]]
+    out.append(("glove software CPU per cycle <= 100 us median (bench/glove_loop.py blocks)", f"{spread(ours)} us",
+                float(np.median(ours)) <= 100))
+    rates = [b["rate_hz"] for b in glove["ours"]]
+    out.append(("glove loop >= 450 Hz with the emulated line (bench blocks)", f"{spread(rates)} Hz",
+                float(np.median(rates)) >= 450))
+    return out
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seconds", type=float, default=60.0)
+    parser.add_argument("--repeats", type=int, default=3, help="interleaved blocks per with/without comparison")
     parser.add_argument("--out", default=os.path.join(REPO, "docs", "e2e-report"))
     args = parser.parse_args()
+    load_start = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
-        summary, statuses, cpu = run_demo(args.seconds, tmp)
-        link = os.path.join(tmp, "glove")
-        emu = glove_loop.start_emulator(link)
-        try:
-            ours = glove_loop.bench_bridge(link, 8)
-            lab = glove_loop.bench_lab_approach(link, 8)
-        finally:
-            emu.terminate()
-            emu.wait(5)
-    payload = fabric_latency.make_payload(200)
-    z = fabric_latency.bench_zenoh(2000, 200, payload)
-    u = fabric_latency.bench_udp(2000, 200, payload)
+        r = run_demo(args.seconds, tmp, args.repeats)
+    glove = glove_blocks(args.repeats, 4.0)
     sys.argv = ["haptic_latency", "--trials", "10"]
     _, hops = quiet(haptic_latency.main)
+    summary, statuses, cpu = r["summary"], r["statuses"], r["cpu"]
     files = plots(args.out, summary, cpu, hops)
+    goals = targets(r, glove)
+    rig_cpu = {k: v for k, v in cpu.items() if not k.startswith(EMULATOR_WORDS) and not k.startswith("demo ")}
+    apart = {k: v for k, v in cpu.items() if k not in rig_cpu}
     lines = [f"# End-to-end report: `cdf demo`, {args.seconds:.0f} s", "",
-             f"Machine: {os.cpu_count()} cores; every device emulated (glove boards at 500000 baud, RY-H2 hands at "
-             "460800 baud, line time modelled); all processes on this one machine.", "",
-             "## Loop rates (node status)", "", "| node | loop Hz | drops | errors / timeouts |", "| --- | --- | --- | --- |"]
+             f"Machine: {os.cpu_count()} cores, load average {load_start[0]:.1f} at the start, "
+             f"{r['load_mid'][0]:.1f} mid-run; every device emulated (glove boards at 500000 baud, RY-H2 hands at "
+             "460800 baud, line time modelled); recorder on, cameras and arms off; all processes on this one "
+             "machine.", "",
+             "## Targets (issue 15)", "", "| target | measured | met |", "| --- | --- | --- |"]
+    lines += [f"| {t} | {m} | {'yes' if ok else 'NO'} |" for t, m, ok in goals]
+    lines += ["", "## Loop rates (node status)", "", "| node | loop Hz | drops | errors / timeouts |",
+              "| --- | --- | --- | --- |"]
     for name, st in sorted(statuses.items()):
         c = st.counters
         errors = sum(v for k, v in c.items() if "timeout" in k or "error" in k or "failure" in k)
@@ -120,18 +256,34 @@ def main() -> int:
               "| path | median ms | p99 ms |", "| --- | --- | --- |"]
     lines += [f"| {k} | {v[0]:.2f} | {v[1]:.2f} |" for k, v in sorted(summary["latency_ms"].items())]
     lines += ["", "## Contact -> haptics by hop (bench/haptic_latency.py)", "", "```", hops.strip(), "```", "",
-              "## CPU per process", "", "| process | % of one core |", "| --- | --- |"]
-    lines += [f"| {k} | {v:.1f} |" for k, v in sorted(cpu.items(), key=lambda kv: -kv[1])]
-    lines += ["", f"![cpu]({os.path.basename(files[1])})", "", "## Baselines", "",
-              f"- Glove: our bridge cycle {ours['rate_hz']:.0f} Hz (software CPU median {ours['cpu_p50_us']:.0f} us) vs "
-              f"the lab host approach (request, sleep 5 ms, poll) {lab['rate_hz']:.0f} Hz at most, which the lab runs "
-              f"at 30 Hz: {ours['rate_hz'] / 30:.1f}x the lab's rate.",
-              f"- One hop: Zenoh round trip median {np.median(z):.3f} ms, p99 {np.percentile(z, 99):.3f} ms; raw UDP "
-              f"median {np.median(u):.3f} ms, p99 {np.percentile(u, 99):.3f} ms (ratio {np.median(z) / np.median(u):.1f}x "
-              "median).",
+              f"## CPU per process (whole real rig: {r['rig_cores']:.2f} cores)", "",
+              "| process | % of one core | CPU per loop cycle |", "| --- | --- | --- |"]
+    for k, v in sorted(rig_cpu.items(), key=lambda kv: -kv[1]):
+        node = next((n for n in statuses if k.startswith(n.split("/")[0]) and n.split("/")[1] in k), None)
+        hz = stat(statuses, node, "loop_hz") if node else float("nan")
+        per = f"{v / 100 / hz * 1e6:.0f} us" if hz == hz and hz > 0 else ""
+        lines.append(f"| {k} | {v:.1f} | {per} |")
+    lines += ["", "Listed apart (not the rig): emulators and the demo's own supervisor/watcher.", "",
+              "| process | % of one core |", "| --- | --- |"]
+    lines += [f"| {k} | {v:.1f} |" for k, v in sorted(apart.items(), key=lambda kv: -kv[1])]
+    z, u = r["rtt"]["zenoh"], r["rtt"]["udp"]
+    ours, lab = glove["ours"], glove["lab"]
+    emu = glove["emulator"][0]
+    lines += ["", f"![cpu]({os.path.basename(files[1])})", "",
+              f"## Baselines (interleaved blocks, {args.repeats} each: median [min..max])", "",
+              f"- Glove: our bridge cycle {spread([b['rate_hz'] for b in ours])} Hz (software CPU median "
+              f"{spread([b['cpu_p50_us'] for b in ours])} us) vs the lab host approach (request, sleep 5 ms, poll) "
+              f"{spread([b['rate_hz'] for b in lab])} Hz at most, which the lab runs at 30 Hz. Emulator service time "
+              f"per request median {emu.get('service_p50_us', 0):.0f} us, p99 {emu.get('service_p99_us', 0):.0f} us, "
+              f"late replies {emu.get('late', 0)}.",
+              f"- One hop under the full rig: Zenoh round trip median {spread([m for m, _ in z])} ms, p99 "
+              f"{spread([p for _, p in z])} ms; raw UDP median {spread([m for m, _ in u])} ms, p99 "
+              f"{spread([p for _, p in u])} ms.",
               f"- Releases during the run: {summary['releases'] or 'none'}.", ""]
     with open(f"{args.out}.md", "w") as f:
         f.write("\n".join(lines))
+    for t, m, ok in goals:
+        print(f"{'ok ' if ok else 'MISS'} {t}: {m}")
     print(f"report: {args.out}.md ({', '.join(os.path.basename(p) for p in files)})")
     return 0
 

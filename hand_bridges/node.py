@@ -48,6 +48,7 @@ from .smoothing import SmoothingConfig, TargetSmoother
 from .transport import HandTransport, SerialConfig, SerialTransport
 
 log = logging.getLogger(__name__)
+LATENCY_WINDOW = 10_000     # glove sample -> first frame written, the last N (bench/e2e.py wants >= 5000)
 
 
 class GloveSamples(Latest):
@@ -122,7 +123,7 @@ class HandBridge:
         self._src_ns = 0                     # src_ns of the glove sample the target derives from (0: none)
         self._used: object | None = None     # the glove sample used last cycle, to tell fresh from reused
         self._refreshed: np.ndarray | None = None   # joint target of a sample taken mid-cycle
-        self.latency_us: deque[float] = deque(maxlen=2000)
+        self.latency_us: deque[float] = deque(maxlen=LATENCY_WINDOW)
         self._stats_lock = threading.Lock()  # the status thread reads what the loop appends
         self.started = driver is None
         self._bus_log = RateLimitedLog(log)
@@ -291,7 +292,7 @@ class HandBridge:
         if not len(arr):
             return out
         return {**out, "glove_to_command_p50_us": float(np.percentile(arr, 50)),
-                "glove_to_command_p99_us": float(np.percentile(arr, 99))}
+                "glove_to_command_p99_us": float(np.percentile(arr, 99)), "glove_to_command_n": float(len(arr))}
 
     def shutdown(self) -> None:
         """Hold where the hand is with a low current limit (no motion on exit)."""
