@@ -40,6 +40,7 @@ import numpy as np
 import psutil
 from rig import REPO, free_port  # noqa: I001
 
+from cdf_fabric.errors import FabricConnectError
 from cdf_fabric.pubsub import Subscription
 from cdf_fabric.session import ZenohConfig, open_session
 from cdf_fabric.streams import HAND_COMMAND
@@ -75,8 +76,16 @@ def run_demo(seconds: float, tmp: str, repeats: int) -> dict:
                              "--save", os.path.join(tmp, "demo.rrd"), "--summary", summary_file,
                              "--record", os.path.join(tmp, "episodes"), "--cameras", "off", "--arms", "off"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=REPO)
-    time.sleep(8)   # processes up
-    session = open_session(ZenohConfig(connect=[ep]))
+    session = None
+    deadline = time.monotonic() + 90           # the demo's router is up (a loaded machine starts slowly)
+    while session is None:
+        try:
+            session = open_session(ZenohConfig(connect=[ep]))
+        except FabricConnectError:
+            if time.monotonic() > deadline or demo.poll() is not None:
+                raise
+            time.sleep(1.0)
+    started = time.monotonic()
     statuses: dict[str, object] = {}
     sub = Subscription(session, "*/*/status", lambda m, k, t: statuses.__setitem__(m.node, m))
     fabric_ms: list[float] = []
@@ -114,7 +123,7 @@ def run_demo(seconds: float, tmp: str, repeats: int) -> dict:
                 pass
 
     threading.Thread(target=sample, daemon=True).start()
-    time.sleep(max(0.0, seconds / 2 - 8))
+    time.sleep(max(0.0, seconds / 2 - (time.monotonic() - started)))
     load_mid = os.getloadavg()
     rtts = rtt_blocks(repeats)                 # under the full rig
     demo.wait(seconds + 120)
