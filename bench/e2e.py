@@ -72,10 +72,11 @@ def rtt_blocks(repeats: int, n: int = 1000) -> dict[str, list[tuple[float, float
 def run_demo(seconds: float, tmp: str, repeats: int) -> dict:
     ep = f"tcp/127.0.0.1:{free_port()}"
     summary_file = os.path.join(tmp, "summary.json")
+    demo_log = open(os.path.join(tmp, "demo.log"), "w")   # noqa: SIM115 (closed when the demo ends)
     demo = subprocess.Popen([sys.executable, "-m", "cdf_cli", "demo", "--duration", str(seconds), "--listen", ep,
                              "--save", os.path.join(tmp, "demo.rrd"), "--summary", summary_file,
                              "--record", os.path.join(tmp, "episodes"), "--cameras", "off", "--arms", "off"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=REPO)
+                            stdout=demo_log, stderr=subprocess.STDOUT, cwd=REPO)
     session = None
     deadline = time.monotonic() + 90           # the demo's router is up (a loaded machine starts slowly)
     while session is None:
@@ -131,6 +132,10 @@ def run_demo(seconds: float, tmp: str, repeats: int) -> dict:
     sub.close()
     cmd_sub.close()
     session.close()
+    demo_log.close()
+    if not os.path.exists(summary_file):
+        raise RuntimeError("cdf demo wrote no summary; its last output:\n"
+                           + "".join(open(demo_log.name).readlines()[-15:]))
     summary = json.loads(open(summary_file).read())
     return {"summary": summary, "statuses": dict(statuses), "cpu": {k: float(np.mean(v)) for k, v in cpu.items() if v},
             "rig_cores": float(np.mean(rig_total[3:] or rig_total)) / 100.0, "fabric_ms": fabric_ms, "rtt": rtts,
