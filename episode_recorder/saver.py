@@ -151,7 +151,12 @@ class Saver:
         with self._cond:
             left = [*self._unsaved, *self._queue]
             self._unsaved, self._queue = [], deque()
+            busy = self._busy if self._thread.is_alive() else None
         spilled = []
+        if busy is not None:         # still being written (its videos encoding) when we must go: keep its rows
+            log.error("episode of %d frames still being written after %g s at shutdown; its rows are spilled",
+                      busy.frames, timeout_s)
+            spilled.append(self._spill(busy))
         for job in left:
             if self._write(job):
                 continue

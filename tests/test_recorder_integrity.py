@@ -160,3 +160,25 @@ def test_real_disk_full_and_read_only_leave_dataset_unchanged(small_fs):
     subprocess.run(["mount", "-o", "remount,rw", str(small_fs)], check=True)
     assert w.add_episode(episode(10, 11), "t") == 3
     check_consistent(root)
+
+
+def test_an_episode_still_encoding_at_shutdown_is_spilled_not_lost(tmp_path, monkeypatch):
+    import tempfile
+    import threading
+
+    from episode_recorder.saver import Job, Saver
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    writer = LeRobotWriter(tmp_path / "ds", 30, [Feature("observation.state", ("a", "b"))])
+    release, events = threading.Event(), []
+    saver = Saver(writer, events.append)
+
+    def videos():
+        release.wait(10)            # the encoders are still draining when the recorder has to stop
+        return {}, {}
+
+    saver.submit(Job({"observation.state": np.ones((5, 2))}, "task", False, videos=videos))
+    spilled = saver.close(timeout_s=0.5)
+    release.set()
+    assert len(spilled) == 1 and Path(spilled[0]).exists(), events
+    assert np.load(spilled[0])["observation__state"].shape == (5, 2)
