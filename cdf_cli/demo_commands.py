@@ -6,6 +6,7 @@ import argparse
 import os
 
 from cdf_fabric.hands import DEFAULT_HAND, hand_types
+from cdf_fabric.messages import SIM_SCENES
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
 
 
@@ -16,7 +17,7 @@ def _demo(args: argparse.Namespace) -> int:
     cfg = DemoConfig(duration_s=args.duration, hands=args.hands, web=args.web, web_port=args.port,
                      grpc_port=args.grpc_port, web_host=args.web_host, save=args.save,
                      record=args.record, summary_path=args.summary, zenoh=zcfg, cameras=args.cameras == "on",
-                     camera_size=args.camera_size)
+                     camera_size=args.camera_size, sim_scene=args.sim, sim_seed=args.seed)
     return run_demo(cfg)
 
 
@@ -48,5 +49,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="three emulated cameras head, left_wrist, right_wrist (default on)")
     p.add_argument("--camera-size", type=_size, default=(320, 240), metavar="WxH",
                    help="emulated camera size (default 320x240)")
+    p.add_argument("--sim", default=None, metavar="SCENE", choices=SIM_SCENES,
+                   help="in front of a simulated workcell (`cdf sim --scene SCENE`, hand emulators --sim) with the "
+                        "scripted operator; without --duration: one run of the script (docs/sim.md)")
+    p.add_argument("--seed", type=int, default=0, help="with --sim: seed of the objects' start poses (default 0)")
     add_zenoh_args(p, default_mode="router")
     p.set_defaults(func=_demo)

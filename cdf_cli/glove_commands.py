@@ -38,6 +38,7 @@ def _emulate_glove(args: argparse.Namespace) -> int:
                                 cable_r_s_mm=args.cable_radius_mm),
         pose_sequence=tuple(p for p in (args.pose_sequence or "").split(",") if p),
         trace_writes=args.trace_writes,
+        script=(args.script, args.script_side) if args.script else None,
     )
     return run_glove_emulator(cfg)
 
@@ -50,6 +51,10 @@ def register_emulators(emulate_sub: argparse._SubParsersAction) -> None:
                                                 "press break the PIP-DIP coupling) instead of cycling motions")
     p.add_argument("--pose-sequence", default=None, metavar="P1,P2,..",
                    help="hold P1; each SIGUSR1 moves to the next pose (scripted calibration)")
+    p.add_argument("--script", default=None, metavar="FILE.json",
+                   help="play the glove poses of a keyframed operator script (docs/sim.md); see --script-side")
+    p.add_argument("--script-side", choices=("left", "right"), default="left",
+                   help="which hand of the script this glove is (default left)")
     p.add_argument("--noise", type=float, default=0.6, help="per-channel noise, counts std (default 0.6)")
     p.add_argument("--drift", type=float, default=3.0, help="slow drift amplitude, counts (default 3)")
     p.add_argument("--pip-gain", type=float, default=1.0, metavar="G",

@@ -7,6 +7,7 @@ import argparse
 from cdf_fabric.hands import hand_spec, hand_types
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
 
+
 def _pairs(items: list[str], what: str, cast) -> dict:
     out = {}
     for item in items:

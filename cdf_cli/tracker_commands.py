@@ -18,7 +18,8 @@ def _tracker(args: argparse.Namespace) -> int:
         raise SystemExit("cdf tracker: give --left-serial and/or --right-serial (the serial numbers of the trackers)")
     calibration = {side: path for side, path in (("left", args.left_calibration), ("right", args.right_calibration))
                    if path}
-    options = {"replay": args.replay, "dropout_every_s": args.dropout_every, "invalid_pct": args.invalid_pct}
+    options = {"replay": args.replay, "dropout_every_s": args.dropout_every, "invalid_pct": args.invalid_pct,
+               "script": args.script}
     cfg = TrackerConfig(source=args.source, rate_hz=args.rate, stale_s=args.stale_ms / 1000.0, serials=serials,
                         calibration_files=calibration, source_options=options)
     return run_tracker(cfg, zenoh_config_from_args(args))
@@ -35,6 +36,8 @@ def register_nodes(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--stale-ms", type=float, default=100.0,
                    help="a source sample older than this is published as valid=false (default 100)")
     p.add_argument("--replay", default=None, metavar="FILE.jsonl", help="emulated: replay a recording")
+    p.add_argument("--script", default=None, metavar="FILE.json",
+                   help="emulated: play the wrist poses of a keyframed operator script (docs/sim.md)")
     p.add_argument("--dropout-every", type=float, default=0.0, metavar="S", help="emulated: lose tracking every S s")
     p.add_argument("--invalid-pct", type=float, default=0.0, help="emulated: %% of garbage samples (NaN, zero quat)")
     add_zenoh_args(p)

@@ -29,17 +29,24 @@ def _free_adr(model: mujoco.MjModel, body: str) -> int:
     return model.jnt_qposadr[model.body(body).jntadr[0]]
 
 
-def place_objects(scene: str, model: mujoco.MjModel, data: mujoco.MjData, seed: int) -> dict[str, tuple]:
-    """Set the objects' start poses for this seed; returns {object: (x, y)}."""
+def start_poses(scene: str, seed: int) -> dict[str, tuple[float, float, float, float]]:
+    """The objects' start (x, y, z, yaw) for this seed: the world and the scripted operator both use it."""
     rng = np.random.default_rng(seed)
-    placed = {}
+    out = {}
     for body, (x, y) in START_XY.get(scene, {}).items():
         x, y = x + rng.uniform(-JITTER_M, JITTER_M), y + rng.uniform(-JITTER_M, JITTER_M)
+        yaw = rng.uniform(-0.3, 0.3) if body == "roll" else 0.0
+        out[body] = (x, y, TABLE_Z + (CUP_HALF_H if body.startswith("cup") else ROLL_R), yaw)
+    return out
+
+
+def place_objects(scene: str, model: mujoco.MjModel, data: mujoco.MjData, seed: int) -> dict[str, tuple]:
+    """Set the objects' start poses for this seed; returns {object: (x, y)}."""
+    placed = {}
+    for body, (x, y, z, yaw) in start_poses(scene, seed).items():
         adr = _free_adr(model, body)
-        z = TABLE_Z + (CUP_HALF_H if body.startswith("cup") else ROLL_R)
         data.qpos[adr:adr + 3] = (x, y, z)
-        if body == "roll":      # lying on its side, axis along x; yaw jitter
-            yaw = rng.uniform(-0.3, 0.3)
+        if body == "roll":      # lying on its side, axis along y; yaw jitter
             q = np.array([math.cos(math.pi / 4), math.sin(math.pi / 4), 0.0, 0.0])
             qz = np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
             out = np.zeros(4)

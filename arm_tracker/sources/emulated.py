@@ -1,7 +1,9 @@
 """Emulated trackers: synthetic wrist trajectories or replay of a recording, with dropouts and invalid poses.
 
 Replay files are JSON lines: {"t": seconds, "serial": str, "position": [x, y, z], "quat": [x, y, z, w],
-"valid": bool}.  `invalid_pct` makes a share of samples garbage (NaN position or a zero quaternion),
+"valid": bool}.  A keyframed operator script (cdf_fabric.emulation.script) plays
+the wrist poses of its "left" and "right" tracks on the first and second
+serial.  `invalid_pct` makes a share of samples garbage (NaN position or a zero quaternion),
 which the node must never publish.
 """
 
@@ -14,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from cdf_fabric.emulation.script import OperatorScript
+
 from ..transforms import axis_angle_matrix, matrix_to_quat
 from . import PoseSource, TrackerSample
 
@@ -24,7 +28,8 @@ class EmulatedSource(PoseSource):
     name = "emulated"
 
     def __init__(self, serials: tuple[str, ...] = DEFAULT_SERIALS, replay: str | None = None,
-                 dropout_every_s: float = 0.0, dropout_s: float = 0.3, invalid_pct: float = 0.0, seed: int = 5):
+                 dropout_every_s: float = 0.0, dropout_s: float = 0.3, invalid_pct: float = 0.0, seed: int = 5,
+                 script: str | None = None):
         self.serials = serials
         self.dropout_every_s = dropout_every_s
         self.dropout_s = dropout_s
@@ -32,6 +37,7 @@ class EmulatedSource(PoseSource):
         self.rng = np.random.default_rng(seed)
         self.t0 = time.monotonic()
         self.recording = self._load(replay) if replay else None
+        self.script = OperatorScript(script) if script else None
 
     @staticmethod
     def _load(path: str) -> dict[str, list[dict]]:
@@ -70,6 +76,9 @@ class EmulatedSource(PoseSource):
         for i, serial in enumerate(serials):
             if self.recording:
                 position, quat, valid = self._replayed(serial, t)
+            elif self.script is not None:
+                sample = self.script.sample(("left", "right")[min(i, 1)], now)
+                position, quat, valid = np.asarray(sample.pos), np.asarray(sample.quat), True
             else:
                 position, quat = self._synthetic(i, t)
                 valid = True

@@ -31,6 +31,7 @@ from cdf_fabric.pubsub import Subscription
 from cdf_fabric.session import ZenohConfig, open_session
 from cdf_fabric.streams import SIDES
 
+from . import demo_sim
 from .rig import HANG_TIMEOUT_S, STOP_TIMEOUT_S
 from .supervisor import ChildSpec, StartupError, Supervisor, cdf_argv
 
@@ -52,6 +53,8 @@ class DemoConfig:
     live_period_s: float = 2.0
     cameras: bool = True
     camera_size: tuple[int, int] = (320, 240)
+    sim_scene: str | None = None         # --sim SCENE: the rig in front of `cdf sim` (demo_sim.py)
+    sim_seed: int = 0
 
 
 # the paper's cameras: a RealSense D455 on the head, a D405 on each wrist (emulated here)
@@ -175,19 +178,27 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
 
     specs = [ChildSpec("router", cdf_argv("router", *[a for ep in listen for a in ("--listen", ep)], *ns),
                        ready="listening", heartbeat=hb("router"))]
-    objects = ["--object", "index:0.4", "--object", "middle:0.45"]
+    sim = cfg.sim_scene
+    if sim:
+        specs.append(ChildSpec("sim", cdf_argv(*demo_sim.sim_argv(sim, cfg.sim_seed, zc)), ready="running scene",
+                               heartbeat=hb("sim")))
     for side in SIDES:
         glove_link, hand_link = os.path.join(tmp, f"glove-{side}"), os.path.join(tmp, f"hand-{side}")
-        specs.append(ChildSpec(f"glove-emu-{side}", cdf_argv("emulate", "glove", "--link", glove_link,
-                                                             "--seed", "1" if side == "left" else "2"), ready="ready"))
+        glove_extra = demo_sim.glove_emulator_args(tmp, side) if sim else []
+        hand_extra = demo_sim.hand_emulator_args(side, zc) if sim else ["--object", "index:0.4", "--object",
+                                                                         "middle:0.45"]
+        specs.append(ChildSpec(f"glove-emu-{side}", cdf_argv("emulate", "glove", "--link", glove_link, "--seed",
+                                                             "1" if side == "left" else "2", *glove_extra),
+                               ready="ready"))
         specs.append(ChildSpec(f"hand-emu-{side}", cdf_argv("emulate", "hand", cfg.hands, "--link", hand_link,
-                                                            *objects), ready="ready"))
+                                                            *hand_extra), ready="ready"))
         specs.append(ChildSpec(f"glove-{side}", cdf_argv("glove", "--side", side, "--port", glove_link, *zc),
                                ready="running", heartbeat=hb("glove", side)))
         specs.append(ChildSpec(f"hand-{side}", cdf_argv("hand", cfg.hands, "--side", side, "--port", hand_link, *zc),
                                ready="running", heartbeat=hb("hand", side)))
-    specs.append(ChildSpec("tracker", cdf_argv("tracker", "--source", "emulated", *zc), ready="running",
-                           heartbeat=hb("tracker")))
+    tracker_extra = demo_sim.tracker_args(tmp) if sim else []
+    specs.append(ChildSpec("tracker", cdf_argv("tracker", "--source", "emulated", *tracker_extra, *zc),
+                           ready="running", heartbeat=hb("tracker")))
     specs.append(ChildSpec("haptics", cdf_argv("haptics", "--side", "both", *zc), ready="running",
                            heartbeat=hb("haptics")))
     if cfg.cameras:
@@ -209,8 +220,9 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
                                stop_timeout_s=STOP_TIMEOUT_S["monitor"]))
     if cfg.record:
         cams = ["--cameras", ",".join(DEMO_CAMERAS)] if cfg.cameras else []
+        task = f"sim {sim}: scripted operator (seed {cfg.sim_seed})" if sim else "demo: reach, grasp, release"
         specs.append(ChildSpec("recorder", cdf_argv("record", "--out", cfg.record, "--hands", cfg.hands,
-                                                    "--task", "demo: reach, grasp, release", *cams, *zc),
+                                                    "--task", task, *cams, *zc),
                                ready="ready", heartbeat=hb("recorder")))
     return specs
 
@@ -231,11 +243,16 @@ def run_demo(cfg: DemoConfig, out=sys.stdout) -> int:
     rrd = None if cfg.web else (cfg.save or os.path.join(tempfile.gettempdir(), "cdf-demo.rrd"))
     supervisor = Supervisor(out=out, quiet=True)
     watcher: Watcher | None = None
+    sim_watch: demo_sim.SimWatch | None = None
     started = time.monotonic()
     interrupted = False
     failed_start = ""
     with tempfile.TemporaryDirectory(prefix="cdf-demo-") as tmp:
         try:
+            if cfg.sim_scene:
+                length = demo_sim.prepare_script(cfg.sim_scene, cfg.sim_seed, tmp)
+                if cfg.duration_s is None:        # one run of the operator script, then a settled world
+                    cfg.duration_s = length + demo_sim.START_DELAY_S + 1.5
             for spec in build_children(cfg, tmp, listen, connect, rrd):
                 supervisor.start(spec)
             out.write(f"cdf demo: {len(supervisor.children)} processes up; fabric at {connect}"
@@ -248,8 +265,12 @@ def run_demo(cfg: DemoConfig, out=sys.stdout) -> int:
             out.flush()
             watcher = Watcher(connect, cfg.zenoh.namespace)
             recording = False
+            if cfg.sim_scene:
+                sim_watch = demo_sim.SimWatch(watcher.session)
             if cfg.record:
                 recording = _recorder(connect, cfg.zenoh.namespace, "start")
+            if cfg.sim_scene:
+                demo_sim.start_script(cfg.sim_scene, cfg.sim_seed, tmp)
             end = None if cfg.duration_s is None else time.monotonic() + cfg.duration_s
             while end is None or time.monotonic() < end:
                 time.sleep(min(cfg.live_period_s, max(0.05, (end or 1e18) - time.monotonic())))
@@ -262,6 +283,8 @@ def run_demo(cfg: DemoConfig, out=sys.stdout) -> int:
             interrupted = True
             out.write("\ncdf demo: Ctrl-C, stopping every process\n")
         finally:
+            if sim_watch is not None:
+                sim_watch.close()
             if watcher is not None:
                 watcher.close()
             codes = supervisor.stop()
@@ -270,7 +293,8 @@ def run_demo(cfg: DemoConfig, out=sys.stdout) -> int:
         out.flush()
         return 1
     ran = time.monotonic() - started
-    return _summary(cfg, supervisor, watcher, codes, ran, rrd, interrupted, out)
+    return _summary(cfg, supervisor, watcher, codes, ran, rrd, interrupted, out,
+                    sim_watch.summary() if sim_watch is not None else None)
 
 
 def _recorder(connect: str, namespace: str, action: str) -> bool:
@@ -282,7 +306,7 @@ def _recorder(connect: str, namespace: str, action: str) -> bool:
         session.close()
 
 
-def _summary(cfg, supervisor, watcher, codes, ran, rrd, interrupted, out) -> int:
+def _summary(cfg, supervisor, watcher, codes, ran, rrd, interrupted, out, sim=None) -> int:
     restarts = {c.spec.name: c.restarts for c in supervisor.children if c.restarts}
     given_up = supervisor.given_up()
     failed = {name: code for name, code in codes.items() if code not in (0, None)}
@@ -318,6 +342,11 @@ def _summary(cfg, supervisor, watcher, codes, ran, rrd, interrupted, out) -> int
                        holding_commands=dict(watcher.holding),
                        latency_ms={k: [float(np.median(v.reservoir)), float(np.percentile(v.reservoir, 99))]
                                    for k, v in watcher.latency_ms.items()})
+    if sim is not None:
+        out.write(f"  sim {cfg.sim_scene} (seed {cfg.sim_seed}): success {sim['success_ever']} "
+                  f"(at the end {sim['success_final']}); resets {sim['resets']}; "
+                  f"real-time factor median {sim['rtf_median']:.3f} min {sim['rtf_min']:.3f}\n")
+        summary["sim"] = sim
     if rrd:
         out.write(f"rerun recording: {rrd} (open with `rerun {rrd}`)\n")
     if cfg.record:

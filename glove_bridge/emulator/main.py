@@ -10,6 +10,7 @@ import time
 from dataclasses import asdict, dataclass, field
 
 from cdf_fabric.emulation.pty import LinkConfig, PtyDevice, install_stop_signals
+from cdf_fabric.emulation.script import OperatorScript
 
 from ..rtu import request_length
 from .firmware import BoardFirmware, FirmwareConfig
@@ -27,11 +28,16 @@ class GloveEmulatorConfig:
     firmware: FirmwareConfig = field(default_factory=FirmwareConfig)
     pose_sequence: tuple[str, ...] = ()   # SIGUSR1 steps through these poses (held static), wrapping
     trace_writes: bool = False            # print every FC 0x10 write as a JSON line on stdout
+    script: tuple[str, str] | None = None  # (file, side): play this side's glove poses of an operator script
 
 
 def run_glove_emulator(cfg: GloveEmulatorConfig) -> int:
     """Serve the emulated board until SIGINT/SIGTERM; returns the exit code."""
     hand = OperatorHand(cfg.hand)
+    if cfg.script is not None:
+        path, side = cfg.script
+        hand.script = (OperatorScript(path), side)
+        hand.script[0].sample(side)            # fail now on a script without this side
     firmware = BoardFirmware(hand, cfg.firmware)
     respond = firmware.handle
     if cfg.trace_writes:

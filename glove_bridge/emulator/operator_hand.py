@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cdf_fabric.emulation.script import OperatorScript
 from cdf_fabric.joints import FINGERS, GLOVE_JOINT_INDEX, GLOVE_JOINTS
 
 from .glove_physics import DEG, GlovePhysics
@@ -102,9 +103,15 @@ class OperatorHand:
         self._rng = np.random.default_rng(cfg.seed)
         self._drift_phase = self._rng.uniform(0, 2 * math.pi, 21)
         self.override: str | None = None  # set by the emulator's pose control
+        self.script: tuple[OperatorScript, str] | None = None   # (script, side): keyframed poses on the wall clock
 
     def joints(self, t: float) -> np.ndarray:
         """Noise-free joint angles (rad) at time t (s since start)."""
+        if self.script is not None:
+            script, side = self.script
+            sample = script.sample(side)
+            a, b = self.poses[sample.pose_a], self.poses[sample.pose_b]
+            return a + (b - a) * sample.u
         pose = self.override or self.cfg.static_pose
         if pose is not None:
             return self.poses[pose].copy()
