@@ -43,6 +43,7 @@ from .control import CONTROL_KEY, EVENT_KEY, ControlWorker, event_message, parse
 from .layout import AGE_STREAMS, extract, features_of, layout
 from .lerobot_writer import LeRobotWriter
 from .saver import Job, Saver, free_bytes
+from .sim_world import SimEpisode
 
 log = logging.getLogger(__name__)
 IDLE_POLL_S = 0.1
@@ -125,6 +126,7 @@ class Recorder:
         self.last_event = "none"
         self.publish_event: Callable[[dict], None] | None = None
         self.saver = Saver(self.writer, self._on_event, cfg.write_delay_s)
+        self.sim = SimEpisode(node, self.writer.root)
 
     # checks --------------------------------------------------------------
     def check_writable(self) -> None:
@@ -165,6 +167,7 @@ class Recorder:
                                    next_space_check=now + SPACE_CHECK_S)
             if self.cameras is not None:
                 self.cameras.begin(self.episode.start_ns)
+            self.sim.begin()
         self.wake.set()
         return f"recording ({self.episode.task!r})"
 
@@ -179,7 +182,11 @@ class Recorder:
         video_meta, camera_qa = self.cameras.end(ep.n) if self.cameras is not None else ({}, {})
         qa = {"slots": ep.n, "late_slots": ep.late, "max_lateness_s": round(ep.max_lateness_s, 4),
               "max_age_s": {k: round(v, 4) for k, v in ep.max_age_s.items()}}
+        sim = self.sim.end(ep.start_ns)
+        if sim is not None:
+            qa["sim_success"] = sim["success"]
         extra = {"qa": qa, "start_ns": ep.start_ns, "simulated_streams": sorted(ep.simulated),
+                 **({"sim": sim} if sim is not None else {}),
                  **({"end_reason": reason} if reason else {}),
                  **({"cameras": camera_qa} if camera_qa else {})}
         index = self.saver.submit(Job(columns, ep.task, partial, extra, episode_meta=video_meta))
@@ -259,6 +266,7 @@ class Recorder:
         parts["observation.timing"] = [np.asarray([now - ep.t0, 1.0 if late else 0.0])]
         if self.cameras is not None:
             parts[CAMERA_FEATURE] = [self.cameras.sample(ep.n, time.time_ns())]
+        self.sim.sample(ep.n)
         for name, chunks in parts.items():
             ep.frames[name].append(np.concatenate(chunks))
 
