@@ -9,6 +9,8 @@ from cdf_fabric.hands import DEFAULT_HAND, hand_types
 from cdf_fabric.messages import SIM_SCENES
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
 
+from .commands import Commands
+
 
 def _demo(args: argparse.Namespace) -> int:
     from .launch.demo import DemoConfig, run_demo
@@ -17,8 +19,23 @@ def _demo(args: argparse.Namespace) -> int:
     cfg = DemoConfig(duration_s=args.duration, hands=args.hands, web=args.web, web_port=args.port,
                      grpc_port=args.grpc_port, web_host=args.web_host, save=args.save,
                      record=args.record, summary_path=args.summary, zenoh=zcfg, cameras=args.cameras == "on",
-                     camera_size=args.camera_size, sim_scene=args.sim, sim_seed=args.seed)
+                     camera_size=args.camera_size, arms=False if args.sim else _arms(args.arms),
+                     sim_scene=args.sim, sim_seed=args.seed)
     return run_demo(cfg)
+
+
+def _arms(choice: str) -> bool:
+    """on / off / auto (on when the `arm` extra is installed); `on` without it is a clear error."""
+    import importlib.util
+
+    missing = [m for m in ("mink", "mujoco", "daqp") if importlib.util.find_spec(m) is None]
+    if choice == "on" and missing:
+        raise SystemExit(f"cdf demo: --arms on needs the arm extra ({', '.join(missing)} missing): "
+                         "pip install 'cdf-teleop[arm]'")
+    if choice == "auto" and missing:
+        print(f"cdf demo: no arms ({', '.join(missing)} not installed; pip install 'cdf-teleop[arm]' adds them)",
+              flush=True)
+    return choice == "on" or (choice == "auto" and not missing)
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -31,7 +48,7 @@ def _size(text: str) -> tuple[int, int]:
     return w, h
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register(sub: Commands) -> None:
     p = sub.add_parser("demo", help="the whole bimanual rig on emulated devices, in one command")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds (default: Ctrl-C)")
     p.add_argument("--hands", choices=hand_types(bus="ruiyan"), default=DEFAULT_HAND,
@@ -49,6 +66,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="three emulated cameras head, left_wrist, right_wrist (default on)")
     p.add_argument("--camera-size", type=_size, default=(320, 240), metavar="WxH",
                    help="emulated camera size (default 320x240)")
+    p.add_argument("--arms", choices=("auto", "on", "off"), default="auto",
+                   help="both arms on the emulated backend, following the emulated wrists with the clutch "
+                        "engaged (default auto: on when the `arm` extra is installed)")
     p.add_argument("--sim", default=None, metavar="SCENE", choices=SIM_SCENES,
                    help="in front of a simulated workcell (`cdf sim --scene SCENE`, hand emulators --sim) with the "
                         "scripted operator; without --duration: one run of the script (docs/sim.md)")
