@@ -15,6 +15,8 @@ def _camera(args: argparse.Namespace) -> int:
     options = {}
     if args.source == "emulated" and args.unplug_at is not None:
         options = {"unplug_at_s": args.unplug_at, "unplug_for_s": args.unplug_for, "unplug_every_s": args.unplug_every}
+    if args.source == "sim":
+        options = {"camera": args.sim_camera or args.name, "zenoh_cfg": zenoh_config_from_args(args)}
     cfg = CameraConfig(name=args.name, source=args.source, serial=args.serial or "", device=args.device or "",
                        width=args.width, height=args.height, fps=args.fps, depth=args.depth,
                        jpeg_quality=args.jpeg_quality, nice=args.nice, source_options=options)
@@ -24,7 +26,10 @@ def _camera(args: argparse.Namespace) -> int:
 def register(sub: Commands) -> None:
     p = sub.add_parser("camera", help="a RealSense / UVC / emulated camera -> camera/{name}/color, depth, info")
     p.add_argument("--name", required=True, help="camera name in the keys, e.g. head, left_wrist, right_wrist")
-    p.add_argument("--source", required=True, choices=("realsense", "uvc", "emulated"))
+    p.add_argument("--source", required=True, choices=("realsense", "uvc", "emulated", "sim"),
+                   help="sim: render a camera of a running `cdf sim` world (docs/sim.md)")
+    p.add_argument("--sim-camera", default=None, metavar="NAME",
+                   help="sim: the world's camera (head, left_wrist, right_wrist; default: --name)")
     p.add_argument("--serial", default=None, help="realsense: serial number of the camera (default: the only one)")
     p.add_argument("--device", default=None, metavar="/dev/videoN", help="uvc: the V4L2 device (default /dev/video0)")
     p.add_argument("--width", type=int, default=640)

@@ -22,9 +22,9 @@ SCENE_FILES = {"cups": "cups.xml", "film-roll": "film_roll.xml", "shadow-gesture
 # Neutral mount poses (before the first tracker pose): above the table's near edge, palms facing in.
 HOME = {"left": ((0.40, 0.25, 0.95), (0.7071068, -0.7071068, 0.0, 0.0)),
         "right": ((0.40, -0.25, 0.95), (0.7071068, 0.7071068, 0.0, 0.0))}
-# D405 wrist camera (fovy 58, ASSUMED mount): 0.04 m behind the wrist, 0.05 m above the back of the hand,
-# looking along the fingers and slightly towards the palm side.
-WRIST_CAMERA = {"pos": (-0.04, 0.0, 0.05), "xyaxes": (0, -1, 0, 0.5, 0, 0.866), "fovy": 58.0}
+# D405 wrist camera (fovy 58, ASSUMED mount): under the wrist on the palm side (0.035 m below the palm's
+# centre plane), looking along the fingers and 20 deg towards the palm side: it sees the fingers and a grasped object.
+WRIST_CAMERA = {"pos": (0.0, 0.0, -0.035), "xyaxes": (0, -1, 0, 0.342, 0, 0.94), "fovy": 58.0}
 
 
 def _mirror_y(spec: mujoco.MjSpec) -> None:
@@ -62,11 +62,12 @@ def scene_spec(scene: str) -> mujoco.MjSpec:
     for side in ("left", "right"):
         pos, quat = HOME[side]
         mount = spec.worldbody.add_body(name=f"{side}_mount", mocap=True, pos=pos, quat=quat)
-        mount.add_site(name=f"{side}_mount", size=[0.008, 0, 0], rgba=[0.2, 0.9, 0.2, 0.5])
+        mount.add_site(name=f"{side}_mount", size=[0.008, 0, 0], rgba=[0.2, 0.9, 0.2, 0.5], group=5)  # not rendered
         frame = spec.worldbody.add_frame(pos=pos, quat=quat)
         hand = frame.attach_body(hand_spec(side).body("hand"), f"{side}_", "")
         hand.add_freejoint(name=f"{side}_wrist")
         cam = hand.add_camera(name=f"{side}_wrist", pos=list(WRIST_CAMERA["pos"]), fovy=WRIST_CAMERA["fovy"])
+        cam.alt.type = mujoco.mjtOrientation.mjORIENTATION_XYAXES
         cam.alt.xyaxes = list(WRIST_CAMERA["xyaxes"])
         # data: anchor 0, relative pose identity, torque scale 1 (the spec's default data is a joint polycoef)
         spec.add_equality(type=mujoco.mjtEq.mjEQ_WELD, name1=f"{side}_mount", name2=f"{side}_hand",

@@ -8,7 +8,7 @@ import numpy as np
 
 from cdf_fabric.errors import DeviceError
 
-SOURCES = ("realsense", "uvc", "emulated")
+SOURCES = ("realsense", "uvc", "emulated", "sim")
 
 
 @dataclass(frozen=True)
@@ -86,6 +86,9 @@ def make_source(kind: str, width: int, height: int, fps: float, depth: bool, ser
     if kind == "emulated":
         from .emulated import EmulatedCamera
         return EmulatedCamera(width, height, fps, depth, serial=serial or "emulated", **options)
+    if kind == "sim":
+        from .sim import SimCamera
+        return SimCamera(width, height, fps, depth, **options)
     if kind == "realsense":
         from .realsense import RealSenseCamera
         return RealSenseCamera(width, height, fps, depth, serial=serial)
