@@ -36,17 +36,33 @@ class SimCamera(CameraSource):
 
     def __init__(self, width: int, height: int, fps: float, depth: bool, camera: str, zenoh_cfg,
                  scene: str | None = None):
+        """Builds the scene's model and the renderer now, before the node runs (the slow part: seconds on a
+        loaded machine); the scene is `scene`, or the one the running world announces (waited for 10 s)."""
         os.environ.setdefault("MUJOCO_GL", "egl")
         self.width, self.height, self.fps, self.depth = width, height, float(fps), depth
         self.camera = camera
         self.zenoh_cfg = zenoh_cfg
-        self.scene = scene
         self._session = None
         self._sub = None
-        self._renderer = None
         self._t0: float | None = None
         self._last_index = -1
-        self._model = None
+        self._connect()
+        if scene is None:
+            msg = self._wait_world(10.0)
+            if msg is None:
+                self.close()
+                raise DeviceError("no simulated world on sim/both/world: start `cdf sim` first (or give the scene)")
+            scene = msg.scene
+        self._load(scene)
+
+    def _connect(self) -> None:
+        from cdf_fabric.pubsub import Latest, Subscription
+        from cdf_fabric.session import open_session
+        from cdf_fabric.streams import SIM_WORLD
+
+        self._session = open_session(self.zenoh_cfg)
+        self._latest = Latest()
+        self._sub = Subscription(self._session, SIM_WORLD.key("both"), self._latest, spec=SIM_WORLD)
 
     # world state -------------------------------------------------------
     def _world(self):
@@ -87,19 +103,10 @@ class SimCamera(CameraSource):
 
     # CameraSource ------------------------------------------------------
     def open(self) -> SourceInfo:
-        from cdf_fabric.pubsub import Latest, Subscription
-        from cdf_fabric.session import open_session
-        from cdf_fabric.streams import SIM_WORLD
-
         if self._session is None:
-            self._session = open_session(self.zenoh_cfg)
-            self._latest = Latest()
-            self._sub = Subscription(self._session, SIM_WORLD.key("both"), self._latest, spec=SIM_WORLD)
-        if self._model is None:
-            msg = self._wait_world(2.0)
-            if msg is None:
-                raise CameraUnplugged("no simulated world (sim/both/world): is `cdf sim` running?")
-            self._load(self.scene or msg.scene)
+            self._connect()
+        if self._wait_world(1.0) is None:
+            raise CameraUnplugged("no fresh simulated world (sim/both/world): is `cdf sim` running?")
         if self._t0 is None:
             self._t0 = time.monotonic()
         fovy = math.radians(float(self._model.cam_fovy[self._model.camera(self.camera).id]))
@@ -119,7 +126,7 @@ class SimCamera(CameraSource):
         return None
 
     def read(self, timeout_s: float) -> Frame:
-        if self._t0 is None or self._renderer is None:
+        if self._t0 is None or self._session is None:
             raise CameraUnplugged("sim camera is not open")
         now = time.monotonic()
         index = max(self._last_index + 1, math.ceil((now - self._t0) * self.fps - 1e-9))
@@ -143,12 +150,7 @@ class SimCamera(CameraSource):
                      src_ns=msg.src_ns)
 
     def close(self) -> None:
-        for r in (self._renderer, getattr(self, "_depth_renderer", None)):
-            if r is not None:
-                r.close()
-        self._renderer = None
-        self._depth_renderer = None
-        self._model = None
+        """Leave the fabric (the model and renderer stay, for a cheap reopen)."""
         if self._sub is not None:
             self._sub.close()
             self._sub = None

@@ -212,9 +212,9 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
                                    ready="running", heartbeat=hb("arm_teleop", side)))
     if cfg.cameras:
         w, h = cfg.camera_size
+        source = demo_sim.camera_args() if sim else ["--source", "emulated", "--width", str(w), "--height", str(h)]
         for name in DEMO_CAMERAS:
-            specs.append(ChildSpec(f"camera-{name}", cdf_argv("camera", "--name", name, "--source", "emulated",
-                                                              "--width", str(w), "--height", str(h), *zc),
+            specs.append(ChildSpec(f"camera-{name}", cdf_argv("camera", "--name", name, *source, *zc),
                                    ready=f"-> camera/{name}/color", heartbeat=hb("camera", name)))
     if cfg.web:
         web = ["--web", "--port", str(cfg.web_port), "--grpc-port", str(cfg.grpc_port)]
@@ -228,7 +228,8 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
                                heartbeat=hb("monitor"), hang_timeout_s=HANG_TIMEOUT_S["monitor"],
                                stop_timeout_s=STOP_TIMEOUT_S["monitor"]))
     if cfg.record:
-        cams = ["--cameras", ",".join(DEMO_CAMERAS)] if cfg.cameras else []
+        # sim: the live renders are too slow for the dataset's 30 fps; the recorder keeps the world states instead
+        cams = ["--cameras", ",".join(DEMO_CAMERAS)] if cfg.cameras and not sim else []
         if cfg.arms:
             cams += ["--arm-joints", str(DEMO_ARM_JOINTS)]
         task = f"sim {sim}: scripted operator (seed {cfg.sim_seed})" if sim else "demo: reach, grasp, release"

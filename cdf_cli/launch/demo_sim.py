@@ -54,6 +54,15 @@ def hand_emulator_args(side: str, zc: list[str]) -> list[str]:
     return ["--sim", "--side", side, *zc]
 
 
+# Live rendered cameras: software EGL costs about 50 ms of CPU per 320x240 frame here, so three cameras at
+# 160x120 and 5 Hz (docs/sim.md, bench/sim.py) are what fits next to the rig on 2 cores.
+SIM_CAMERA = ("--source", "sim", "--width", "160", "--height", "120", "--fps", "5")
+
+
+def camera_args() -> list[str]:
+    return list(SIM_CAMERA)
+
+
 def tracker_args(tmp: str) -> list[str]:
     return ["--script", script_file(tmp)]
 
