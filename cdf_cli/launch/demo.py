@@ -235,7 +235,7 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
         task = f"sim {sim}: scripted operator (seed {cfg.sim_seed})" if sim else "demo: reach, grasp, release"
         specs.append(ChildSpec("recorder", cdf_argv("record", "--out", cfg.record, "--hands", cfg.hands,
                                                     "--task", task, *cams, *zc),
-                               ready="ready", heartbeat=hb("recorder")))
+                               ready="ready", heartbeat=hb("recorder"), stop_timeout_s=STOP_TIMEOUT_S["record"]))
     return specs
 
 
@@ -290,7 +290,7 @@ def run_demo(cfg: DemoConfig, out=sys.stdout) -> int:
                 time.sleep(min(cfg.live_period_s, max(0.05, (end or 1e18) - time.monotonic())))
                 watcher.live(cfg.live_period_s, out)
             if recording:
-                _recorder(connect, cfg.zenoh.namespace, "stop")
+                _recorder(connect, cfg.zenoh.namespace, "stop", wait_s=STOP_TIMEOUT_S["record"])
         except StartupError as exc:
             failed_start = str(exc)
         except KeyboardInterrupt:
@@ -324,13 +324,12 @@ def _engage_clutches(connect: str, namespace: str, out, timeout_s: float = 15.0)
         out.write(f"cdf demo: {side} arm clutch: {'; '.join(texts) or 'no reply'}\n")
 
 
-def _recorder(connect: str, namespace: str, action: str) -> bool:
-    session = open_session(ZenohConfig(connect=[connect], namespace=namespace))
-    try:
-        replies = list(session.get(f"recorder/control?action={action}", timeout=10))
-        return any(r.ok is not None for r in replies)
-    finally:
-        session.close()
+def _recorder(connect: str, namespace: str, action: str, wait_s: float = 0.0) -> bool:
+    """Start or stop the episode; a stop waits up to wait_s for the recorder's write to finish."""
+    from episode_recorder.control import request
+
+    replies, _ = request(ZenohConfig(connect=[connect], namespace=namespace), action, timeout_s=10, wait_s=wait_s)
+    return any(not r.startswith("error:") for r in replies)
 
 
 def _summary(cfg, supervisor, watcher, codes, ran, rrd, interrupted, out, sim=None) -> int:
