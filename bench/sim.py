@@ -172,6 +172,10 @@ def full_rig(seconds: float) -> None:
             lines.append(line)
             if "processes up" in line:
                 break
+        if demo.poll() is not None or not any("processes up" in ln for ln in lines):
+            demo.wait(30)
+            print(f"full rig: the demo did not come up (exit {demo.returncode}):\n{''.join(lines[-30:])}")
+            return
         session = open_session(ZenohConfig(connect=[ep]))
         probe = Probe(session)
         t0 = time.monotonic()
@@ -212,9 +216,11 @@ def main() -> int:
     p.add_argument("--renders", type=int, default=200)
     p.add_argument("--seconds", type=float, default=40.0)
     p.add_argument("--no-rig", action="store_true", help="only the in-process parts")
+    p.add_argument("--rig-only", action="store_true", help="only the full-rig part")
     args = p.parse_args()
-    step_ms = physics(max(2000, args.steps))
-    rendering(max(200, args.renders), step_ms)
+    if not args.rig_only:
+        step_ms = physics(max(2000, args.steps))
+        rendering(max(200, args.renders), step_ms)
     if not args.no_rig:
         full_rig(args.seconds)
     return 0

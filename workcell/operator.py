@@ -65,10 +65,10 @@ def cups_keyframes(seed: int) -> list[dict]:
             for t, pos, pose in steps]
 
 
-def gesture_keyframes() -> list[dict]:
-    """Both hands at home, cycling the glove gestures (1.5 s per change, 0.5 s hold)."""
+def gesture_keyframes(repeats: int = 3) -> list[dict]:
+    """Both hands at home, cycling the glove gestures `repeats` times (1.5 s per change, 0.5 s hold)."""
     frames, t = [], 0.0
-    for pose in GESTURES:
+    for pose in GESTURES * repeats:
         frames.append({"t": t, "left": _home("left", pose), "right": _home("right", pose)})
         frames.append({"t": t + 0.5, "left": _home("left", pose), "right": _home("right", pose)})
         t += 2.0
