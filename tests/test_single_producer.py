@@ -17,35 +17,17 @@ from cdf_fabric.pubsub import Publisher, Subscription
 from cdf_fabric.streams import GLOVE_JOINTS, GLOVE_SERVO, HAND_COMMAND, HAPTICS_COMMAND, NODE_STATUS
 from glove_bridge.registers import LRA_OFF, Reg
 
-from .conftest import endpoint, free_port, wait_for_line
+from .conftest import wait_for_line
 from .helpers.fabric import Collector, LineLog
 from .helpers.glove import index_command, start_bridge, start_glove_emulator
 from .helpers.hand import start_hand_emulator
+from .helpers.wait import wait_until
 
 KEY = "glove/left/joints"
 
 
-def wait_until(cond, timeout: float = 10.0, every=None, what: str = "condition"):
-    """Poll cond() (calling every() before each poll) until true; fail after timeout."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if every is not None:
-            every()
-        if cond():
-            return
-        time.sleep(0.02)
-    raise AssertionError(f"no {what} within {timeout} s")
-
-
 def joints(value: float = 0.0, **header) -> GloveJoints:
     return GloveJoints(angles=[value] * 20, calib_hash="", **header)
-
-
-@pytest.fixture
-def fabric(zsession):
-    ep = endpoint(free_port())
-    zsession(mode="router", listen=ep)
-    return lambda: zsession(ep)
 
 
 def test_binds_refuses_others_and_rebinds_when_the_token_goes(fabric):
@@ -91,8 +73,9 @@ def test_takeover_producer_replaces_the_bound_one_while_it_lives(fabric):
                    every=lambda: (live.put(joints(0.1)), replay.put(joints(0.7))), what="replay delivered")
         assert all(m.pid == replay.pid for m in got[n:]), "the live producer was delivered during the takeover"
         replay.close()                                  # the takeover ends: the live producer is bound again
-        n = len(got)
-        wait_until(lambda: len(got) > n, every=lambda: live.put(joints(0.1)), what="the live producer again")
+        # the replay's last samples may still be in flight when its token goes: wait for a live one
+        wait_until(lambda: got[-1].pid == live.pid, every=lambda: live.put(joints(0.1)),
+                   what="the live producer delivered again")
         assert sub.gate.bound == live.pid and got[-1].angles[0] == 0.1
     finally:
         live.close()
