@@ -11,12 +11,16 @@ from one model file.
 
 from __future__ import annotations
 
+import logging
 import warnings
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
+log = logging.getLogger(__name__)
+# MuJoCo's own warnings go to our log, not to stdout and a MUJOCO_LOG.TXT in the working directory.
+mujoco.set_mju_user_warning(lambda text: log.warning("mujoco: %s", text.strip()))
 MODELS = Path(__file__).resolve().parent / "models"
 SCENE_FILES = {"cups": "cups.xml", "film-roll": "film_roll.xml", "shadow-gestures": None, "empty": None}
 # Neutral mount poses (before the first tracker pose): above the table's near edge, palms facing in.

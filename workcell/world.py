@@ -31,8 +31,6 @@ from .hands import AMP_PER_NEWTON, SIM_HANDS, SimMotor
 from .scenes import DETECTORS, place_objects
 
 log = logging.getLogger(__name__)
-# MuJoCo's own warnings go to our log, not to stdout and a MUJOCO_LOG.TXT in the working directory.
-mujoco.set_mju_user_warning(lambda text: log.warning("mujoco: %s", text.strip()))
 BAD_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
                 mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADCTRL)
 
