@@ -56,7 +56,12 @@ def start_emulator(link: str) -> subprocess.Popen:
 def stop_emulator(proc: subprocess.Popen) -> dict:
     """Stop the emulator; its summary (counters, service time), or {} if it printed none."""
     proc.terminate()
-    _, err = proc.communicate(timeout=10)
+    try:
+        _, err = proc.communicate(timeout=30)
+    except subprocess.TimeoutExpired:        # a starved machine: no summary rather than no report
+        proc.kill()
+        proc.communicate()
+        return {}
     line = next((x for x in err.splitlines() if "stopped " in x), "")
     return json.loads(line.split("stopped ", 1)[1]) if line else {}
 
