@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
@@ -32,11 +31,13 @@ from cdf_fabric.node import Node
 from cdf_fabric.pubsub import Latest
 from cdf_fabric.streams import GLOVE_JOINTS, GLOVE_RAW, GLOVE_SERVO, HAPTICS_COMMAND
 
-from .board import BoardConfig, GloveBoard
-from .cable import CableConfig, CableFollower
+from .board import GloveBoard
+from .cable import CableFollower
 from .calibration import GloveCalibration, load_calibration
+from .config import GloveBridgeConfig
 from .cycle_model import CycleModel
-from .kinematics import KinematicsConfig, counts_from_words
+from .kinematics import counts_from_words
+from .outputs import Outputs, targets_due
 from .registers import SERVO_TICKS_PER_TURN, SERVO_WORDS, WORD_OFFSET
 
 log = logging.getLogger(__name__)
@@ -49,80 +50,6 @@ class Guard(Protocol):
     def disarm(self) -> None: ...
 
 TICK_RAD = 2 * np.pi / SERVO_TICKS_PER_TURN
-
-
-@dataclass
-class GloveBridgeConfig:
-    """Settings of one glove bridge.
-
-    rate_hz: cycle rate cap; 0 = none, the loop runs back to back at the line's pace (~600 cycles/s
-      at 500 kbaud with the servo targets written at follow_hz).
-    follow_hz: servo targets that changed (follow mode, a new lock tension) are written at most this
-      often; a mode change is written at once.
-    aux_hz: publish rate of glove/{side}/raw and glove/{side}/servo (servo also after every board write).
-    failure_pause_s: pause after a failed cycle (a missing port fails at once: no busy loop).
-    haptics_timeout_s: a haptics command older than this releases (safe state).
-    degraded_after: consecutive failed cycles before health = degraded.
-    torque_pwm: PWM torque limit written for servos that are driven (at most the core cap).
-    uncalibrated_follow_pwm: PWM in follow mode while the calibration has no cable fit.
-    tension_ticks_per_n: extra cable retraction per newton of requested tension in lock mode.
-    refresh_s: re-send LRA and torque words at least this often (a board reset loses them).
-    open_wait_s: how long to wait for the port at start-up.
-    guardian_timeout_s: the guardian makes the glove safe when the loop's heartbeat is older than this.
-    """
-
-    side: str
-    board: BoardConfig
-    calibration_file: str | None = None
-    rate_hz: float = 0.0
-    follow_hz: float = 100.0
-    aux_hz: float = 100.0
-    failure_pause_s: float = 0.002
-    haptics_timeout_s: float = 0.2
-    degraded_after: int = 5
-    torque_pwm: int = CAPS.pwm
-    uncalibrated_follow_pwm: int = 150
-    tension_ticks_per_n: float = 40.0
-    refresh_s: float = 1.0
-    open_wait_s: float = 5.0
-    guardian_timeout_s: float = 0.1
-    kinematics: KinematicsConfig = field(default_factory=KinematicsConfig)
-    cable: CableConfig = field(default_factory=CableConfig)
-
-
-    def __post_init__(self) -> None:
-        for name in ("torque_pwm", "uncalibrated_follow_pwm"):
-            if not 0 < getattr(self, name) <= CAPS.pwm:
-                raise ConfigError(f"{name} must be in 1..{CAPS.pwm} (cdf_fabric.caps), got {getattr(self, name)}")
-        for name in ("follow_hz", "aux_hz"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
-        if not self.rate_hz >= 0:
-            raise ConfigError(f"rate_hz must be >= 0 (0 = no cap), got {self.rate_hz}")
-
-
-@dataclass
-class Outputs:
-    """What the bridge last wrote to the board (so it writes only on change)."""
-
-    lra: list[int] | None = None
-    torque: list[int] | None = None
-    targets: list[int | None] | None = None   # driven fingers' raw targets of the last 0x0002
-    modes: list[int] | None = None            # the modes those targets were written for
-    targets_at: float = 0.0
-    written_at: float = 0.0
-
-
-def targets_due(targets: list[int | None], modes: list[int], out: Outputs, now: float, follow_period: float) -> bool:
-    """Whether a new 0x0002 is due: a driven finger's mode changed (at once), or a driven target moved
-    and the last targets are `follow_period` old (follow mode moves them every cycle)."""
-    last = out.targets or [None] * 5
-    last_modes = out.modes or [FF_OFF] * 5
-    for t, w, m, lm in zip(targets, last, modes, last_modes, strict=True):
-        if t is not None and (w is None or m != lm):
-            return True
-    return now - out.targets_at >= follow_period and any(
-        t is not None and t != w for t, w in zip(targets, last, strict=True))
 
 
 class GloveBridge:

@@ -22,7 +22,7 @@ from glove_bridge.cable import CableConfig, CableFollower, cable_length_matrix, 
 from glove_bridge.calibration import GloveCalibration, JointCalibration
 from glove_bridge.cycle_model import CycleModel
 from glove_bridge.kinematics import KinematicsConfig, counts_from_words, counts_to_joints, words_to_counts
-from glove_bridge.node import Outputs, targets_due
+from glove_bridge.outputs import Outputs, targets_due
 from glove_bridge.registers import SERVO_TICKS_PER_TURN
 
 KIN = KinematicsConfig()
