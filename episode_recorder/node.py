@@ -44,6 +44,7 @@ from .control import CONTROL_KEY, EVENT_KEY, ControlWorker, event_message
 from .layout import AGE_STREAMS, extract, features_of, layout
 from .lerobot_writer import LeRobotWriter
 from .saver import Job, Saver, free_bytes
+from .sim_world import SimEpisode
 
 log = logging.getLogger(__name__)
 IDLE_POLL_S = 0.1
@@ -126,6 +127,7 @@ class Recorder:
         self.last_event = "none"
         self.publish_event: Callable[[dict], None] | None = None
         self.saver = Saver(self.writer, self._on_event, cfg.write_delay_s)
+        self.sim = SimEpisode(node, self.writer.root)
 
     # checks --------------------------------------------------------------
     def check_writable(self) -> None:
@@ -166,6 +168,7 @@ class Recorder:
                                    next_space_check=now + SPACE_CHECK_S)
             if self.cameras is not None:
                 self.cameras.begin(self.episode.start_ns)
+            self.sim.begin()
         self.wake.set()
         return f"recording ({self.episode.task!r})"
 
@@ -182,7 +185,11 @@ class Recorder:
             columns[CAMERA_FEATURE], videos = self.cameras.end(ep.n)
         qa = {"slots": ep.n, "late_slots": ep.late, "max_lateness_s": round(ep.max_lateness_s, 4),
               "max_age_s": {k: round(v, 4) for k, v in ep.max_age_s.items()}}
+        sim = self.sim.end(ep.start_ns)
+        if sim is not None:
+            qa["sim_success"] = sim["success"]
         extra = {"qa": qa, "start_ns": ep.start_ns, "simulated_streams": sorted(ep.simulated),
+                 **({"sim": sim} if sim is not None else {}),
                  **({"end_reason": reason} if reason else {})}
         index = self.saver.submit(Job(columns, ep.task, partial, extra, videos=videos))
         return (f"stopped episode {index}: {ep.n} frames, {ep.late} late slots{f' ({reason})' if reason else ''}; "
@@ -262,6 +269,7 @@ class Recorder:
         if self.cameras is not None:
             parts.pop(CAMERA_FEATURE)
             self.cameras.sample(ep.n, time.time_ns())
+        self.sim.sample(ep.n)
         for name, chunks in parts.items():
             ep.frames[name].append(np.concatenate(chunks))
 

@@ -32,6 +32,7 @@ from cdf_fabric.pubsub import Subscription
 from cdf_fabric.session import ZenohConfig, open_session
 from cdf_fabric.streams import CLUTCH_QUERY, SIDES
 
+from . import demo_sim
 from .rig import HANG_TIMEOUT_S, STOP_TIMEOUT_S
 from .supervisor import ChildSpec, StartupError, Supervisor, cdf_argv
 
@@ -54,6 +55,8 @@ class DemoConfig:
     cameras: bool = True
     camera_size: tuple[int, int] = (320, 240)
     arms: bool = True
+    sim_scene: str | None = None         # --sim SCENE: the rig in front of `cdf sim` (demo_sim.py)
+    sim_seed: int = 0
 
 
 DEMO_ARM_JOINTS = 7      # the shipped robot file (arm_teleop/robots/agibot-like.toml): 7 per arm + the lift
@@ -178,19 +181,27 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
 
     specs = [ChildSpec("router", cdf_argv("router", *[a for ep in listen for a in ("--listen", ep)], *ns),
                        ready="listening", heartbeat=hb("router"))]
-    objects = ["--object", "index:0.4", "--object", "middle:0.45"]
+    sim = cfg.sim_scene
+    if sim:
+        specs.append(ChildSpec("sim", cdf_argv(*demo_sim.sim_argv(sim, cfg.sim_seed, zc)), ready="running scene",
+                               heartbeat=hb("sim")))
     for side in SIDES:
         glove_link, hand_link = os.path.join(tmp, f"glove-{side}"), os.path.join(tmp, f"hand-{side}")
-        specs.append(ChildSpec(f"glove-emu-{side}", cdf_argv("emulate", "glove", "--link", glove_link,
-                                                             "--seed", "1" if side == "left" else "2"), ready="ready"))
+        glove_extra = demo_sim.glove_emulator_args(tmp, side) if sim else []
+        hand_extra = demo_sim.hand_emulator_args(side, zc) if sim else ["--object", "index:0.4", "--object",
+                                                                         "middle:0.45"]
+        specs.append(ChildSpec(f"glove-emu-{side}", cdf_argv("emulate", "glove", "--link", glove_link, "--seed",
+                                                             "1" if side == "left" else "2", *glove_extra),
+                               ready="ready"))
         specs.append(ChildSpec(f"hand-emu-{side}", cdf_argv("emulate", "hand", cfg.hands, "--link", hand_link,
-                                                            *objects), ready="ready"))
+                                                            *hand_extra), ready="ready"))
         specs.append(ChildSpec(f"glove-{side}", cdf_argv("glove", "--side", side, "--port", glove_link, *zc),
                                ready="running", heartbeat=hb("glove", side)))
         specs.append(ChildSpec(f"hand-{side}", cdf_argv("hand", cfg.hands, "--side", side, "--port", hand_link, *zc),
                                ready="running", heartbeat=hb("hand", side)))
-    specs.append(ChildSpec("tracker", cdf_argv("tracker", "--source", "emulated", *zc), ready="running",
-                           heartbeat=hb("tracker")))
+    tracker_extra = demo_sim.tracker_args(tmp) if sim else []
+    specs.append(ChildSpec("tracker", cdf_argv("tracker", "--source", "emulated", *tracker_extra, *zc),
+                           ready="running", heartbeat=hb("tracker")))
     specs.append(ChildSpec("haptics", cdf_argv("haptics", "--side", "both", *zc), ready="running",
                            heartbeat=hb("haptics")))
     if cfg.arms:
@@ -201,9 +212,9 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
                                    ready="running", heartbeat=hb("arm_teleop", side)))
     if cfg.cameras:
         w, h = cfg.camera_size
+        source = demo_sim.camera_args() if sim else ["--source", "emulated", "--width", str(w), "--height", str(h)]
         for name in DEMO_CAMERAS:
-            specs.append(ChildSpec(f"camera-{name}", cdf_argv("camera", "--name", name, "--source", "emulated",
-                                                              "--width", str(w), "--height", str(h), *zc),
+            specs.append(ChildSpec(f"camera-{name}", cdf_argv("camera", "--name", name, *source, *zc),
                                    ready=f"-> camera/{name}/color", heartbeat=hb("camera", name)))
     if cfg.web:
         web = ["--web", "--port", str(cfg.web_port), "--grpc-port", str(cfg.grpc_port)]
@@ -217,11 +228,13 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
                                heartbeat=hb("monitor"), hang_timeout_s=HANG_TIMEOUT_S["monitor"],
                                stop_timeout_s=STOP_TIMEOUT_S["monitor"]))
     if cfg.record:
-        cams = ["--cameras", ",".join(DEMO_CAMERAS)] if cfg.cameras else []
+        # sim: the live renders are too slow for the dataset's 30 fps; the recorder keeps the world states instead
+        cams = ["--cameras", ",".join(DEMO_CAMERAS)] if cfg.cameras and not sim else []
         if cfg.arms:
             cams += ["--arm-joints", str(DEMO_ARM_JOINTS)]
+        task = f"sim {sim}: scripted operator (seed {cfg.sim_seed})" if sim else "demo: reach, grasp, release"
         specs.append(ChildSpec("recorder", cdf_argv("record", "--out", cfg.record, "--hands", cfg.hands,
-                                                    "--task", "demo: reach, grasp, release", *cams, *zc),
+                                                    "--task", task, *cams, *zc),
                                ready="ready", heartbeat=hb("recorder"), stop_timeout_s=STOP_TIMEOUT_S["record"]))
     return specs
 
@@ -242,11 +255,16 @@ def run_demo(cfg: DemoConfig, out=sys.stdout) -> int:
     rrd = None if cfg.web else (cfg.save or os.path.join(tempfile.gettempdir(), "cdf-demo.rrd"))
     supervisor = Supervisor(out=out, quiet=True)
     watcher: Watcher | None = None
+    sim_watch: demo_sim.SimWatch | None = None
     started = time.monotonic()
     interrupted = False
     failed_start = ""
     with tempfile.TemporaryDirectory(prefix="cdf-demo-") as tmp:
         try:
+            if cfg.sim_scene:
+                length = demo_sim.prepare_script(cfg.sim_scene, cfg.sim_seed, tmp)
+                if cfg.duration_s is None:        # one run of the operator script, then a settled world
+                    cfg.duration_s = length + demo_sim.START_DELAY_S + 1.5
             for spec in build_children(cfg, tmp, listen, connect, rrd):
                 supervisor.start(spec)
             out.write(f"cdf demo: {len(supervisor.children)} processes up; fabric at {connect}"
@@ -261,8 +279,12 @@ def run_demo(cfg: DemoConfig, out=sys.stdout) -> int:
             if cfg.arms:
                 _engage_clutches(connect, cfg.zenoh.namespace, out)
             recording = False
+            if cfg.sim_scene:
+                sim_watch = demo_sim.SimWatch(watcher.session)
             if cfg.record:
                 recording = _recorder(connect, cfg.zenoh.namespace, "start")
+            if cfg.sim_scene:
+                demo_sim.start_script(cfg.sim_scene, cfg.sim_seed, tmp)
             end = None if cfg.duration_s is None else time.monotonic() + cfg.duration_s
             while end is None or time.monotonic() < end:
                 time.sleep(min(cfg.live_period_s, max(0.05, (end or 1e18) - time.monotonic())))
@@ -275,6 +297,8 @@ def run_demo(cfg: DemoConfig, out=sys.stdout) -> int:
             interrupted = True
             out.write("\ncdf demo: Ctrl-C, stopping every process\n")
         finally:
+            if sim_watch is not None:
+                sim_watch.close()
             if watcher is not None:
                 watcher.close()
             codes = supervisor.stop()
@@ -283,7 +307,8 @@ def run_demo(cfg: DemoConfig, out=sys.stdout) -> int:
         out.flush()
         return 1
     ran = time.monotonic() - started
-    return _summary(cfg, supervisor, watcher, codes, ran, rrd, interrupted, out)
+    return _summary(cfg, supervisor, watcher, codes, ran, rrd, interrupted, out,
+                    sim_watch.summary() if sim_watch is not None else None)
 
 
 def _engage_clutches(connect: str, namespace: str, out, timeout_s: float = 15.0) -> None:
@@ -307,7 +332,7 @@ def _recorder(connect: str, namespace: str, action: str, wait_s: float = 0.0) ->
     return any(not r.startswith("error:") for r in replies)
 
 
-def _summary(cfg, supervisor, watcher, codes, ran, rrd, interrupted, out) -> int:
+def _summary(cfg, supervisor, watcher, codes, ran, rrd, interrupted, out, sim=None) -> int:
     restarts = {c.spec.name: c.restarts for c in supervisor.children if c.restarts}
     given_up = supervisor.given_up()
     failed = {name: code for name, code in codes.items() if code not in (0, None)}
@@ -343,6 +368,11 @@ def _summary(cfg, supervisor, watcher, codes, ran, rrd, interrupted, out) -> int
                        holding_commands=dict(watcher.holding),
                        latency_ms={k: [float(np.median(v.reservoir)), float(np.percentile(v.reservoir, 99))]
                                    for k, v in watcher.latency_ms.items()})
+    if sim is not None:
+        out.write(f"  sim {cfg.sim_scene} (seed {cfg.sim_seed}): success {sim['success_ever']} "
+                  f"(at the end {sim['success_final']}); resets {sim['resets']}; "
+                  f"real-time factor median {sim['rtf_median']:.3f} min {sim['rtf_min']:.3f}\n")
+        summary["sim"] = sim
     if rrd:
         out.write(f"rerun recording: {rrd} (open with `rerun {rrd}`)\n")
     if cfg.record:
