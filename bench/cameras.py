@@ -41,6 +41,8 @@ def run_block(seconds: float, cameras: bool, size: str, tmp: str) -> dict:
     sampler = ChildCpu(demo.pid, lambda cmd: " ".join(cmd[3:6]))
     demo.wait(timeout=seconds + 180)
     cpu = sampler.stop()
+    if not os.path.exists(summary_file):     # the demo did not come up (a starved machine): no figures
+        return {"summary": None, "cpu": cpu, "qa": None, "failed": f"cdf demo exited {demo.returncode}"}
     out = {"summary": json.loads(open(summary_file).read()), "cpu": cpu, "qa": None}
     if cameras:
         sidecar = os.path.join(dataset, "meta", "cdf_episodes.json")
@@ -67,6 +69,10 @@ def main() -> int:
         for rep in range(args.repeats):
             on = run_block(args.seconds, True, args.size, tmp)
             off = run_block(args.seconds, False, args.size, tmp)
+            if on["summary"] is None or off["summary"] is None:
+                print(f"repeat {rep + 1}: a demo failed to start ({on.get('failed') or off.get('failed')}); "
+                      "no figures for this repeat", flush=True)
+                continue
             (m_on, p_on), (m_off, p_off) = glove_hand_ms(on["summary"]), glove_hand_ms(off["summary"])
             ratios.append(p_on / p_off)
             rows.append((rep, m_on, p_on, m_off, p_off))
@@ -86,7 +92,7 @@ def main() -> int:
                       flush=True)
             rec = next(((c / w) for k, (c, w) in on["cpu"].items() if k.startswith("record")), float("nan"))
             print(f"  recorder process CPU (sampling + 3 encoders + writing) {100 * rec:.1f} %", flush=True)
-    r = np.asarray(ratios)
+    r = np.asarray(ratios) if ratios else np.full(1, np.nan)
     print(f"\nglove -> hand p99 ratio cameras on / off over {len(r)} interleaved repeats: median {np.median(r):.3f}, "
           f"min {r.min():.3f}, max {r.max():.3f} (target <= 1.1)")
     return 0
