@@ -184,7 +184,7 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
     sim = cfg.sim_scene
     if sim:
         specs.append(ChildSpec("sim", cdf_argv(*demo_sim.sim_argv(sim, cfg.sim_seed, zc)), ready="running scene",
-                               heartbeat=hb("sim")))
+                               heartbeat=hb("sim"), hang_timeout_s=HANG_TIMEOUT_S["sim"]))
     for side in SIDES:
         glove_link, hand_link = os.path.join(tmp, f"glove-{side}"), os.path.join(tmp, f"hand-{side}")
         glove_extra = demo_sim.glove_emulator_args(tmp, side) if sim else []

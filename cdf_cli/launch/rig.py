@@ -50,7 +50,8 @@ READY = {"router": "listening", "emulate-glove": "ready", "emulate-hand": "ready
 # Hang timeouts that differ from the supervisor's: the monitor runs niced and drops what it cannot
 # draw, so on a saturated machine its loop may get no CPU for seconds; that is starvation, not a hang.
 # Its stop (the last rows written, rerun and Zenoh closed) is as slow, for the same reason.
-HANG_TIMEOUT_S = {"monitor": 15.0}
+# cdf sim is CPU-bound (physics): on a saturated machine it is starved, not hung, for seconds at a time.
+HANG_TIMEOUT_S = {"monitor": 15.0, "sim": 10.0}
 # The recorder's stop writes the episode still queued (its videos drained from the encoders first).
 STOP_TIMEOUT_S = {"monitor": 15.0, "record": 60.0}
 # The fabric identity (device name) of each kind that runs a node; emulators are not on the fabric.
