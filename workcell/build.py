@@ -85,3 +85,19 @@ def build(scene: str) -> mujoco.MjModel:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return scene_spec(scene).compile()
+
+
+def set_state(model: mujoco.MjModel, data: mujoco.MjData, bodies, poses, joints) -> None:
+    """Pose a model from a world state (free body poses, 7 per body; hinge angles by name) for rendering."""
+    for i, body in enumerate(bodies):
+        bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body)
+        if bid < 0 or model.body_jntnum[bid] < 1:
+            continue
+        adr = model.jnt_qposadr[model.body_jntadr[bid]]
+        data.qpos[adr:adr + 7] = poses[7 * i:7 * i + 7]
+    for name, angle in joints.items():
+        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+        if jid >= 0:
+            data.qpos[model.jnt_qposadr[jid]] = angle
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_camlight(model, data)

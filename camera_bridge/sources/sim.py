@@ -87,19 +87,9 @@ class SimCamera(CameraSource):
         self.scene = scene
 
     def _pose(self, msg) -> None:
-        m, d = self._model, self._data
-        for i, body in enumerate(msg.bodies):
-            bid = self._mujoco.mj_name2id(m, self._mujoco.mjtObj.mjOBJ_BODY, body)
-            if bid < 0 or m.body_jntnum[bid] < 1:
-                continue
-            adr = m.jnt_qposadr[m.body_jntadr[bid]]
-            d.qpos[adr:adr + 7] = msg.poses[7 * i:7 * i + 7]
-        for name, angle in msg.joints.items():
-            jid = self._mujoco.mj_name2id(m, self._mujoco.mjtObj.mjOBJ_JOINT, name)
-            if jid >= 0:
-                d.qpos[m.jnt_qposadr[jid]] = angle
-        self._mujoco.mj_kinematics(m, d)
-        self._mujoco.mj_camlight(m, d)
+        from workcell.build import set_state
+
+        set_state(self._model, self._data, msg.bodies, msg.poses, msg.joints)
 
     # CameraSource ------------------------------------------------------
     def open(self) -> SourceInfo:
