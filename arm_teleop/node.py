@@ -73,7 +73,8 @@ class ArmTeleop:
         self.cmd_pub = node.publisher(ARM_COMMAND, cfg.side)
         self.clutch_pub = node.publisher(CLUTCH_STATE, cfg.side)
         self.lift_pub = node.publisher(LIFT_COMMAND, cfg.side) if self.lift_owner else None
-        node.subscribe(TRACKER_POSE.key(cfg.side), self._on_pose, spec=TRACKER_POSE)
+        # one wrist-pose producer (the tracker, or a `cdf replay --force` in its place), never two mixed
+        node.subscribe(TRACKER_POSE.key(cfg.side), self._on_pose, spec=TRACKER_POSE, single_producer=True)
         node.subscribe(ARM_STATE.key(cfg.side), self.state, spec=ARM_STATE)
 
     # callbacks: hand over, never block -----------------------------------

@@ -11,8 +11,10 @@ lives.  A subscription opened with `single_producer=True` puts a
 - when the bound producer's token goes away (clean exit, crash, lease
   expiry) it unbinds, so a restarted service (new session, new pid) is bound
   again by its first sample;
-- a producer whose id starts with the takeover mark (`cdf replay --force`,
-  an explicit operator action) is bound as soon as its token appears, in
+- on a stream that allows it (`StreamSpec.takeover`: glove joints and wrist
+  poses, what a replay publishes; never the haptics commands that torque a
+  glove), a producer whose id starts with the takeover mark (`cdf replay
+  --force`, an explicit operator action) is bound as soon as its token appears, in
   place of the bound producer, whose samples are then refused; when the
   takeover token goes away the gate unbinds and the live producer is bound
   again by its next sample;
@@ -53,11 +55,13 @@ def producer_token_key(key: str, pid: str) -> str:
 class ProducerGate:
     """Admits the samples of one live producer of one key (see the module docstring)."""
 
-    def __init__(self, session: zenoh.Session, key: str, conflict_hold_s: float = 1.0):
+    def __init__(self, session: zenoh.Session, key: str, conflict_hold_s: float = 1.0,
+                 allow_takeover: bool = False):
         if any(c in key for c in "*$?#"):
             raise ValueError(f"a single-producer subscription needs a concrete key, not {key!r}")
         self.key = key
         self.conflict_hold_s = conflict_hold_s
+        self.allow_takeover = allow_takeover
         self.bound: str | None = None
         self.binds = 0
         self.conflicts = 0
@@ -75,7 +79,7 @@ class ProducerGate:
         with self._lock:
             if sample.kind == zenoh.SampleKind.PUT:
                 self._alive.add(pid)
-                if not pid.startswith(TAKEOVER_MARK) or pid == self.bound:
+                if not (self.allow_takeover and pid.startswith(TAKEOVER_MARK)) or pid == self.bound:
                     return
                 previous, self.bound, self._last_seq, self._conflict_until = self.bound, pid, -1, 0.0
                 self.binds += 1
@@ -84,7 +88,7 @@ class ProducerGate:
                 if pid != self.bound:
                     return
                 self.bound, previous = None, None
-        if previous is not None or pid.startswith(TAKEOVER_MARK) and sample.kind == zenoh.SampleKind.PUT:
+        if sample.kind == zenoh.SampleKind.PUT:
             log.warning("%s: taken over by producer %s (cdf replay --force); %s is refused until it ends",
                         self.key, pid, previous or "any other producer")
         else:

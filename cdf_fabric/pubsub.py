@@ -135,7 +135,8 @@ class Subscription:
         self.on_invalid = on_invalid
         self.received = 0
         self.delivered = 0
-        self.gate = ProducerGate(session, key_expr, conflict_hold_s) if single_producer else None
+        self.gate = ProducerGate(session, key_expr, conflict_hold_s, allow_takeover=spec is not None and spec.takeover) \
+            if single_producer else None
         self.flood = FloodGuard(flood) if flood is not None else None
         self._sub = session.declare_subscriber(key_expr, self._on_sample)
 

@@ -50,6 +50,9 @@ class StreamSpec:
     priority: zenoh.Priority
     congestion: zenoh.CongestionControl
     express: bool
+    # single-producer consumers accept a takeover publisher (cdf replay --force) on this stream;
+    # only for what a replay publishes, never for a stream that commands a glove or a motor
+    takeover: bool = False
 
     @property
     def parts(self) -> list[str]:
@@ -97,7 +100,7 @@ GLOVE_RAW = StreamSpec("glove/{side}/raw", m.GloveRaw, "glove bridge", "recorder
                        "decimated: 100 Hz (`cdf glove --aux-rate`), every Nth board cycle", P.DATA, CC.DROP, False)
 GLOVE_JOINTS = StreamSpec("glove/{side}/joints", m.GloveJoints, "glove bridge",
                           "hand bridge, monitor, recorder", "board rate, every cycle (~450-600 Hz at 500 kbaud)",
-                          P.REAL_TIME, CC.DROP, True)
+                          P.REAL_TIME, CC.DROP, True, takeover=True)
 GLOVE_SERVO = StreamSpec("glove/{side}/servo", m.GloveServo, "glove bridge", "monitor, recorder",
                          "decimated: 100 Hz (`cdf glove --aux-rate`), plus right after every write to the board",
                          P.DATA, CC.DROP, False)
@@ -112,7 +115,7 @@ HAND_STATE = StreamSpec("hand/{side}/state", m.HandState, "hand bridge", "monito
 HAND_CURRENT = StreamSpec("hand/{side}/current", m.HandCurrent, "hand bridge", "haptics, monitor, recorder",
                           "hand rate (>= 80 Hz)", P.REAL_TIME, CC.DROP, True)
 TRACKER_POSE = StreamSpec("tracker/{side}/pose", m.TrackerPose, "arm tracker", "arm controller, monitor, recorder",
-                          ">= 90 Hz", P.DATA_HIGH, CC.DROP, True)
+                          ">= 90 Hz", P.DATA_HIGH, CC.DROP, True, takeover=True)
 RECORDER_EVENT = StreamSpec("recorder/event", m.RecorderEvent, "recorder", "cdf record stop, monitor, operator",
                             "event (one per stopped episode)", P.INTERACTIVE_HIGH, CC.BLOCK, False)
 CAMERA_COLOR = StreamSpec("camera/{name}/color", m.CameraImage, "camera bridge", "recorder, monitor",

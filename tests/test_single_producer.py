@@ -82,6 +82,31 @@ def test_takeover_producer_replaces_the_bound_one_while_it_lives(fabric):
         sub.close()
 
 
+def test_takeover_mark_is_refused_on_a_stream_that_commands_a_glove(fabric):
+    """haptics/{side}/command torques the glove: a takeover-marked producer is one more foreign producer."""
+    from cdf_fabric.messages import HapticsCommand
+
+    real_s, spoof_s, sub_s = fabric(), fabric(), fabric()
+    got: list[HapticsCommand] = []
+    key = "haptics/left/command"
+    sub = Subscription(sub_s, key, lambda m, k, t: got.append(m), spec=HAPTICS_COMMAND, single_producer=True)
+    real = Publisher(real_s, HAPTICS_COMMAND, key)
+    spoof = Publisher(spoof_s, HAPTICS_COMMAND, key, takeover=True)
+    idle = HapticsCommand(level=[0] * 5, lra_mode=[0xFF] * 6, lra_gain=[0xFF] * 6, ff_mode=[0] * 5,
+                          ff_tension=[0.0] * 5, force=[0.0] * 5, released=True, reason="manual")
+    lock = HapticsCommand(level=[3] * 5, lra_mode=[1] * 6, lra_gain=[0x7F] * 6, ff_mode=[2] * 5,
+                          ff_tension=[3.0] * 5, force=[5.0] * 5, released=False, reason="")
+    try:
+        wait_until(lambda: got, every=lambda: real.put(idle), what="the real haptics producer bound")
+        wait_until(lambda: sub.drops.by_reason["foreign_producer"] >= 20,
+                   every=lambda: (spoof.put(lock), real.put(idle)), what="the takeover-marked spoofer refused")
+        assert sub.gate.bound == real.pid and all(m.pid == real.pid for m in got)
+    finally:
+        spoof.close()
+        real.close()
+        sub.close()
+
+
 def test_interleaved_sequence_streams_hold_until_quiet(fabric):
     """A copied producer id (a second sequence stream under the bound pid) stops delivery for a while."""
     a_s, forger_s, sub_s = fabric(), fabric(), fabric()
