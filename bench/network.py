@@ -79,8 +79,20 @@ class Proc:
         return self.lines[-1] if self.lines else ""
 
 
+P99_MIN_SAMPLES = 200      # below this a "p99" is the maximum of a few samples: printed as max
+
+
 def pct(values, q):
     return float(np.percentile(values, q)) if len(values) else float("nan")
+
+
+def med_tail(values) -> str:
+    """`median / p99`, or `median / max x` when there are fewer than P99_MIN_SAMPLES values."""
+    if not len(values):
+        return "- / -"
+    if len(values) < P99_MIN_SAMPLES:
+        return f"{pct(values, 50):.1f} / max {max(values):.1f}"
+    return f"{pct(values, 50):.1f} / {pct(values, 99):.1f}"
 
 
 def probe_summary(line: str) -> dict:
@@ -153,6 +165,7 @@ def run_profile(profile_name: str, transport: str, seconds: float, tmp: str) -> 
         haptic = probe_summary(op_probe.stop())["latency_ms"].get("haptics/left/command", [])
         del hand
         result = {"profile": profile_name, "transport": transport, "hand_n": len(hand_cmd),
+                  "hand": med_tail(hand_cmd), "haptic": med_tail(haptic),
                 "hand_med": pct(hand_cmd, 50), "hand_p99": pct(hand_cmd, 99),
                 "haptic_med": pct(haptic, 50), "haptic_p99": pct(haptic, 99), "holds": holds,
                   "releases": n_releases, "died": died, "held": held}
@@ -224,8 +237,7 @@ def main() -> int:
                 for prof in args.profiles.split(","):
                     for tr in args.transports.split(","):
                         r = run_profile(prof, tr, args.seconds, tmp)
-                        print(f"| {prof} | {tr} | {r['hand_med']:.1f} / {r['hand_p99']:.1f} | "
-                              f"{r['haptic_med']:.1f} / {r['haptic_p99']:.1f} | {r['hand_n']} | {r['held']} | {r['holds']} | "
+                        print(f"| {prof} | {tr} | {r['hand']} | {r['haptic']} | {r['hand_n']} | {r['held']} | {r['holds']} | "
                               f"{r['releases']} | {r['stalls']} | {','.join(r['died']) or '-'} |", flush=True)
         if args.scale:
             print("\n| synthetic rigs | real rig glove->hand cmd median / p99 (ms) | p99 / p99 with 0 rigs | "

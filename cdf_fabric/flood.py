@@ -12,8 +12,10 @@ The bucket is per key, not per producer: the producer id is inside the
 payload, and reading it is the decode the guard avoids.  So during a flood
 the legitimate producer's samples on that key are dropped too and its
 consumers see stale data: the hand holds, cable force releases.  A flood can
-deny service, never take control (single-producer binding refuses foreign
-producers) nor starve the node's other keys; keeping flooding clients
+deny service on that key, never take control (single-producer binding
+refuses foreign producers); the node's other keys keep their own budgets,
+but the flood's cost per sample in Zenoh's callback (which the guard cannot
+avoid) still competes with them for CPU; keeping flooding clients
 off the fabric is the job of TLS + access control (docs/deploy.md).
 """
 
@@ -27,7 +29,9 @@ from dataclasses import dataclass
 from .errors import ConfigError
 
 FLOOD_RATE_HZ = 5000.0      # per key; 5x the fastest stream of the contract
-FLOOD_BURST = 1000          # samples a key may bring at once (a link that stalled 1 s at 1 kHz)
+# samples a key may bring at once: a TCP backlog after a link cut up to the hand's stale timeouts
+# and beyond (several seconds of a ~600 Hz glove stream) must not be mistaken for a flood
+FLOOD_BURST = 5000
 MAX_TRACKED_KEYS = 1024     # a wildcard subscriber's buckets; beyond this the least recent key is forgotten
 
 

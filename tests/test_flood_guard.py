@@ -1,4 +1,4 @@
-"""A flood on one key is dropped before decoding and counted; it never starves another key (safety issue 7)."""
+"""A flood on one key is dropped before decoding and counted; another key keeps its own budget (safety issue 7)."""
 
 from __future__ import annotations
 
@@ -36,6 +36,17 @@ def test_bucket_admits_the_burst_then_the_rate():
     assert guard.admit("other"), "another key has its own bucket"
     clock.now += 3600.0                    # a long silence refills only up to the burst
     assert sum(guard.admit("k") for _ in range(50)) == 10
+
+
+def test_a_backlog_after_a_link_cut_is_not_a_flood():
+    """A 5 s cut of a 600 Hz stream arrives as one burst of 3000 samples when the link returns."""
+    clock = Clock()
+    guard = FloodGuard(clock=clock)            # the defaults every Subscription uses
+    for _ in range(600):                       # 1 s of normal traffic
+        clock.now += 1 / 600
+        assert guard.admit("glove/left/joints")
+    clock.now += 5.0                           # the cut
+    assert all(guard.admit("glove/left/joints") for _ in range(3000)), "the backlog was counted as a flood"
 
 
 def test_a_steady_stream_below_the_limit_is_never_dropped():
@@ -86,7 +97,7 @@ def test_flood_over_zenoh_is_dropped_undecoded_and_counted(fabric):
         assert sub.received == base + sent and floods + len(flooded) == base + sent
         assert floods > 0, "a 5000-sample burst must exceed a 50-sample bucket"
         # nothing beyond the budget was decoded, whatever the machine's speed
-        assert len(flooded) <= limit.burst + limit.rate_hz * elapsed + 1
+        assert len(flooded) - base <= limit.burst + limit.rate_hz * elapsed + 1
         assert sub.drops.snapshot()["drop_flood"] == floods
         assert [m.angles for m in quiet] == [[0.2] * 20] and other.drops.total == 0
     finally:
