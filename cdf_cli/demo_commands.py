@@ -6,6 +6,7 @@ import argparse
 import os
 
 from cdf_fabric.hands import DEFAULT_HAND, hand_types
+from cdf_fabric.messages import SIM_SCENES
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
 
 from .commands import Commands
@@ -18,7 +19,8 @@ def _demo(args: argparse.Namespace) -> int:
     cfg = DemoConfig(duration_s=args.duration, hands=args.hands, web=args.web, web_port=args.port,
                      grpc_port=args.grpc_port, web_host=args.web_host, save=args.save,
                      record=args.record, summary_path=args.summary, zenoh=zcfg, cameras=args.cameras == "on",
-                     camera_size=args.camera_size, arms=_arms(args.arms))
+                     camera_size=args.camera_size, arms=False if args.sim else _arms(args.arms),
+                     sim_scene=args.sim, sim_seed=args.seed)
     return run_demo(cfg)
 
 
@@ -67,5 +69,9 @@ def register(sub: Commands) -> None:
     p.add_argument("--arms", choices=("auto", "on", "off"), default="auto",
                    help="both arms on the emulated backend, following the emulated wrists with the clutch "
                         "engaged (default auto: on when the `arm` extra is installed)")
+    p.add_argument("--sim", default=None, metavar="SCENE", choices=SIM_SCENES,
+                   help="in front of a simulated workcell (`cdf sim --scene SCENE`, hand emulators --sim) with the "
+                        "scripted operator; without --duration: one run of the script (docs/sim.md)")
+    p.add_argument("--seed", type=int, default=0, help="with --sim: seed of the objects' start poses (default 0)")
     add_zenoh_args(p, default_mode="router")
     p.set_defaults(func=_demo)
