@@ -40,6 +40,9 @@ ROLE_RIGHTS: dict[str, RoleRights] = {
     "recorder": RoleRights(devices=("recorder",), publish=("recorder/**",), serve=("recorder/control",)),
     # `cdf replay`: republishes recorded glove joints, wrist poses and camera images (never commands)
     "replay": RoleRights(devices=("replay",), publish=("glove/*/joints", "tracker/*/pose", "camera/*/color")),
+    # the simulated workcell (`cdf sim`) and the hand emulators in front of it (`cdf emulate hand --sim`)
+    "sim": RoleRights(devices=("sim",), publish=("sim/*/hand/state", "sim/both/world", "sim/both/event")),
+    "hand_emu": RoleRights(devices=("hand_emu",), publish=("sim/*/hand/command",)),
     # a person at a terminal: release/resume haptics, the clutch, start/stop episodes
     "operator": RoleRights(devices=("operator", "doctor", "echo"),
                            ask=("haptics/control", "teleop/*/clutch", "recorder/control")),

@@ -24,11 +24,12 @@ from .conftest import free_port, wait_for_line
 
 NODES = {"router": "router", "glove": "glove", "haptics": "haptics", "hand": "hand", "tracker": "tracker",
          "armteleop": "arm_teleop", "armdriver": "arm", "camera": "camera", "recorder": "recorder",
-         "replay": "replay", "operator": "operator", "monitor": "observer", "watcher": "observer",
+         "replay": "replay", "sim": "sim", "handemu": "hand_emu", "operator": "operator", "monitor": "observer", "watcher": "observer",
          "laptop": "glove+haptics+tracker"}
 OWN_STATUS = {"glove": "glove/left/status", "haptics": "haptics/both/status", "hand": "hand/left/status",
               "tracker": "tracker/both/status", "armteleop": "arm_teleop/left/status", "armdriver": "arm/left/status",
               "camera": "camera/head/status", "recorder": "recorder/both/status", "replay": "replay/both/status",
+              "sim": "sim/both/status", "handemu": "hand_emu/left/status",
               "operator": "operator/both/status",
               "monitor": "monitor/both/status", "laptop": "glove/right/status"}
 
@@ -120,6 +121,7 @@ PUTS = [
     ("laptop", "haptics/right/command", True), ("laptop", "glove/right/joints", True),
     ("replay", "glove/left/joints", True), ("replay", "tracker/right/pose", True),
     ("replay", "camera/head/color", True),
+    ("sim", "sim/left/hand/state", True), ("sim", "sim/both/world", True), ("handemu", "sim/left/hand/command", True),
     # ... and nothing else
     ("monitor", "haptics/left/command", False), ("monitor", "hand/left/command", False),
     ("monitor", "arm/left/command", False), ("monitor", "glove/left/status", False),
@@ -131,6 +133,8 @@ PUTS = [
     ("laptop", "hand/left/command", False), ("laptop", "arm/left/command", False),
     ("replay", "haptics/left/command", False), ("replay", "hand/left/command", False),
     ("replay", "glove/left/raw", False), ("replay", "recorder/events", False),
+    ("sim", "sim/left/hand/command", False), ("sim", "hand/left/current", False),
+    ("handemu", "sim/left/hand/state", False), ("handemu", "hand/left/command", False),
     # status and tokens: only a node's own device names
     ("monitor", "monitor/left/status", True), ("hand", "glove/left/status", False),
     ("monitor", "haptics/both/status", False),
