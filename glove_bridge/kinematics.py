@@ -6,7 +6,7 @@ Per long finger (index..pinky) the board has three potentiometers:
   ch C  direct encoder          -> MCP split
 The thumb has four: A MCP cable -> MCP, B distal cable -> IP, C TM bend and
 D TM split (direct encoders).  This channel-to-joint reading is inferred
-(protocols.md section 1) and is an overridable table (`ChannelMap`).
+(the board wiring, docs/glove.md) and is an overridable table (`ChannelMap`).
 
 The DIP cable runs over MCP, PIP and DIP (eq. 3):
   r_g * theta_ed = r1' * theta1 + r2' * theta2 + r3' * theta3

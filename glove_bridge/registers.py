@@ -1,4 +1,4 @@
-"""The CDF control board's register map, as data (protocols.md section 1).
+"""The CDF control board's register map, as data (docs/glove.md, "Cycle" and "Board quirks").
 
 One table says, for every address the released firmware handles, which
 function code reaches it and how long the reply is.  Both the driver and the

@@ -1,6 +1,6 @@
 """The released CDF board firmware as a pure state machine: request bytes in, reply bytes (or silence) out.
 
-Behaviour reproduced from protocols.md section 1:
+Behaviour reproduced from the released firmware (docs/glove.md, "Board quirks"):
 - FC 0x03 / 0x06 / 0x10 only; never an exception response.  Silence for a
   frame shorter than 6 bytes, a bad CRC, another slave address, an unknown
   function code, an unhandled read address (0x00C0, 0x00C1, ...), a write

@@ -124,7 +124,7 @@ class GloveBuild:
     flange_radius_mm: float = 10.0
 
 
-# Which potentiometer channel senses what (protocols.md: ch A = MCP cable, ch B = distal cable,
+# Which potentiometer channel senses what (the board wiring, docs/glove.md: ch A = MCP cable, ch B = distal cable,
 # ch C = MCP split; thumb ch C = TM bend, ch D = TM split).
 def _channels() -> dict[str, dict[str, int]]:
     out = {}
