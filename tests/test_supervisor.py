@@ -19,6 +19,7 @@ from cdf_fabric.heartbeat import heartbeat_path, read_age_s
 from cdf_fabric.node import NodeIdentity
 
 from .conftest import endpoint, free_port
+from .helpers.procs import kill_tree
 from .helpers.wait import wait_until
 
 
@@ -144,6 +145,4 @@ def test_demo_reports_a_crash_and_its_restart_while_running(tmp_path) -> None:
         summary = json.loads((tmp_path / "s.json").read_text())
         assert summary["restarts"].get("tracker") == 1 and "tracker" not in summary["given_up"]
     finally:
-        if demo.poll() is None:
-            demo.kill()
-            demo.wait()
+        kill_tree(demo)          # a failed test must not orphan the demo's children
