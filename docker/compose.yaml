@@ -117,7 +117,7 @@ services:
       - "${CDF_VIEWER_BIND:-0.0.0.0}:${CDF_GRPC_PORT:-9876}:9876"    # the data it reads
     healthcheck:
       <<: *health
-      test: ["CMD-SHELL", "test $$(( $$(date +%s%N) - $$(cat $$CDF_HEARTBEAT_DIR/monitor.both.hb) )) -lt 3000000000"]
+      test: ["CMD-SHELL", "test $$(( $$(date +%s%N) - $$(cat $$CDF_HEARTBEAT_DIR/monitor.both.hb) )) -lt 15000000000"]   # niced: cdf_cli/launch/rig.py HANG_TIMEOUT_S
   recorder:
     <<: *node
     command: ["launch", "/etc/cdf/rigs/compose.toml", "--host", "recorder"]

@@ -59,6 +59,9 @@ class DemoConfig:
     sim_seed: int = 0
 
 
+# The whole rig on one machine: uncapped, the glove loops run back to back at the line rate and two
+# gloves with their emulators take most of a 2-core machine, starving the rest of the rig.
+DEMO_GLOVE_HZ = 250
 DEMO_ARM_JOINTS = 7      # the shipped robot file (arm_teleop/robots/agibot-like.toml): 7 per arm + the lift
 # the paper's cameras: a RealSense D455 on the head, a D405 on each wrist (emulated here)
 DEMO_CAMERAS = ("head", "left_wrist", "right_wrist")
@@ -195,7 +198,8 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
                                ready="ready"))
         specs.append(ChildSpec(f"hand-emu-{side}", cdf_argv("emulate", "hand", cfg.hands, "--link", hand_link,
                                                             *hand_extra), ready="ready"))
-        specs.append(ChildSpec(f"glove-{side}", cdf_argv("glove", "--side", side, "--port", glove_link, *zc),
+        specs.append(ChildSpec(f"glove-{side}", cdf_argv("glove", "--side", side, "--port", glove_link,
+                                                         "--rate", str(DEMO_GLOVE_HZ), *zc),
                                ready="running", heartbeat=hb("glove", side)))
         specs.append(ChildSpec(f"hand-{side}", cdf_argv("hand", cfg.hands, "--side", side, "--port", hand_link, *zc),
                                ready="running", heartbeat=hb("hand", side)))
