@@ -29,7 +29,9 @@ SERVICES = ("router", "glove-left", "glove-right", "hand-left", "hand-right", "t
 NODES = ("router/both", "glove/left", "glove/right", "hand/left", "hand/right", "tracker/both", "haptics/both",
          "monitor/both", "recorder/both")
 # every data stream of the rig and the least rate it must reach (nominal rates in keyexprs.md)
-STREAMS = {**{f"glove/{s}/{k}": 50.0 for s in ("left", "right") for k in ("raw", "joints", "servo")},
+# glove raw and servo are decimated aux streams (at most 100 Hz, keyexprs.md), at most the loop's rate
+STREAMS = {**{f"glove/{s}/joints": 50.0 for s in ("left", "right")},
+           **{f"glove/{s}/{k}": 25.0 for s in ("left", "right") for k in ("raw", "servo")},
            **{f"hand/{s}/{k}": 20.0 for s in ("left", "right") for k in ("command", "state", "current")},
            **{f"haptics/{s}/command": 20.0 for s in ("left", "right")},
            **{f"tracker/{s}/pose": 45.0 for s in ("left", "right")}}
