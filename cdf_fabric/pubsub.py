@@ -138,6 +138,8 @@ class Subscription:
         self.gate = ProducerGate(session, key_expr, conflict_hold_s, allow_takeover=spec is not None and spec.takeover) \
             if single_producer else None
         self.flood = FloodGuard(flood) if flood is not None else None
+        # built once: in a flood this drop path runs for every sample
+        self._flood_detail = f"more than {flood.rate_hz:g} samples/s on this key" if flood is not None else ""
         self._sub = session.declare_subscriber(key_expr, self._on_sample)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
@@ -145,7 +147,7 @@ class Subscription:
         key = str(sample.key_expr)
         self.received += 1
         if self.flood is not None and not self.flood.admit(key):
-            self.drops.drop(key, "flood", f"more than {self.flood.limit.rate_hz:g} samples/s on this key")
+            self.drops.drop(key, "flood", self._flood_detail)
             return
         spec = self.spec or stream_for_key(key)
         try:
