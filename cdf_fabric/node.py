@@ -10,6 +10,9 @@ The session is closed in the node's own shutdown path (not atexit), because a
 Zenoh session with a callback subscriber still open hangs the interpreter at
 exit.  SIGINT and SIGTERM set the stop event; the loop returns and the
 context manager publishes a final `stopping` status and closes everything.
+A node that has not exited `stop_grace_s` after the signal (a hung close, a
+native thread at interpreter exit) prints every thread's stack to stderr and
+exits with code 1, so a hang is diagnosed instead of waiting for a SIGKILL.
 
 Liveness: the node's own loop writes a heartbeat file (see `heartbeat`):
 `run_loop` beats every cycle and `wait` beats from the waiting thread every
@@ -20,6 +23,7 @@ that some thread of the process is.
 
 from __future__ import annotations
 
+import faulthandler
 import hashlib
 import json
 import logging
@@ -69,12 +73,17 @@ def config_hash(obj: object) -> str:
     return hashlib.sha256(blob).hexdigest()[:16]
 
 
+STOP_GRACE_S = 10.0    # a signalled node exits within this, or dumps its stacks and exits 1
+
+
 class Node:
     """A fabric process: one Zenoh session, a liveliness token and a status stream."""
 
     def __init__(self, identity: NodeIdentity, zenoh_cfg: ZenohConfig, config_digest: str = "",
-                 status_period_s: float = 1.0, handle_signals: bool = True):
+                 status_period_s: float = 1.0, handle_signals: bool = True,
+                 stop_grace_s: float | None = STOP_GRACE_S):
         self.identity = identity
+        self.stop_grace_s = stop_grace_s     # None: a node whose stop may legitimately take long (a write)
         self.zenoh_cfg = zenoh_cfg
         self.config_digest = config_digest
         self.status_period_s = status_period_s
@@ -121,6 +130,8 @@ class Node:
 
     def _on_signal(self, signum: int, frame: object) -> None:
         log.info("%s: signal %d, stopping", self.identity.name, signum)
+        if self.stop_grace_s is not None and not self.stop.is_set():
+            faulthandler.dump_traceback_later(self.stop_grace_s, exit=True)
         self.stop.set()
 
     def close(self) -> None:

@@ -306,7 +306,7 @@ class Recorder:
 
 def run_recorder(cfg: RecorderConfig, zenoh_cfg: ZenohConfig) -> int:
     check_writable(Path(cfg.out))          # before joining the fabric: a clear error, nothing recorded in vain
-    with Node(NodeIdentity("recorder", "both"), zenoh_cfg) as node:
+    with Node(NodeIdentity("recorder", "both"), zenoh_cfg, stop_grace_s=None) as node:   # a stop writes the episode
         rec = Recorder(cfg, node)
         control = ControlWorker(rec.answer)
         queryable = node.queryable(CONTROL_KEY, control.submit)

@@ -18,7 +18,9 @@ subscription drops it); a motor reporting a fault stops being driven (it is
 only read) and the fault is logged and counted until cleared.  Latched faults
 are never cleared by the bridge on its own (a restart after a crash must not
 clear an over-current again): only `cdf hand ... --clear-faults` clears them,
-once at start, and says so in the log.
+once at start, and says so in the log.  A motor that misses a reply keeps its
+last current, velocity and pressure for `stale_s` (readings.py), so one lost
+reply is not reported as the end of a contact.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ from cdf_fabric.streams import GLOVE_JOINTS, HAND_COMMAND, HAND_CURRENT, HAND_ST
 
 from .driver import DriverConfig, HandDriver, status_codes
 from .models import HandModel, hand_model
+from .readings import MotorReadings
 from .retarget import load_retargeter
 from .ruiyan import FAULT_STATUSES, STATUS_TEXT, Status
 from .smoothing import SmoothingConfig, TargetSmoother
@@ -117,6 +120,7 @@ class HandBridge:
         n = len(self.model.joints)
         self.measured = np.zeros(n)          # joint space (rad)
         self.motor_position = np.zeros(n)
+        self.readings = MotorReadings(n, cfg.stale_s)   # a missed reply keeps the motor's last reading
         self.faulted: set[int] = set()
         self.holding = True
         self._last = time.perf_counter()
@@ -250,9 +254,11 @@ class HandBridge:
             words = self.driver.sent_positions
             statuses = self._absorb(replies)
             self._track_faults(statuses)
-            currents = np.array([r.current * self.cfg.current_unit_a if r is not None else 0.0 for r in replies])
-            pressure = [r.pressure if r is not None else 0 for r in replies]
-            velocity = np.array([r.velocity * self.cfg.velocity_unit if r is not None else 0.0 for r in replies])
+            held_before = self.readings.held
+            currents, velocity, pressure = self.readings.absorb(replies, self.cfg.current_unit_a,
+                                                                self.cfg.velocity_unit, time.monotonic())
+            if self.readings.held != held_before:
+                self.node.counters["held_readings"] += self.readings.held - held_before
             motors = [int(w) for w in words]
             joint_velocity = self.model.motors_to_joints(velocity, self.cfg.side)   # the maps are linear
             self.node.set_health("degraded" if self.faulted or Status.NO_REPLY in statuses else "ok")

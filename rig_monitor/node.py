@@ -98,7 +98,10 @@ def _open_sink(cfg: MonitorConfig) -> str:
 def _disconnect(cfg: MonitorConfig) -> bool:
     """Close the rerun sink; in web mode give a slow viewer at most stop_timeout_s. False if it timed out."""
     if cfg.mode != "web":
-        rr.disconnect()              # a file or a local viewer: every row is written, however long it takes
+        recording = rr.get_global_data_recording()
+        if recording is not None:
+            recording.flush()        # a file or a local viewer: every row is written, however long it takes
+        rr.disconnect()
         return True
     done = threading.Thread(target=rr.disconnect, name="rerun-disconnect", daemon=True)
     done.start()
@@ -126,7 +129,7 @@ def run_monitor(cfg: MonitorConfig, zenoh_cfg: ZenohConfig) -> int:
             last_taken[key] = now
             queue.put((key, sample.payload.to_bytes(), now))
 
-    with Node(NodeIdentity("monitor", "both"), zenoh_cfg) as node:
+    with Node(NodeIdentity("monitor", "both"), zenoh_cfg, stop_grace_s=None) as node:   # a stop flushes the recording
         subscriber = node.raw_subscriber("**", on_sample)
         node.extra_counters = lambda: {"monitor_dropped": queue.dropped, "logged": rig_logger.logged}
         node.set_health("ok")
@@ -159,10 +162,11 @@ def run_monitor(cfg: MonitorConfig, zenoh_cfg: ZenohConfig) -> int:
     flushed = _disconnect(cfg)
     print(f"cdf monitor: stopped; logged {rig_logger.logged}, dropped by the monitor {queue.dropped}", flush=True)
     if not flushed:
-        # rerun's sink would keep this process until the viewer has read everything (and at exit
-        # again): the Zenoh session is closed and nothing else is pending, so leave now.
         print(f"cdf monitor: a viewer was still reading after {cfg.stop_timeout_s:g} s; its backlog is dropped",
               flush=True)
-        sys.stderr.flush()
-        os._exit(0)
-    return 0
+    # The Zenoh session is closed and the rerun sink disconnected (a file is complete). Interpreter
+    # teardown would run rerun's at-exit shutdown (which waits on a viewer again) and tear down the
+    # native threads of rerun and Zenoh, which took over 15 s of a niced process on a loaded machine
+    # (the supervisor then kills it): nothing is pending, so leave now.
+    sys.stderr.flush()
+    os._exit(0)

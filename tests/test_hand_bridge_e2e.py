@@ -7,8 +7,9 @@ import time
 
 import numpy as np
 
+from cdf_fabric.hands import hand_spec
 from cdf_fabric.joints import GLOVE_JOINT_INDEX
-from cdf_fabric.streams import HAND_COMMAND, HAND_STATE, NODE_STATUS
+from cdf_fabric.streams import HAND_COMMAND, HAND_CURRENT, HAND_STATE, NODE_STATUS
 from glove_bridge.emulator.operator_hand import named_poses
 from hand_bridges.models import RY_H2
 from hand_bridges.retarget import load_retargeter
@@ -124,3 +125,19 @@ def test_shadow_sim_targets(procs, router, tmp_path, zsession):
     dip = closed_form(named_poses()["fist"])[GLOVE_JOINT_INDEX["index_dip"]]     # as the glove reads it
     # FFJ1 = DIP, once the smoother has converged on the glove's reading
     commands.wait_for(lambda m: abs(m.target[5] - dip) < np.radians(1.0), timeout=15, what="FFJ1 at the DIP")
+
+
+def test_a_missed_reply_is_not_the_end_of_a_contact(procs, router, tmp_path, zsession):
+    """10 % of the hand's replies lost: the index motor pressing an object keeps reporting its current
+    (a lost reply used to be published as 0 A, which let the cable lock go for a cycle)."""
+    _, bridge, _ = rig(procs, router, tmp_path, pose="fist", hand_extra=("--object", "index:0.4", "--drop-pct", "10"))
+    index_motor = hand_spec("ry-h2").force_motors[1]
+    session = zsession(router)
+    currents = Collector(session, "hand/left/current", HAND_CURRENT)
+    status = Collector(session, "hand/left/status", NODE_STATUS)
+    currents.wait_for(lambda m: m.current[index_motor] > 0.1, timeout=15, what="the index pressing the object")
+    t_contact = time.monotonic()
+    wait_until(lambda: len(currents.since(t_contact)) >= 300, 15, "300 current samples in contact")
+    pressing = [m.current[index_motor] for m in currents.since(t_contact)]
+    assert min(pressing) > 0.1, f"{sum(c <= 0.1 for c in pressing)} of {len(pressing)} samples lost the contact"
+    status.wait_for(lambda m: m.counters.get("held_readings", 0) >= 20, timeout=15, what="missed replies counted")

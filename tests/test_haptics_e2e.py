@@ -55,7 +55,10 @@ def test_contact_drives_lra_then_servo_lock_then_releases(procs, router, tmp_pat
     wait_until(lambda: [t for t, _ in list(servo.items) if t > t_lock + 1.5], 10, "1.5 s of servo state after the lock")
     unlocked = next((t for t, m in list(servo.items) if t > t_lock and m.mode[1] != 2), float("inf"))
     index_targets = [v[1] for t, v in writes.writes(Reg.SERVO_TARGETS, since=t_lock + 0.3) if t < unlocked]
-    assert index_targets, "the locked target was written to the board"
+    assert index_targets, (f"the locked target was written to the board; unlocked at +{unlocked - t_lock:.3f} s; "
+                           f"writes {[(round(t - t_lock, 3), v) for t, v in writes.writes(Reg.SERVO_TARGETS, since=t_lock - 0.5)]}; "
+                           f"modes {[(round(t - t_lock, 3), m.mode) for t, m in list(servo.items) if t > t_lock - 0.2][:60]}; "
+                           f"commands {[(round(t - t_lock, 3), m.level, m.ff_mode, m.released, m.reason) for t, m in list(commands.items) if abs(t - unlocked) < 0.06]}")
     # tension (0 .. the cap) pulls the locked target back by at most the cap, 40 ticks per newton; a few
     # ticks of read noise on the contact length
     assert max(index_targets) - min(index_targets) <= CAPS.tension_n * 40 + 8, index_targets[:5]

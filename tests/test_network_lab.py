@@ -6,6 +6,7 @@ exist only there) and deletes; skipped where namespaces cannot be made.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import subprocess
 import sys
@@ -51,13 +52,7 @@ class Proc:
         return out
 
     def stop(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
+        stop_all([self])
 
 
 def wait_until(predicate, timeout: float, what: str) -> None:
@@ -69,12 +64,34 @@ def wait_until(predicate, timeout: float, what: str) -> None:
     raise AssertionError(f"timed out waiting for {what}")
 
 
+def stop_all(started: list[Proc]) -> None:
+    """SIGTERM every process at once, then wait for each (SIGKILL after 10 s)."""
+    for p in started:
+        if p.proc.poll() is None:
+            p.proc.terminate()
+    for p in started:
+        try:
+            p.proc.wait(10)
+        except subprocess.TimeoutExpired:
+            p.proc.kill()
+            p.proc.wait()
+
+
+@contextlib.contextmanager
+def stopping(started: list[Proc]):
+    """Stop the lab's processes before the lab goes: a node whose link is deleted under it takes
+    seconds to close its session (that was 20 s of each test's teardown)."""
+    try:
+        yield
+    finally:
+        stop_all(started)
+
+
 @pytest.fixture
 def procs():
     started: list[Proc] = []
     yield started
-    for p in reversed(started):
-        p.stop()
+    stop_all(started)
 
 
 def cdf(procs, lab, host, *args) -> Proc:
@@ -85,16 +102,16 @@ def cdf(procs, lab, host, *args) -> Proc:
 
 ECHO_PROBE = """
 import socket, sys, time, json
-s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); s.settimeout(0.05)
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); s.setblocking(False)
 sent = {}
 for i in range(400):
     sent[i] = time.perf_counter(); s.sendto(i.to_bytes(4, 'big'), (sys.argv[1], 5002)); time.sleep(0.004)
     try:
         while True:
             d, _ = s.recvfrom(64); sent[int.from_bytes(d, 'big')] = (sent[int.from_bytes(d, 'big')], time.perf_counter())
-    except socket.timeout:
+    except BlockingIOError:
         pass
-s.settimeout(1.0)
+s.setblocking(True); s.settimeout(1.0)
 try:
     while True:
         d, _ = s.recvfrom(64); sent[int.from_bytes(d, 'big')] = (sent[int.from_bytes(d, 'big')], time.perf_counter())
@@ -114,7 +131,7 @@ while True:
 
 def test_lab_adds_delay_and_drops_at_random(procs):
     bad = PROFILES["bad"]                       # 80 +- 40 ms each way, 3 % loss each way
-    with LinkLab(bad) as lab:
+    with LinkLab(bad) as lab, stopping(procs):
         server = Proc(lab, "robot", [sys.executable, "-u", "-c", ECHO_SERVER, ROBOT_IP])
         procs.append(server)
         server.wait_for("echo ready")
@@ -168,7 +185,7 @@ def test_rig_over_wifi_holds_on_stalls_releases_once_and_recovers(procs, tmp_pat
     router = f"tcp/{ROBOT_IP}:7447"
     # the wifi profile (5 +- 5 ms, 1 % loss, 50 Mbit, 150 ms stalls every ~10 s), plus
     # stalls of 600 ms started by the test: longer than the hand's 200 ms stale timeout
-    with LinkLab(PROFILES["wifi"], kick_ms=600.0) as lab:
+    with LinkLab(PROFILES["wifi"], kick_ms=600.0) as lab, stopping(procs):
         commands, status, releases = rig(procs, lab, [router], [router], {"robot": router}, tmp_path)
         start = time.time_ns()
         wait_until(lambda: len(fresh_commands_after(commands, start)) > 100, 30, "glove -> hand across the link")
@@ -187,7 +204,7 @@ def test_rig_over_wifi_holds_on_stalls_releases_once_and_recovers(procs, tmp_pat
 
 def test_router_mesh_survives_a_router_kill(procs, tmp_path):
     router_op, router_rb = f"tcp/{OPERATOR_IP}:7447", f"tcp/{ROBOT_IP}:7447"
-    with LinkLab(PROFILES["lan"]) as lab:
+    with LinkLab(PROFILES["lan"]) as lab, stopping(procs):
         # each host's clients use their own router first and the other as the fallback
         commands, status, releases = rig(procs, lab, [router_rb, router_op], [router_op, router_rb],
                                          {"robot": router_rb, "operator": router_op}, tmp_path)

@@ -309,6 +309,12 @@ class Supervisor:
                     self.event(child.spec.name, f"did not stop within {patience:g} s of SIGTERM: killed "
                                                 f"(last output: {self.last_error(child.spec.name)})")
                 else:
+                    if proc.returncode == -signal.SIGTERM:
+                        # killed by the signal's default action: it was still starting (a node installs its
+                        # handler when it opens the fabric), so it stopped as asked, with nothing to clean up
+                        self.event(child.spec.name, "stopped by SIGTERM while still starting")
+                        codes[child.spec.name] = 0
+                        continue
                     if proc.returncode != 0:
                         if child.pump is not None:
                             child.pump.join(1.0)      # its last words

@@ -68,20 +68,26 @@ class LineLog:
         return out
 
 
-def routed(send: Callable[[], object], sub: Subscription, timeout: float = 10.0) -> int:
-    """Call `send` (one sample) until the subscriber has received one (the route exists), then wait
-    until every sample sent has arrived; returns how many were sent (= received).
+def routed(send: Callable[[], object], sub: Subscription, timeout: float = 10.0, settle_s: float = 0.3) -> int:
+    """Call `send` (one sample) until the subscriber has received one (the route exists), then stop
+    sending and wait until arrivals settle; returns how many the subscriber received.
 
-    Declarations travel asynchronously: a sample sent before the route exists is lost, so a test
-    proves the route instead of sleeping for it."""
-    sends = 0
-
+    Declarations travel asynchronously: a sample sent before the route exists is lost (so the count
+    sent is not the count received), and samples sent just after may still be in flight when the
+    first arrives. A test proves the route instead of sleeping for it, and gets an exact baseline."""
     def arrived() -> bool:
-        nonlocal sends
         if sub.received == 0:
             send()
-            sends += 1
             return False
-        return sub.received >= sends
+        return True
     wait_until(arrived, timeout, what="the subscriber's route", interval=0.02)
-    return sends
+    seen, changed = sub.received, time.monotonic()
+
+    def settled() -> bool:
+        nonlocal seen, changed
+        now = sub.received
+        if now != seen:
+            seen, changed = now, time.monotonic()
+        return time.monotonic() - changed >= settle_s
+    wait_until(settled, timeout, what="the route probes to settle", interval=0.02)
+    return sub.received
