@@ -88,6 +88,10 @@ class ZenohConfig:
                 conf.insert_json5("listen/endpoints", json.dumps(listen))
             if self.namespace:
                 conf.insert_json5("namespace", json.dumps(self.namespace))
+            if self.mode == "router" and not self.config_file:
+                # Zenoh's open waits scouting/delay (500 ms) for peers to be found before it returns: a
+                # router originates no data, so it need not wait (peers keep the delay)
+                conf.insert_json5("scouting/delay", "0")
         except Exception as exc:
             raise ConfigError(f"invalid Zenoh setting: {exc}") from exc
         return conf

@@ -15,7 +15,8 @@
 # --ca the bundle also trusts EXTRA.pem (labs behind a TLS-intercepting proxy).
 # Needs root (debootstrap) and a Debian mirror (or a local apt mirror given by --mirror).
 # The debootstrap tarball is cached in --cache (default /var/cache/cdf-base), so a
-# second run only re-imports it.
+# second run only re-imports it; --rootfs-only makes that tarball and stops (no Docker
+# needed: CI makes it while it installs the project). Runs share the cache under a lock.
 set -eu
 
 TAG=cdf-base:bookworm
@@ -23,6 +24,7 @@ CA=""
 MIRROR=http://deb.debian.org/debian
 CACHE=/var/cache/cdf-base
 DOCKER=docker
+ROOTFS_ONLY=0
 while [ $# -gt 0 ]; do
   case "$1" in
     --tag) TAG=$2; shift 2 ;;
@@ -30,7 +32,8 @@ while [ $# -gt 0 ]; do
     --mirror) MIRROR=$2; shift 2 ;;
     --cache) CACHE=$2; shift 2 ;;
     --docker) DOCKER=$2; shift 2 ;;
-    -h|--help) sed -n '2,18p' "$0"; exit 0 ;;
+    --rootfs-only) ROOTFS_ONLY=1; shift ;;
+    -h|--help) sed -n '2,20p' "$0"; exit 0 ;;
     *) echo "base-offline.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done
@@ -38,6 +41,8 @@ done
 command -v debootstrap >/dev/null || { echo "base-offline.sh: needs debootstrap (apt-get install debootstrap)" >&2; exit 1; }
 mkdir -p "$CACHE"
 TARBALL="$CACHE/bookworm-python3.tar"
+exec 9>"$CACHE/.lock"
+flock 9        # another run making the tarball: wait for it, then use it
 if [ ! -s "$TARBALL" ]; then
   ROOT=$(mktemp -d "$CACHE/root.XXXXXX")
   trap 'rm -rf "$ROOT"' EXIT
@@ -48,7 +53,10 @@ if [ ! -s "$TARBALL" ]; then
   rm -rf "$ROOT"/var/lib/apt/lists/* "$ROOT"/var/cache/apt/*.bin "$ROOT"/usr/share/doc/* \
     "$ROOT"/usr/share/man/* "$ROOT"/usr/share/locale/*
   tar -C "$ROOT" -cf "$TARBALL.tmp" . && mv "$TARBALL.tmp" "$TARBALL"
+  rm -rf "$ROOT"
 fi
+flock -u 9
+if [ "$ROOTFS_ONLY" = 1 ]; then echo "base-offline.sh: root file system in $TARBALL"; exit 0; fi
 
 $DOCKER import "$TARBALL" cdf-base-rootfs:bookworm >/dev/null
 

@@ -54,30 +54,3 @@ def test_demo_runs_the_whole_rig(tmp_path):
     state_names = info["features"]["observation.state"]["names"]
     assert len([n for n in state_names if ".arm." in n or ".lift." in n]) == 15, "14 arm joints + the lift"
     assert "summary" in run.stdout and "haptics left: levels reached" in run.stdout
-
-
-def test_demo_stops_cleanly_on_sigterm_without_orphans(tmp_path):
-    import signal
-    import time
-
-    import psutil
-
-    ep = endpoint(free_port())
-    demo = subprocess.Popen([sys.executable, "-m", "cdf_cli", "demo", "--listen", ep, "--save", str(tmp_path / "d.rrd"),
-                             "--cameras", "off", "--arms", "off"],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        deadline = time.monotonic() + 60
-        for line in demo.stdout:
-            if "processes up" in line or time.monotonic() > deadline:
-                break
-        children = psutil.Process(demo.pid).children(recursive=True)
-        assert len(children) >= 12
-        demo.send_signal(signal.SIGTERM)
-        out, _ = demo.communicate(timeout=60)
-        assert demo.returncode == 0, out[-2000:]
-        assert "summary" in out
-        _, alive = psutil.wait_procs(children, timeout=5)
-        assert not [p for p in alive if p.status() != psutil.STATUS_ZOMBIE], "orphans left"
-    finally:
-        kill_tree(demo)

@@ -120,6 +120,8 @@ def test_demo_on_a_port_in_use_fails_fast_with_the_routers_error(tmp_path) -> No
 
 
 def test_demo_reports_a_crash_and_its_restart_while_running(tmp_path) -> None:
+    """A bridge killed while the demo runs is reported live and restarted; SIGTERM then stops every
+    process, orphaning none."""
     import psutil
 
     ep = endpoint(free_port())
@@ -139,9 +141,13 @@ def test_demo_reports_a_crash_and_its_restart_while_running(tmp_path) -> None:
         crash = next(i for i, ln in enumerate(lines) if "[supervisor] tracker: exited with code -9" in ln)
         assert "restarting in" in lines[crash]
         assert not any("summary" in ln for ln in lines[:crash])       # reported live, not only at the end
-        demo.send_signal(signal.SIGTERM)
+        children = psutil.Process(demo.pid).children(recursive=True)
+        assert len(children) >= 12
+        demo.send_signal(signal.SIGTERM)                                # a clean stop, like Ctrl-C
         assert demo.wait(60) == 0, "".join(lines[-40:])
         reader.join(5)
+        _, alive = psutil.wait_procs(children, timeout=5)
+        assert not [p for p in alive if p.status() != psutil.STATUS_ZOMBIE], "orphans left"
         summary = json.loads((tmp_path / "s.json").read_text())
         assert summary["restarts"].get("tracker") == 1 and "tracker" not in summary["given_up"]
     finally:
