@@ -44,8 +44,9 @@ import pyarrow.parquet as pq
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "bench"))
-from camera_bridge.burnin import read_stamp  # noqa: E402
 from rig import free_port  # noqa: E402
+
+from camera_bridge.burnin import read_stamp  # noqa: E402
 
 LEROBOT_TOLERANCE_S = 1e-4
 
@@ -76,7 +77,6 @@ def decode_between(path: Path, t_from: float, t_to: float) -> list[tuple[float, 
 def check_dataset(root: Path) -> tuple[list[dict], bool]:
     """Per (episode, camera) results of the PyAV checks, and whether all hold."""
     info = json.loads((root / "meta" / "info.json").read_text())
-    fps = info["fps"]
     cams = [k for k, f in info["features"].items() if f["dtype"] == "video"]
     names = info["features"]["observation.cameras"]["names"]
     episodes = pq.read_table(root / "meta" / "episodes" / "chunk-000" / "file-000.parquet").to_pylist()
