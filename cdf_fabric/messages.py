@@ -152,7 +152,10 @@ class HandState(Message, kw_only=True, tag=3):
 
 
 class HandCurrent(Message, kw_only=True, tag=2):
-    """Per-motor current and the fingertip force estimated from it."""
+    """Per-motor current and the fingertip force estimated from it.
+
+    A motor that missed its reply this cycle carries its last reading for at most 100 ms (then 0);
+    hand/{side}/state marks it NO_REPLY (250) either way."""
 
     SCHEMA: ClassVar[str] = "hand.current"
     hand: Annotated[Choice(*HAND_TYPES), wire("hand type")]

@@ -130,9 +130,13 @@ class Node:
 
     def _on_signal(self, signum: int, frame: object) -> None:
         log.info("%s: signal %d, stopping", self.identity.name, signum)
-        if self.stop_grace_s is not None and not self.stop.is_set():
-            faulthandler.dump_traceback_later(self.stop_grace_s, exit=True)
+        first = not self.stop.is_set()
         self.stop.set()
+        if first and self.stop_grace_s is not None:
+            try:
+                faulthandler.dump_traceback_later(self.stop_grace_s, exit=True)
+            except (RuntimeError, ValueError, OSError) as exc:      # no usable stderr: no watchdog
+                log.warning("%s: no stop watchdog: %s", self.identity.name, exc)
 
     def close(self) -> None:
         """Publish a final status, undeclare everything and close the session. Idempotent."""

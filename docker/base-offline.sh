@@ -41,8 +41,10 @@ done
 command -v debootstrap >/dev/null || { echo "base-offline.sh: needs debootstrap (apt-get install debootstrap)" >&2; exit 1; }
 mkdir -p "$CACHE"
 TARBALL="$CACHE/bookworm-python3.tar"
-exec 9>"$CACHE/.lock"
-flock 9        # another run making the tarball: wait for it, then use it
+if ( : >>"$CACHE/.lock" ) 2>/dev/null; then
+  exec 9>>"$CACHE/.lock"
+  flock 9      # another run making the tarball: wait for it, then use it
+fi
 if [ ! -s "$TARBALL" ]; then
   ROOT=$(mktemp -d "$CACHE/root.XXXXXX")
   trap 'rm -rf "$ROOT"' EXIT
@@ -55,7 +57,7 @@ if [ ! -s "$TARBALL" ]; then
   tar -C "$ROOT" -cf "$TARBALL.tmp" . && mv "$TARBALL.tmp" "$TARBALL"
   rm -rf "$ROOT"
 fi
-flock -u 9
+[ -e /proc/self/fd/9 ] && flock -u 9
 if [ "$ROOTFS_ONLY" = 1 ]; then echo "base-offline.sh: root file system in $TARBALL"; exit 0; fi
 
 $DOCKER import "$TARBALL" cdf-base-rootfs:bookworm >/dev/null

@@ -19,8 +19,8 @@ only read) and the fault is logged and counted until cleared.  Latched faults
 are never cleared by the bridge on its own (a restart after a crash must not
 clear an over-current again): only `cdf hand ... --clear-faults` clears them,
 once at start, and says so in the log.  A motor that misses a reply keeps its
-last current, velocity and pressure for `stale_s` (readings.py), so one lost
-reply is not reported as the end of a contact.
+last current, velocity and pressure for `reply_hold_s` (readings.py), so one
+lost reply is not reported as the end of a contact.
 """
 
 from __future__ import annotations
@@ -81,6 +81,9 @@ class HandBridgeConfig:
     current_unit_a: amperes per reply current count (sources say 0.001 or 0.01).
     newton_per_amp: force estimate; default 1 N = 65 mA (paper); per motor override in force_scale.
     velocity_unit: position counts/s per reply velocity count.
+    reply_hold_s: a motor that missed its reply keeps its last current, velocity and pressure this
+      long (then 0: unknown); no longer than haptics' stale-hand window (100 ms), so a silent motor
+      releases the cable as fast as a silent bridge does.
     """
 
     hand: str
@@ -95,6 +98,7 @@ class HandBridgeConfig:
     current_unit_a: float = 0.001
     newton_per_amp: float = 1.0 / 0.065
     velocity_unit: float = 10.0
+    reply_hold_s: float = 0.1
     sixteen_motors: bool = False
     retarget_file: str | None = None
     smoothing: SmoothingConfig = field(default_factory=SmoothingConfig)
@@ -120,7 +124,7 @@ class HandBridge:
         n = len(self.model.joints)
         self.measured = np.zeros(n)          # joint space (rad)
         self.motor_position = np.zeros(n)
-        self.readings = MotorReadings(n, cfg.stale_s)   # a missed reply keeps the motor's last reading
+        self.readings = MotorReadings(n, cfg.reply_hold_s)   # a missed reply keeps the motor's last reading
         self.faulted: set[int] = set()
         self.holding = True
         self._last = time.perf_counter()

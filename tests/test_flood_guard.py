@@ -91,7 +91,9 @@ def test_flood_over_zenoh_is_dropped_undecoded_and_counted(fabric):
         for _ in range(sent):
             raw.put(payload)
         good.put(GloveJoints(angles=[0.2] * 20, calib_hash=""))
-        wait_until(lambda: sub.received >= base + sent and quiet, 20, what="the flood and the other key's sample")
+        # `received` counts a sample before its handler runs: wait until each is handled or dropped
+        wait_until(lambda: sub.drops.by_reason["flood"] + len(flooded) >= base + sent and quiet, 20,
+                   what="the flood and the other key's sample")
         elapsed = time.monotonic() - started
         floods = sub.drops.by_reason["flood"]
         assert sub.received == base + sent and floods + len(flooded) == base + sent
@@ -117,8 +119,9 @@ def test_guard_off_delivers_everything(fabric):
         base = routed(lambda: raw.put(payload), sub)
         for _ in range(2000):
             raw.put(payload)
-        wait_until(lambda: sub.received >= base + 2000, 20, what="2000 samples")
-        assert len(got) == base + 2000 and sub.drops.total == 0
+        # `received` counts a sample before its handler runs: wait for the handlers
+        wait_until(lambda: len(got) >= base + 2000, 20, what="2000 samples handled")
+        assert len(got) == sub.received == base + 2000 and sub.drops.total == 0
     finally:
         raw.undeclare()
         sub.close()

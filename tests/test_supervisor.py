@@ -66,9 +66,11 @@ def test_sigstopped_node_is_killed_and_restarted(supervisor_factory) -> None:
     wait_until(lambda: child.restarts >= 1 and child.proc is not None and child.proc is not first, 20,
                "restart of the stopped router")
     assert first.wait(5) == -signal.SIGKILL
+    # the restart is reported once the new run is up (after child.proc is set)
+    wait_until(lambda: "router: restarted (restart 1)" in out.text(), 20, "the restart to be reported",
+               detail=out.text)
     text = out.text()
     assert "[supervisor] router: heartbeat stopped" in text and "(hung): killing it" in text, text
-    assert "router: restarted (restart 1)" in text, text
     assert child.hangs == 1
     # the new run beats again
     wait_until(lambda: child.ready.is_set() and read_age_s(hb) < 0.3, 20, "restarted router to beat")

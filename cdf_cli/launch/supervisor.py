@@ -309,9 +309,10 @@ class Supervisor:
                     self.event(child.spec.name, f"did not stop within {patience:g} s of SIGTERM: killed "
                                                 f"(last output: {self.last_error(child.spec.name)})")
                 else:
-                    if proc.returncode == -signal.SIGTERM:
-                        # killed by the signal's default action: it was still starting (a node installs its
-                        # handler when it opens the fabric), so it stopped as asked, with nothing to clean up
+                    if proc.returncode == -signal.SIGTERM and child.spec.ready and not child.ready.is_set():
+                        # killed by the signal's default action before its ready line: a node installs its
+                        # handler when it opens the fabric, so it stopped as asked with nothing to clean up.
+                        # After ready, -SIGTERM stays a failure (it died in its own shutdown, e.g. a flush).
                         self.event(child.spec.name, "stopped by SIGTERM while still starting")
                         codes[child.spec.name] = 0
                         continue
