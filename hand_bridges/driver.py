@@ -92,11 +92,13 @@ class HandDriver:
         self.transport.send(frames, flush=flush)
         # replies need the line time of every request and reply, plus the timeout
         deadline = time.perf_counter() + self._line_time(2 * len(frames)) + self.cfg.reply_timeout_s
-        while len(got) < len(expected):
+        final = False
+        while len(got) < len(expected) and not final:
+            # past the deadline, one last look at what has arrived: this process may have been off the
+            # CPU while the replies came in on time, and they must not be read as the next cycle's
             remaining = deadline - time.perf_counter()
-            if remaining <= 0:
-                break
-            for cid, data in self.transport.receive(remaining):
+            final = remaining <= 0
+            for cid, data in self.transport.receive(max(0.0, remaining)):
                 motor = cid - REPLY_ID_OFFSET
                 if motor in expected:
                     got[motor] = decode_reply_data(motor, data)

@@ -141,3 +141,26 @@ def test_a_missed_reply_is_not_the_end_of_a_contact(procs, router, tmp_path, zse
     pressing = [m.current[index_motor] for m in currents.since(t_contact)]
     assert min(pressing) > 0.1, f"{sum(c <= 0.1 for c in pressing)} of {len(pressing)} samples lost the contact"
     status.wait_for(lambda m: m.counters.get("held_readings", 0) >= 20, timeout=15, what="missed replies counted")
+
+
+def test_replies_that_came_in_time_are_read_after_the_bridge_was_off_the_cpu(procs, router, tmp_path, zsession):
+    """The bridge stopped (SIGSTOP) 40 times for 15 ms while its replies come in on time: past its
+    deadline it still reads what arrived, so no reply is counted as a timeout (nor read as the next
+    cycle's). Before, each stop in a reply wait cost the cycle's replies."""
+    hand_emu, hand_link = start_hand_emulator(procs, tmp_path)
+    bridge = procs.cdf("hand", "ry-h2", "--side", "left", "--port", hand_link, "--connect", router)
+    wait_for_line(bridge, "running")
+    status = Collector(zsession(router), "hand/left/status", NODE_STATUS)
+    status.wait_for(lambda m: m.counters.get("bus_cycles", 0) > 50, timeout=10, what="the bus cycling")
+    for _ in range(40):
+        bridge.send_signal(signal.SIGSTOP)
+        time.sleep(0.015)                 # the fault's duration (off the CPU), not a synchronisation
+        bridge.send_signal(signal.SIGCONT)
+        time.sleep(0.02)
+    t_done = time.monotonic()
+    wait_until(lambda: [m for t, m in list(status.items) if t > t_done + 1.2], 10, "a status after the stops")
+    last = status.items[-1][1]
+    # about half the stops land in a reply wait (21 timeouts of 40 stops before the fix); a loaded
+    # machine may delay the emulator itself now and then, which is a real timeout
+    assert last.counters.get("bus_reply_timeouts", 0) < 5, last.counters
+    assert last.counters.get("bus_unexpected_frames", 0) < 5, last.counters
