@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import base64
 import json
+import sys
 import time
 
 from playwright.sync_api import sync_playwright
@@ -106,15 +107,23 @@ def probe(url: str, seconds: float, screenshot: str | None, user_data_dir: str,
           connect_timeout_s: float = 120.0) -> dict:
     """Load `url`; once data arrives (within connect_timeout_s) watch `seconds` more; report."""
     report: dict = {"url": url, "checkpoints": []}
+    start = time.time()
+
+    def step(what: str) -> None:          # progress on stderr: where a hung probe is
+        print(f"viewer_probe +{time.time() - start:.1f} s: {what}", file=sys.stderr, flush=True)
+
+    step("starting playwright")
     with sync_playwright() as p:
         ctx = p.chromium.launch_persistent_context(user_data_dir, executable_path=CHROMIUM, headless=True,
                                                    args=FLAGS, viewport={"width": 1024, "height": 640})
+        step("chromium launched")
         try:
             ctx.add_init_script(COUNT_STREAM)
             page = ctx.pages[0] if ctx.pages else ctx.new_page()
             cdp = ctx.new_cdp_session(page)
             t0 = time.time()
             page.goto(url, timeout=60_000)
+            step("page loaded")
             watch_until = None
             while True:
                 page.wait_for_timeout(5000)
@@ -123,6 +132,7 @@ def probe(url: str, seconds: float, screenshot: str | None, user_data_dir: str,
                 report["checkpoints"].append({"t_s": round(now - t0, 1), "bytes": state.get("bytes", 0),
                                               "lag_s": viewer_lag_s(page)})
                 report["streams"] = state.get("streams", 0)
+                step(f"checkpoint {report['checkpoints'][-1]}")
                 if state.get("first") is not None:
                     report["first_data_s"] = round(state["first"] / 1000 - t0, 1)
                     report["last_data_age_s"] = round(now - state["last"] / 1000, 1)
@@ -130,12 +140,15 @@ def probe(url: str, seconds: float, screenshot: str | None, user_data_dir: str,
                 if (watch_until and now >= watch_until) or now - t0 > connect_timeout_s + seconds:
                     break
             if screenshot:
+                step("screenshot")
                 shot = cdp.send("Page.captureScreenshot", {"format": "png"})     # the viewer's canvas as drawn
                 with open(screenshot, "wb") as f:
                     f.write(base64.b64decode(shot["data"]))
                 report["screenshot"] = screenshot
         finally:
+            step("closing chromium")
             ctx.close()
+    step("done")
     return report
 
 
