@@ -50,7 +50,8 @@ WARMUP_S = 3.0
 
 class Proc:
     def __init__(self, argv: list[str], ready: str = "", timeout: float = 40.0):
-        self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, cwd=REPO)
+        self.stderr = tempfile.TemporaryFile(mode="w+")     # kept: a process that dies says why
+        self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=self.stderr, text=True, cwd=REPO)
         self.lines: list[str] = []
         if ready:
             deadline = time.monotonic() + timeout
@@ -66,6 +67,12 @@ class Proc:
     def _drain(self) -> None:
         for line in self.proc.stdout:
             self.lines.append(line)
+
+    def last_words(self, lines: int = 12) -> str:
+        """The exit code and the tail of stderr (for a process that died)."""
+        self.stderr.seek(0)
+        tail = self.stderr.read().splitlines()[-lines:]
+        return f"exit {self.proc.returncode}: " + " | ".join(tail)
 
     def stop(self) -> str:
         if self.proc.poll() is None:
@@ -157,6 +164,10 @@ def run_profile(profile_name: str, transport: str, seconds: float, tmp: str) -> 
         procs += [robot_probe, op_probe]
         time.sleep(seconds)            # the measurement window
         died = [" ".join(p.proc.args[7:9]) for p in procs if p.proc.poll() is not None]
+        for p in procs:
+            if p.proc.poll() is not None:
+                print(f"  died during {profile_name}/{transport}: {' '.join(p.proc.args[7:12])}: {p.last_words()}",
+                      flush=True)
         holds = counters_from_status(status, "stale_holds")
         n_releases = sum(1 for line in releases.lines if '"haptics.release"' in line)
         robot_summary = probe_summary(robot_probe.stop())

@@ -60,28 +60,46 @@ class Procs:
         return self.start([PY, str(REPO / "tests" / "helpers" / f"{name}.py"), *args], **kw)
 
     def cleanup(self) -> list[str]:
-        """Stop every child; the descriptions of those that leaked (needed SIGKILL, or left orphans)."""
+        """Stop every child; the descriptions of those that leaked (needed SIGKILL, or left orphans).
+
+        Routers stop after every other child, as a supervisor stops a rig (reverse start order):
+        nodes close their sessions while their router still answers.  A child that ignores SIGTERM
+        gets SIGABRT first, so its threads' stacks (faulthandler, enabled by `cdf`) are in the report.
+        """
         import psutil
 
         leaked = []
         descendants: list[psutil.Process] = []
+        tails: dict[int, bytearray] = {}
         for proc in self.children:
             if proc.poll() is None:
                 try:
                     descendants += psutil.Process(proc.pid).children(recursive=True)
                 except psutil.NoSuchProcess:
                     pass
+                tails[proc.pid] = bytearray()
                 for stream in (proc.stdout, proc.stderr):   # a child blocked on a full pipe cannot exit
                     if stream:
-                        threading.Thread(target=_drain, args=(stream.fileno(),), daemon=True).start()
-                proc.send_signal(signal.SIGTERM)
+                        sink = tails[proc.pid] if stream is proc.stderr else None
+                        threading.Thread(target=_drain, args=(stream.fileno(), sink), daemon=True).start()
+        routers = [p for p in self.children if "router" in map(str, p.args[3:4])]
+        for wave in ([p for p in self.children if p not in routers], routers):
+            for proc in wave:
+                if proc.poll() is None:
+                    proc.send_signal(signal.SIGTERM)
+            for proc in wave:
+                try:
+                    proc.wait(timeout=self.term_timeout_s)
+                except subprocess.TimeoutExpired:
+                    proc.send_signal(signal.SIGABRT)          # faulthandler prints every thread's stack
+                    try:
+                        proc.wait(timeout=5)
+                    except subprocess.TimeoutExpired:
+                        proc.kill()
+                        proc.wait()
+                    stacks = bytes(tails.get(proc.pid, b"")[-3000:]).decode(errors="replace")
+                    leaked.append(f"ignored SIGTERM: {' '.join(map(str, proc.args))}; stderr tail: {stacks}")
         for proc in self.children:
-            try:
-                proc.wait(timeout=self.term_timeout_s)
-            except subprocess.TimeoutExpired:
-                leaked.append(f"ignored SIGTERM: {' '.join(map(str, proc.args))}")
-                proc.kill()
-                proc.wait()
             for stream in (proc.stdout, proc.stderr):
                 if stream:
                     stream.close()
@@ -95,11 +113,12 @@ class Procs:
         return leaked
 
 
-def _drain(fd: int) -> None:
-    """Read and discard a child's output until it closes (the test no longer reads it)."""
+def _drain(fd: int, keep: bytearray | None = None) -> None:
+    """Read a child's output until it closes (the test no longer reads it); `keep` collects it."""
     try:
-        while os.read(fd, 65536):
-            pass
+        while chunk := os.read(fd, 65536):
+            if keep is not None:
+                keep += chunk
     except OSError:
         pass
 
