@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
 import sys
 import threading
 import time
@@ -22,6 +21,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 
 from cdf_fabric.pubsub import Subscription  # noqa: E402
 from cdf_fabric.session import add_zenoh_args, open_session, zenoh_config_from_args  # noqa: E402
+from cdf_fabric.stop_signals import stop_on_signals  # noqa: E402
 from cdf_fabric.streams import stream_for_key  # noqa: E402
 
 
@@ -56,8 +56,7 @@ def main() -> int:
         subs.append(Subscription(session, key, on_msg, spec=spec))
     print("probe ready", flush=True)
     done = threading.Event()
-    signal.signal(signal.SIGTERM, lambda s, f: done.set())
-    signal.signal(signal.SIGINT, lambda s, f: done.set())
+    stop_on_signals(done)
     done.wait()
     for sub in subs:
         sub.close()

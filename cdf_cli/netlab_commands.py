@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import signal
 import threading
+
+from cdf_fabric.stop_signals import stop_on_signals
 
 from .commands import Commands
 
@@ -19,8 +20,7 @@ def _netlab(args: argparse.Namespace) -> int:
                   f"rate {p.rate_mbit or 'uncapped'} Mbit, stalls {p.stall_ms:g} ms every {p.stall_every_s:g} s")
         return 0
     stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda s, f: stop.set())
+    stop_on_signals(stop)
     with LinkLab(profile(args.profile), name=args.name) as lab:
         print(f"netlab {args.profile}: up. operator host: namespace {lab.operator} ({OPERATOR_IP}); "
               f"robot host: namespace {lab.robot} ({ROBOT_IP})", flush=True)

@@ -27,7 +27,6 @@ import faulthandler
 import hashlib
 import json
 import logging
-import signal
 import threading
 import time
 from collections.abc import Callable
@@ -42,6 +41,7 @@ from .messages import HEALTH_STATES, NodeStatus
 from .pubsub import DropCounter, Handler, Publisher, Subscription
 from .rate import RateLoop
 from .session import ZenohConfig, open_session
+from .stop_signals import StopSignals
 from .streams import LIVELINESS_PREFIX, NAMED_DEVICES, NODE_SIDES, NODE_STATUS, StreamSpec, side_allowed
 
 log = logging.getLogger(__name__)
@@ -104,14 +104,13 @@ class Node:
         self._status_pub: Publisher | None = None
         self._status_thread: threading.Thread | None = None
         self._started = time.monotonic()
-        self._old_handlers: dict[int, object] = {}
+        self._signals: StopSignals | None = None
 
     # lifecycle -----------------------------------------------------------
     def open(self) -> Node:
         """Open the session (raises FabricConnectError), declare liveliness, start status."""
         if self.handle_signals and threading.current_thread() is threading.main_thread():
-            for sig in (signal.SIGINT, signal.SIGTERM):
-                self._old_handlers[sig] = signal.signal(sig, self._on_signal)
+            self._signals = StopSignals(self.stop, on_signal=self._on_signal).install()
         self.session = open_session(self.zenoh_cfg)
         path = heartbeat_path(self.identity, self.zenoh_cfg.namespace)
         try:
@@ -128,11 +127,10 @@ class Node:
         self._status_thread.start()
         return self
 
-    def _on_signal(self, signum: int, frame: object) -> None:
+    def _on_signal(self, signum: int) -> None:
+        """Runs in the signal watcher thread (stop_signals.py), just before the stop is set."""
         log.info("%s: signal %d, stopping", self.identity.name, signum)
-        first = not self.stop.is_set()
-        self.stop.set()
-        if first and self.stop_grace_s is not None:
+        if not self.stop.is_set() and self.stop_grace_s is not None:
             try:
                 faulthandler.dump_traceback_later(self.stop_grace_s, exit=True)
             except (RuntimeError, ValueError, OSError) as exc:      # no usable stderr: no watchdog
@@ -173,9 +171,9 @@ class Node:
         if self.heartbeat is not None:
             self.heartbeat.close()
             self.heartbeat = None
-        for sig, handler in self._old_handlers.items():
-            signal.signal(sig, handler)
-        self._old_handlers.clear()
+        if self._signals is not None:
+            self._signals.restore()
+            self._signals = None
 
     def __enter__(self) -> Node:
         return self.open()

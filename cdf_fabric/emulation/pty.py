@@ -18,7 +18,6 @@ from __future__ import annotations
 import logging
 import os
 import select
-import signal
 import threading
 import time
 import tty
@@ -29,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..stop_signals import stop_on_signals
 from .uart import client_baud, reframe
 
 log = logging.getLogger(__name__)
@@ -246,8 +246,8 @@ def _sleep_precise(seconds: float) -> None:
 
 
 def install_stop_signals(stop: threading.Event) -> None:
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    """SIGINT and SIGTERM set `stop` (through a watcher thread: see cdf_fabric.stop_signals)."""
+    stop_on_signals(stop)
 
 
 def flip_one_bit(frame: bytes, rng: np.random.Generator) -> bytes:
