@@ -28,13 +28,16 @@ SERVICES = ("router", "glove-left", "glove-right", "hand-left", "hand-right", "t
             "recorder")
 NODES = ("router/both", "glove/left", "glove/right", "hand/left", "hand/right", "tracker/both", "haptics/both",
          "monitor/both", "recorder/both")
-# every data stream of the rig and the least rate it must reach (nominal rates in keyexprs.md)
+# every data stream of the rig and the least rate it must reach (nominal rates in keyexprs.md): the
+# floors say a stream flows, not how fast (that is the benches' job). Twelve services and three cameras
+# on a 2-core machine run every loop at 40-100 % of nominal (a starved run: tracker 42 of 100 Hz, glove
+# joints 97 of 250 Hz), so each floor is at most a quarter of its stream's nominal rate.
 # glove raw and servo are decimated aux streams (at most 100 Hz, keyexprs.md), at most the loop's rate
 STREAMS = {**{f"glove/{s}/joints": 50.0 for s in ("left", "right")},
            **{f"glove/{s}/{k}": 25.0 for s in ("left", "right") for k in ("raw", "servo")},
            **{f"hand/{s}/{k}": 20.0 for s in ("left", "right") for k in ("command", "state", "current")},
            **{f"haptics/{s}/command": 20.0 for s in ("left", "right")},
-           **{f"tracker/{s}/pose": 45.0 for s in ("left", "right")}}
+           **{f"tracker/{s}/pose": 25.0 for s in ("left", "right")}}
 
 pytestmark = [pytest.mark.skipif(os.environ.get("CDF_DOCKER_TEST") != "1",
                                  reason="runs a Docker engine for minutes: set CDF_DOCKER_TEST=1 (.ci/run does)"),
