@@ -27,12 +27,10 @@ class StopSignals:
         self.stop, self.on_signal, self.signals = stop, on_signal, signals
         self._queue: queue.SimpleQueue[int | None] = queue.SimpleQueue()
         self._old: dict[int, object] = {}
-        self._thread: threading.Thread | None = None
 
     def install(self) -> StopSignals:
         """Install the handlers (main thread only) and start the watcher."""
-        self._thread = threading.Thread(target=self._watch, name="stop-signals", daemon=True)
-        self._thread.start()
+        threading.Thread(target=self._watch, name="stop-signals", daemon=True).start()
         for sig in self.signals:
             self._old[sig] = signal.signal(sig, self._handler)
         return self

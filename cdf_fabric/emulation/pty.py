@@ -28,7 +28,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..stop_signals import stop_on_signals
 from .uart import client_baud, reframe
 
 log = logging.getLogger(__name__)
@@ -243,11 +242,6 @@ def _sleep_precise(seconds: float) -> None:
     """
     if seconds > 0:
         time.sleep(seconds)
-
-
-def install_stop_signals(stop: threading.Event) -> None:
-    """SIGINT and SIGTERM set `stop` (through a watcher thread: see cdf_fabric.stop_signals)."""
-    stop_on_signals(stop)
 
 
 def flip_one_bit(frame: bytes, rng: np.random.Generator) -> bytes:

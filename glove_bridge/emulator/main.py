@@ -9,8 +9,9 @@ import sys
 import time
 from dataclasses import asdict, dataclass, field
 
-from cdf_fabric.emulation.pty import LinkConfig, PtyDevice, install_stop_signals, service_summary
+from cdf_fabric.emulation.pty import LinkConfig, PtyDevice, service_summary
 from cdf_fabric.emulation.script import OperatorScript
+from cdf_fabric.stop_signals import stop_on_signals
 
 from ..rtu import request_length
 from .firmware import BoardFirmware, FirmwareConfig
@@ -50,7 +51,7 @@ def run_glove_emulator(cfg: GloveEmulatorConfig) -> int:
                       flush=True)
             return reply
     device = PtyDevice(cfg.link, respond, request_length)
-    install_stop_signals(device.stop)
+    stop_on_signals(device.stop)
     sequence = list(cfg.pose_sequence)
     if sequence:
         hand.override = sequence[0]

@@ -8,7 +8,8 @@ import threading
 import time
 from dataclasses import asdict, dataclass, field
 
-from cdf_fabric.emulation.pty import LinkConfig, PtyDevice, install_stop_signals, service_summary
+from cdf_fabric.emulation.pty import LinkConfig, PtyDevice, service_summary
+from cdf_fabric.stop_signals import stop_on_signals
 
 from .hand import EmulatedHand, HandEmulatorConfig, frame_length
 
@@ -44,7 +45,7 @@ def serve(cfg: HandEmulatorProcessConfig, hand: EmulatedHand, stop: threading.Ev
     device = PtyDevice(cfg.link, respond, frame_length)
     if stop is not None:
         device.stop = stop
-    install_stop_signals(device.stop)
+    stop_on_signals(device.stop)
     tty = device.open()
     print(f"cdf emulate hand {cfg.hand.hand}: ready {cfg.link.link} -> {tty} at {cfg.link.baud} baud "
           f"({cfg.hand.motors} motors, {'world: cdf sim ' + cfg.sim_side if cfg.sim_side else 'objects ' + str(cfg.hand.objects or 'none')})",
