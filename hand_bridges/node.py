@@ -19,8 +19,8 @@ only read) and the fault is logged and counted until cleared.  Latched faults
 are never cleared by the bridge on its own (a restart after a crash must not
 clear an over-current again): only `cdf hand ... --clear-faults` clears them,
 once at start, and says so in the log.  A motor that misses a reply keeps its
-last current, velocity and pressure for `reply_hold_s` (readings.py), so one
-lost reply is not reported as the end of a contact.
+last current and pressure for `reply_hold_s` (readings.py), so one lost reply
+is not reported as the end of a contact.
 """
 
 from __future__ import annotations
@@ -81,8 +81,8 @@ class HandBridgeConfig:
     current_unit_a: amperes per reply current count (sources say 0.001 or 0.01).
     newton_per_amp: force estimate; default 1 N = 65 mA (paper); per motor override in force_scale.
     velocity_unit: position counts/s per reply velocity count.
-    reply_hold_s: a motor that missed its reply keeps its last current, velocity and pressure this
-      long (then 0: unknown); no longer than haptics' stale-hand window (100 ms), so a silent motor
+    reply_hold_s: a motor that missed its reply keeps its last current and pressure this long
+      (then 0: unknown; its velocity is 0 at once); no longer than haptics' stale-hand window (100 ms), so a silent motor
       releases the cable as fast as a silent bridge does.
     """
 
@@ -138,7 +138,8 @@ class HandBridge:
         if driver is not None:
             driver_counters = driver.counters
             node.extra_counters = lambda: {**{f"bus_{k}": v for k, v in driver_counters.items()},
-                                           **{f"bus_{k}": v for k, v in driver.transport.counters().items()}}
+                                           **{f"bus_{k}": v for k, v in driver.transport.counters().items()},
+                                           **({"held_readings": self.readings.held} if self.readings.held else {})}
 
     def start(self) -> None:
         """Read every motor once so holding starts where the hand is; latched faults stay unless asked."""
@@ -258,11 +259,8 @@ class HandBridge:
             words = self.driver.sent_positions
             statuses = self._absorb(replies)
             self._track_faults(statuses)
-            held_before = self.readings.held
             currents, velocity, pressure = self.readings.absorb(replies, self.cfg.current_unit_a,
                                                                 self.cfg.velocity_unit, time.monotonic())
-            if self.readings.held != held_before:
-                self.node.counters["held_readings"] += self.readings.held - held_before
             motors = [int(w) for w in words]
             joint_velocity = self.model.motors_to_joints(velocity, self.cfg.side)   # the maps are linear
             self.node.set_health("degraded" if self.faulted or Status.NO_REPLY in statuses else "ok")
