@@ -109,6 +109,29 @@ def _disconnect(cfg: MonitorConfig) -> bool:
     return not done.is_alive()
 
 
+def log_batch(batch: list, rig_logger: RigLogger, node: Node, namespace: str) -> None:
+    """Decode and log queued samples, beating the heartbeat for each one.
+
+    The monitor runs niced: on a saturated machine one batch may take many
+    seconds of wall time, and it is starved, not hung (a beat per batch let
+    the supervisor kill a working monitor mid-episode).
+    """
+    for key, payload, recv_ns in batch:
+        node.beat()
+        plain = strip_namespace(key, namespace)
+        spec = stream_for_key(plain)
+        try:
+            if spec is None:
+                raise MessageError("unknown_key", key)
+            msg = decode(spec.schema, payload)
+            rig_logger.handle(plain, msg, recv_ns)
+        except MessageError as err:
+            node.drops.drop(key, err.reason, str(err))
+        except Exception as exc:  # a logging bug must not stop monitoring of everything else
+            node.counters["log_errors"] += 1
+            log.debug("could not log %s: %s", key, exc)
+
+
 def run_monitor(cfg: MonitorConfig, zenoh_cfg: ZenohConfig) -> int:
     if cfg.nice:
         os.nice(cfg.nice)   # the rig's processes win every contended CPU slice; the monitor drops instead
@@ -140,19 +163,7 @@ def run_monitor(cfg: MonitorConfig, zenoh_cfg: ZenohConfig) -> int:
             while not node.stop.is_set() and (end is None or time.monotonic() < end):
                 queue.ready.wait(0.05)
                 node.beat()
-                for key, payload, recv_ns in queue.drain():
-                    plain = strip_namespace(key, zenoh_cfg.namespace)
-                    spec = stream_for_key(plain)
-                    try:
-                        if spec is None:
-                            raise MessageError("unknown_key", key)
-                        msg = decode(spec.schema, payload)
-                        rig_logger.handle(plain, msg, recv_ns)
-                    except MessageError as err:
-                        node.drops.drop(key, err.reason, str(err))
-                    except Exception as exc:  # a logging bug must not stop monitoring of everything else
-                        node.counters["log_errors"] += 1
-                        log.debug("could not log %s: %s", key, exc)
+                log_batch(queue.drain(), rig_logger, node, zenoh_cfg.namespace)
                 if time.monotonic() >= next_stats:
                     rig_logger.log_stats(queue.dropped, dict(seen))
                     seen.clear()
