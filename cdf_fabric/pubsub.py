@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import zenoh
 
 from .errors import MessageError
-from .flood import DEFAULT_LIMIT, FloodGuard, FloodLimit
+from .flood import DEFAULT_LIMIT, MAX_SOURCE_BYTES, FloodGuard, FloodLimit
 from .producers import TAKEOVER_MARK, ProducerGate, producer_token_key
 from .schema import Message, decode
 from .streams import StreamSpec, stream_for_key
@@ -46,6 +46,7 @@ class Publisher:
             key, priority=spec.priority, congestion_control=spec.congestion, express=spec.express)
         self._seq = 0
         self._lock = threading.Lock()
+        self._source = self.pid.encode()     # the attachment: subscribers' flood guards read it undecoded
         self.sent = 0
 
     def put(self, msg: Message) -> Message:
@@ -60,7 +61,7 @@ class Publisher:
             if msg.src_ns == 0:
                 msg.src_ns = msg.pub_ns
             payload = msg.encode()
-            self._pub.put(payload)
+            self._pub.put(payload, attachment=self._source)
             self.sent += 1
         return msg
 
@@ -110,6 +111,16 @@ def strip_namespace(key: str, namespace: str) -> str:
     return key
 
 
+def _source(sample: zenoh.Sample) -> bytes | None:
+    """The producer id a sample is attached with (b"" without one; None if too long to be one of ours)."""
+    attachment = sample.attachment
+    if attachment is None:
+        return b""
+    if len(attachment) > MAX_SOURCE_BYTES:
+        return None
+    return attachment.to_bytes()
+
+
 class Subscription:
     """Subscribes a key expression, decodes by stream, drops and counts invalid samples.
 
@@ -118,8 +129,8 @@ class Subscription:
     and keys outside the contract are counted as `unknown_key` drops.
     With `single_producer=True` (a concrete key) only the bound live producer
     is delivered; the others are counted (cdf_fabric.producers).
-    Samples beyond a key's flood budget (cdf_fabric.flood) are dropped before
-    decoding and counted as `flood`; `flood=None` turns the guard off.
+    Samples beyond their source's flood budget on a key (cdf_fabric.flood) are
+    dropped before decoding and counted as `flood`; `flood=None` turns the guard off.
     The handler runs on Zenoh's callback thread: keep it short.
     """
 
@@ -139,14 +150,15 @@ class Subscription:
             if single_producer else None
         self.flood = FloodGuard(flood) if flood is not None else None
         # built once: in a flood this drop path runs for every sample
-        self._flood_detail = f"more than {flood.rate_hz:g} samples/s on this key" if flood is not None else ""
+        self._flood_detail = f"more than {flood.rate_hz:g} samples/s from one source on this key" \
+            if flood is not None else ""
         self._sub = session.declare_subscriber(key_expr, self._on_sample)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         recv_ns = time.time_ns()
         key = str(sample.key_expr)
         self.received += 1
-        if self.flood is not None and not self.flood.admit(key):
+        if self.flood is not None and not self.flood.admit(key, _source(sample)):
             self.drops.drop(key, "flood", self._flood_detail)
             return
         spec = self.spec or stream_for_key(key)

@@ -1,4 +1,4 @@
-"""A flood on one key is dropped before decoding and counted; another key keeps its own budget (safety issue 7)."""
+"""A flood is dropped before decoding and counted; another key, and another source on the same key, keep their own budgets (safety issue 7)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,14 @@ import pytest
 import zenoh
 
 from cdf_fabric.errors import ConfigError
-from cdf_fabric.flood import MAX_TRACKED_KEYS, FloodGuard, FloodLimit
+from cdf_fabric.flood import (
+    MAX_TRACKED_KEYS,
+    NEW_SOURCE_CREDIT,
+    SOURCE_IDLE_S,
+    SOURCES_PER_KEY,
+    FloodGuard,
+    FloodLimit,
+)
 from cdf_fabric.messages import GloveJoints
 from cdf_fabric.pubsub import Publisher, Subscription
 from cdf_fabric.streams import GLOVE_JOINTS
@@ -59,6 +66,41 @@ def test_a_steady_stream_below_the_limit_is_never_dropped():
     assert admitted == 20000
 
 
+def test_a_flooding_source_does_not_use_up_the_producers_budget():
+    clock = Clock()
+    guard = FloodGuard(FloodLimit(rate_hz=1000.0, burst=100), clock=clock)
+    producer_admitted = flood_admitted = 0
+    for _ in range(2000):                     # 2 s: the producer at 500 Hz, a flooder at 50 kHz
+        clock.now += 0.002
+        flood_admitted += sum(guard.admit("glove/left/joints", b"") for _ in range(100))
+        producer_admitted += guard.admit("glove/left/joints", b"zid-1")
+    assert producer_admitted == 2000, "the producer lost samples to a flood from another source"
+    assert flood_admitted <= 100 + 1000 * 4.0 + 1, flood_admitted      # its own burst + its rate, no more
+
+
+def test_changing_ids_buys_no_fresh_budget():
+    """A flooder with a new id per sample fills the free places, then shares one overflow bucket."""
+    clock = Clock()
+    guard = FloodGuard(FloodLimit(rate_hz=1000.0, burst=5000), clock=clock)
+    assert guard.admit("k", b"producer")
+    admitted = 0
+    for i in range(20000):                    # 1 s of 20 kHz, each sample from a new id
+        clock.now += 0.00005
+        admitted += guard.admit("k", f"fake-{i}".encode())
+    # places for SOURCES_PER_KEY - 1 fakes with a new source's credit, then the overflow's credit and its rate
+    assert admitted <= SOURCES_PER_KEY * NEW_SOURCE_CREDIT + 1000 * 1.0 + 1, admitted
+    assert guard.admit("k", b"producer"), "the producer kept its place"
+    clock.now += SOURCE_IDLE_S + 0.1          # the fakes went quiet: their places are free again
+    assert guard.admit("k", b"producer") and guard.admit("k", b"restarted-producer")
+
+
+def test_an_oversized_attachment_is_the_overflow_source():
+    clock = Clock()
+    guard = FloodGuard(FloodLimit(rate_hz=1.0, burst=1), clock=clock)
+    assert guard.admit("k", b"x" * 1000) and not guard.admit("k", b"y" * 1000), "both are the one overflow source"
+    assert guard.admit("k", b"producer")
+
+
 def test_tracked_keys_are_bounded():
     guard = FloodGuard(FloodLimit(rate_hz=1.0, burst=1))
     for i in range(MAX_TRACKED_KEYS * 3):
@@ -107,6 +149,35 @@ def test_flood_over_zenoh_is_dropped_undecoded_and_counted(fabric):
         good.close()
         sub.close()
         other.close()
+
+
+def test_the_producer_is_delivered_through_a_flood_from_another_client(fabric):
+    """Over Zenoh: our Publisher attaches its id; a foreign flood on its key is dropped, it is not."""
+    producer_side, flooder_side, receiver = fabric(), fabric(), fabric()
+    limit = FloodLimit(rate_hz=200.0, burst=50)
+    got: list[GloveJoints] = []
+    sub = Subscription(receiver, "glove/left/joints", lambda m, k, t: got.append(m), spec=GLOVE_JOINTS, flood=limit)
+    raw = flooder_side.declare_publisher("glove/left/joints", congestion_control=zenoh.CongestionControl.BLOCK)
+    producer = Publisher(producer_side, GLOVE_JOINTS, "glove/left/joints")
+    flood = GloveJoints(angles=[0.0] * 20, calib_hash="", seq=1, src_ns=1, pub_ns=1).encode()
+    try:
+        routed(lambda: producer.put(GloveJoints(angles=[0.1] * 20, calib_hash="")), sub)
+        first_seq = producer.sent
+        sent = 0
+        for _ in range(100):                    # the producer at its pace, 100 flood samples between each
+            for _ in range(100):
+                raw.put(flood)
+            producer.put(GloveJoints(angles=[0.1] * 20, calib_hash=""))
+            sent += 1
+        wait_until(lambda: sum(m.seq >= first_seq for m in got) >= sent, 20, interval=0.05,
+                   detail=lambda: f"{sum(m.seq >= first_seq for m in got)} of {sent} producer samples, "
+                                  f"drops {dict(sub.drops.by_reason)}",
+                   what="every producer sample delivered")
+        assert sub.drops.by_reason["flood"] > 0, "10000 flood samples must exceed a 50-sample bucket"
+    finally:
+        raw.undeclare()
+        producer.close()
+        sub.close()
 
 
 def test_guard_off_delivers_everything(fabric):
