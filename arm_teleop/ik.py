@@ -19,7 +19,7 @@ import mink
 import mujoco
 import numpy as np
 
-from .robot import RobotSpec
+from cdf_fabric.robots import RobotSpec
 
 
 @dataclass(frozen=True)

@@ -26,13 +26,13 @@ from cdf_fabric.control import ControlError, query_params
 from cdf_fabric.messages import ArmCommand, ClutchState, LiftCommand, TrackerPose
 from cdf_fabric.node import Node, NodeIdentity, config_hash
 from cdf_fabric.pubsub import Latest
+from cdf_fabric.robots import RobotSpec, load_robot
 from cdf_fabric.session import ZenohConfig
 from cdf_fabric.streams import ARM_COMMAND, ARM_STATE, CLUTCH_QUERY, CLUTCH_STATE, LIFT_COMMAND, TRACKER_POSE
 from cdf_fabric.transforms import matrix_to_quat, quat_to_matrix
 
 from .clutch import Clutch, MappingConfig, clamp_to_box
 from .ik import ArmIK, IKConfig
-from .robot import RobotSpec, load_robot
 
 log = logging.getLogger(__name__)
 CALIBRATED_FRAME = "robot_base"

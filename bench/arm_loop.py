@@ -29,8 +29,8 @@ from rig import REPO, Rig
 
 from arm_teleop.clutch import Clutch, clamp_to_box
 from arm_teleop.ik import ArmIK
-from arm_teleop.robot import load_robot
 from cdf_fabric.pubsub import Subscription
+from cdf_fabric.robots import load_robot
 from cdf_fabric.session import ZenohConfig, open_session
 from cdf_fabric.streams import ARM_COMMAND, CLUTCH_STATE, TRACKER_POSE
 

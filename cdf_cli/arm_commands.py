@@ -22,7 +22,7 @@ def _need_arm_extra() -> None:
 def _robot_file(args: argparse.Namespace) -> str:
     if args.robot:
         return args.robot
-    from arm_teleop.robot import DEFAULT_ROBOT
+    from cdf_fabric.robots import DEFAULT_ROBOT
 
     return str(DEFAULT_ROBOT)
 
@@ -44,7 +44,7 @@ def _arm(args: argparse.Namespace) -> int:
 def _emulated_arm(args: argparse.Namespace) -> int:
     _need_arm_extra()
     from arm_teleop.emulator.driver import run_emulated_arm
-    from arm_teleop.robot import load_robot
+    from cdf_fabric.robots import load_robot
 
     robot = load_robot(_robot_file(args))
     robot.arm(args.side)

@@ -16,7 +16,8 @@ def _monitor(args: argparse.Namespace) -> int:
     mode = "spawn" if args.spawn else "web" if args.web else "save"
     cfg = MonitorConfig(mode=mode, save_path=args.save or "rig.rrd", web_port=args.port, grpc_port=args.grpc_port,
                         web_host=args.web_host,
-                        duration_s=args.duration, max_hz=args.max_hz, nice=args.nice)
+                        duration_s=args.duration, max_hz=args.max_hz, nice=args.nice,
+                        robot_files=tuple(args.robot))
     return run_monitor(cfg, zenoh_config_from_args(args))
 
 
@@ -34,6 +35,9 @@ def register(sub: Commands) -> None:
     p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds")
     p.add_argument("--max-hz", type=float, default=10.0,
                    help="log each stream at most this often (default 10: the viewer's data budget)")
+    p.add_argument("--robot", action="append", default=[], metavar="ROBOT_FILE",
+                   help="robot file (TOML beside its MJCF) of an arm to draw that is not shipped; repeatable "
+                        "(the shipped robots are always known)")
     p.add_argument("--nice", type=int, default=10, help="CPU niceness added to the monitor (default 10)")
     add_zenoh_args(p)
     p.set_defaults(func=_monitor)

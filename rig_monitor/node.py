@@ -52,6 +52,7 @@ class MonitorConfig:
     queue_size: int = 5000
     max_hz: float = 10.0
     nice: int = 10                  # lower the monitor's CPU priority so it yields to the rig
+    robot_files: tuple[str, ...] = ()   # robot files of drawn arms beyond the shipped ones
 
 
 class BoundedQueue:
@@ -137,7 +138,7 @@ def run_monitor(cfg: MonitorConfig, zenoh_cfg: ZenohConfig) -> int:
         os.nice(cfg.nice)   # the rig's processes win every contended CPU slice; the monitor drops instead
     where = _open_sink(cfg)
     queue = BoundedQueue(cfg.queue_size)
-    rig_logger = RigLogger()
+    rig_logger = RigLogger(robot_files=cfg.robot_files)
     period_ns = int(1e9 / cfg.max_hz)
     last_taken: dict[str, int] = {}
     seen: Counter[str] = Counter()

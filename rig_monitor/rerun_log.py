@@ -10,6 +10,8 @@ Layout (per side S; one entity per quantity, its unit in the name):
   world/S/wrist                      tracker pose (Transform3D)
   S/arm/joints_rad/command|measured  arm joint targets and measured joints (rad), one plot
   world/S/arm/ee_target, world/S/arm/ee   the arm's end-effector target (commanded) and measured pose
+  world/S/arm/links, world/S/arm/joints   the measured arm: base -> bodies -> end effector (robot model, arm_links.py)
+  both/lift/position_m               measured lift height (m)
   S/arm/clutch_engaged               1 while the clutch is engaged; a release is an alert with its reason
   log/alerts                         releases, hand motor faults, nodes turning unhealthy (WARN / ERROR)
   log/status                         node health changes only (not the 1 Hz status stream)
@@ -34,20 +36,25 @@ from cdf_fabric.hand_skeleton import finger_polylines
 from cdf_fabric.hands import hand_joint_names
 from cdf_fabric.joints import FINGERS, GLOVE_JOINTS
 
+from .arm_links import ArmLinks
 from .images import log_image
 from .robot_pose import glove_like
 
 THRESHOLDS_N = (0.1, 0.5, 1.0)
 ROBOT_OFFSET = np.array([0.0, 0.15, 0.0])
 ROBOT_COLOR = [230, 120, 40]
+ARM_COLOR = [90, 140, 220]
 TIMELINE = "time"
 
 
 class RigLogger:
     """Logs decoded messages to rerun (the caller decimates)."""
 
-    def __init__(self, skeleton_hz: float = 10.0):
+    def __init__(self, skeleton_hz: float = 10.0, robot_files: tuple[str, ...] = ()):
         self.skeleton_period_ns = int(1e9 / skeleton_hz)
+        self.arm_links = ArmLinks(robot_files)
+        self._lift: float | None = None
+        self._arm_problems: set[tuple[str, str]] = set()
         self._last_skeleton: dict[str, int] = {}
         self.logged = 0
         self.latency_ms: dict[str, float] = {}
@@ -122,10 +129,15 @@ class RigLogger:
             rr.log(f"{side}/arm/joints_rad/measured", rr.Scalars(msg.joints))
             rr.log(f"world/{side}/arm/ee", rr.Transform3D(translation=msg.ee_pos,
                                                           quaternion=rr.Quaternion(xyzw=msg.ee_quat)))
+            if self._skeleton_due(f"arm/{side}", recv_ns):
+                self._arm(side, msg)
             if msg.fault != self._arm_faults.get(side, ""):      # alerts on change only
                 self._arm_faults[side] = msg.fault
                 text, level = (f"{side} arm FAULT {msg.fault}", "ERROR") if msg.fault else (f"{side} arm: fault cleared", "INFO")
                 rr.log("log/alerts", rr.TextLog(text, level=level))
+        elif isinstance(msg, m.LiftState):
+            self._lift = msg.position
+            rr.log("both/lift/position_m", rr.Scalars([msg.position]))
         elif isinstance(msg, m.ClutchState):
             rr.log(f"{side}/arm/clutch_engaged", rr.Scalars([1.0 if msg.engaged else 0.0]))
             if not msg.engaged and msg.reason not in ("start", "operator"):
@@ -134,6 +146,18 @@ class RigLogger:
             log_image(side, parts[2], msg)
         elif isinstance(msg, m.NodeStatus):
             self._health_change(msg)
+
+    def _arm(self, side: str, msg: m.ArmState) -> None:
+        """The measured arm as its links (base -> end effector), or one alert saying why it cannot be drawn."""
+        points = self.arm_links.links(msg.robot, side, list(msg.joints), self._lift)
+        if points is not None:
+            rr.log(f"world/{side}/arm/links", rr.LineStrips3D([points], radii=0.012, colors=[ARM_COLOR]))
+            rr.log(f"world/{side}/arm/joints", rr.Points3D(points, radii=0.02, colors=[ARM_COLOR]))
+            return
+        problem = self.arm_links.problem(msg.robot) or f"{len(msg.joints)} joints do not fit its {side} arm"
+        if (msg.robot, side) not in self._arm_problems:
+            self._arm_problems.add((msg.robot, side))
+            rr.log("log/alerts", rr.TextLog(f"{side} arm of {msg.robot!r} not drawn: {problem}", level="WARN"))
 
     def _motor_fault_alerts(self, side: str, msg: m.HandState) -> None:
         """An ERROR line when a motor's status code turns non-zero (and one when all are clear again)."""

@@ -8,8 +8,8 @@ import pytest
 from arm_teleop.clutch import Clutch, MappingConfig, clamp_to_box
 from arm_teleop.emulator.kinematic import ForwardKinematics, KinematicJoints
 from arm_teleop.ik import ArmIK, rotation_error
-from arm_teleop.robot import DEFAULT_ROBOT, load_robot
 from cdf_fabric.errors import ConfigError
+from cdf_fabric.robots import DEFAULT_ROBOT, load_robot
 from cdf_fabric.transforms import matrix_to_quat, quat_to_matrix
 
 DT = 0.01

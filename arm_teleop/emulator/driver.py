@@ -17,11 +17,11 @@ import threading
 from cdf_fabric.messages import ArmCommand, ArmState, LiftState
 from cdf_fabric.node import Node, NodeIdentity, config_hash
 from cdf_fabric.pubsub import Latest
+from cdf_fabric.robots import RobotSpec
 from cdf_fabric.session import ZenohConfig
 from cdf_fabric.streams import ARM_COMMAND, ARM_STATE, LIFT_COMMAND, LIFT_STATE
 from cdf_fabric.transforms import matrix_to_quat
 
-from ..robot import RobotSpec
 from .kinematic import ForwardKinematics, KinematicJoints
 
 log = logging.getLogger(__name__)

@@ -62,7 +62,7 @@ class DemoConfig:
 # The whole rig on one machine: uncapped, the glove loops run back to back at the line rate and two
 # gloves with their emulators take most of a 2-core machine, starving the rest of the rig.
 DEMO_GLOVE_HZ = 250
-DEMO_ARM_JOINTS = 7      # the shipped robot file (arm_teleop/robots/agibot-like.toml): 7 per arm + the lift
+DEMO_ARM_JOINTS = 7      # the shipped robot file (cdf_fabric/robot_models/agibot-like.toml): 7 per arm + the lift
 # the paper's cameras: a RealSense D455 on the head, a D405 on each wrist (emulated here)
 DEMO_CAMERAS = ("head", "left_wrist", "right_wrist")
 

@@ -1,6 +1,9 @@
-"""Robot files: a TOML beside an MJCF model, loaded into a typed `RobotSpec`.
+"""The robot registry: robot files (a TOML beside an MJCF model) loaded into a typed `RobotSpec`.
 
-A robot is data, not code: adding one is a new TOML + MJCF pair (docs/arms.md).
+A robot is data, not code: adding one is a new TOML + MJCF pair (docs/arms.md);
+the shipped ones sit in `robot_models/`.  Readers: the arm teleop node and its
+emulated arm (IK and limits), the recorder layout, the monitor (it draws the
+arm whose `ArmState.robot` names a robot here or in its `--robot` files).
 Joint position limits are read from the model's joint ranges, so they live in
 one place; the TOML adds the arm joint lists, end-effector sites, home pose,
 velocity/acceleration limits and the workspace box.
@@ -13,10 +16,10 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from cdf_fabric.errors import ConfigError
-from cdf_fabric.streams import SIDES
+from .errors import ConfigError
+from .streams import SIDES
 
-ROBOTS_DIR = Path(__file__).resolve().parent / "robots"
+ROBOTS_DIR = Path(__file__).resolve().parent / "robot_models"
 DEFAULT_ROBOT = ROBOTS_DIR / "agibot-like.toml"
 MAX_ARM_JOINTS = 16
 
@@ -113,6 +116,24 @@ def _arm(side: str, table: dict, model, where: str) -> ArmSpec:
         raise ConfigError(f"{where}: workspace_min must be below workspace_max on every axis")
     return ArmSpec(side, tuple(joints), ee, home, vel, acc, wmin, wmax,  # type: ignore[arg-type]
                    tuple(r[0] for r in ranges), tuple(r[1] for r in ranges))
+
+
+def robot_name(path: str | Path) -> str:
+    """The name a robot file gives its robot (its `name`, else the file's stem), without loading the model."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise ConfigError(f"robot file {path}: {exc}") from exc
+    return str(data.get("name", path.stem))
+
+
+def find_robot_file(name: str, extra_files: tuple[str | Path, ...] = ()) -> Path | None:
+    """The robot file of robot `name`: among `extra_files` first, then the shipped ones; None if unknown."""
+    for path in (*map(Path, extra_files), *sorted(ROBOTS_DIR.glob("*.toml"))):
+        if robot_name(path) == name:
+            return path
+    return None
 
 
 def load_robot(path: str | Path = DEFAULT_ROBOT) -> RobotSpec:
