@@ -4,6 +4,10 @@
 # same commands (and the same health checks) without Docker, and, where an engine can be
 # started, runs this file for real.
 #
+# The two arms (emulated backend: IK with mink on MuJoCo) run in the "arms" profile, from an
+# image with the `arm` extra (cdf-teleop-arm, about 200 MB more):
+#   docker-compose -f docker/compose.yaml --profile arms up -d
+#
 # Environment (all optional):
 #   CDF_BASE_IMAGE   base of the image build (default python:3.11-slim; docker/base-offline.sh
 #                    builds cdf-base:bookworm for machines without a registry)
@@ -23,6 +27,17 @@ x-node: &node
       BASE: ${CDF_BASE_IMAGE:-python:3.11-slim}
   restart: unless-stopped
   stop_grace_period: 20s
+
+x-arm-node: &arm-node
+  <<: *node
+  image: cdf-teleop-arm:latest
+  build:
+    context: ..
+    dockerfile: docker/Dockerfile
+    args:
+      BASE: ${CDF_BASE_IMAGE:-python:3.11-slim}
+      EXTRAS: arm
+  profiles: ["arms"]
 
 # Liveness = the heartbeat file the node's loop rewrites (cdf_fabric/heartbeat.py), read
 # by the shell: no Python, no Zenoh session per check. Unhealthy after 3 s without a beat.
@@ -131,6 +146,24 @@ services:
     healthcheck:
       <<: *health
       test: ["CMD-SHELL", "test $$(( $$(date +%s%N) - $$(cat $$CDF_HEARTBEAT_DIR/recorder.both.hb) )) -lt 3000000000"]
+  arm-left:
+    <<: *arm-node
+    command: ["launch", "/etc/cdf/rigs/compose.toml", "--host", "arm-left"]
+    depends_on:
+      router:
+        condition: service_healthy
+    healthcheck:
+      <<: *health
+      test: ["CMD-SHELL", "test $$(( $$(date +%s%N) - $$(cat $$CDF_HEARTBEAT_DIR/arm_teleop.left.hb) )) -lt 3000000000"]
+  arm-right:
+    <<: *arm-node
+    command: ["launch", "/etc/cdf/rigs/compose.toml", "--host", "arm-right"]
+    depends_on:
+      router:
+        condition: service_healthy
+    healthcheck:
+      <<: *health
+      test: ["CMD-SHELL", "test $$(( $$(date +%s%N) - $$(cat $$CDF_HEARTBEAT_DIR/arm_teleop.right.hb) )) -lt 3000000000"]
 
 volumes:
   episodes: {}

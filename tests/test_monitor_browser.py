@@ -6,7 +6,7 @@ data that keeps coming.  A second browser runs in its own network namespace and
 reaches the monitor through the host's address, as a remote operator's would.
 Screenshots are kept in the test's folder (printed as `artifact:`).
 
-Opt-in (CDF_BROWSER_TEST=1; `.ci/run` sets it): a software-rendered viewer
+Opt-in (CDF_BROWSER_TEST=1; `.ci/run` leaves it off): a software-rendered viewer
 costs a whole core for the test's duration.
 """
 
@@ -30,7 +30,7 @@ HOST_IP, REMOTE_IP = "10.232.0.1", "10.232.0.2"     # exist only on the veth pai
 
 pytestmark = [
     pytest.mark.skipif(os.environ.get("CDF_BROWSER_TEST") != "1",
-                       reason="drives a software-rendered browser for a minute: set CDF_BROWSER_TEST=1 (.ci/run does)"),
+                       reason="drives a software-rendered browser for a minute: set CDF_BROWSER_TEST=1 and install chromium"),
     pytest.mark.skipif(not Path("/usr/bin/chromium").exists(), reason="Debian's chromium is not installed"),
     pytest.mark.timeout(900),
 ]
