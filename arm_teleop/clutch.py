@@ -15,9 +15,7 @@ from dataclasses import dataclass
 import mink
 import numpy as np
 
-# Why the clutch is in its state (published in teleop/{side}/clutch/state).
-CLUTCH_REASONS = ("start", "operator", "stale_pose", "invalid_pose", "uncalibrated", "no_arm_state",
-                  "shutdown", "arm_fault")
+from cdf_fabric.messages import CLUTCH_REASONS  # why the clutch is in its state: the contract's one list
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cdf_fabric.control import ControlError, query_params
+from cdf_fabric.lag import MAX_QUEUE_S, QueueingDelay
 from cdf_fabric.messages import ArmCommand, ClutchState, LiftCommand, TrackerPose
 from cdf_fabric.node import Node, NodeIdentity, config_hash
 from cdf_fabric.pubsub import Latest
@@ -61,6 +62,7 @@ class ArmTeleop:
         self.clutch = Clutch(cfg.mapping)
         self.lock = threading.Lock()            # clutch + commanded joints (worker vs queryable)
         self.poses: queue.Queue[tuple[TrackerPose, int]] = queue.Queue(maxsize=4)
+        self._pose_queueing = QueueingDelay()
         self.queries: queue.Queue = queue.Queue(maxsize=16)      # clutch queries, answered by the worker
         self.state = Latest()
         self.q_cmd: np.ndarray | None = None    # last commanded joints (None until the arm state is known)
@@ -79,6 +81,11 @@ class ArmTeleop:
 
     # callbacks: hand over, never block -----------------------------------
     def _on_pose(self, msg: TrackerPose, key: str, recv_ns: int) -> None:
+        queued_s = self._pose_queueing.observe(msg.pid, msg.pub_ns, recv_ns, time.monotonic())
+        if queued_s > MAX_QUEUE_S:
+            # it waited on the way (cdf_fabric.lag): its age is its queueing delay, so it reads stale
+            self.node.counters["late_poses"] += 1
+            recv_ns -= int(queued_s * 1e9)
         try:
             self.poses.put_nowait((msg, recv_ns))
         except queue.Full:

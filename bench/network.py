@@ -117,13 +117,19 @@ def counters_from_status(echo: Proc, key: str) -> int:
     return values[-1] if values else 0
 
 
-SECURE = ("tls", "quic")      # transports with TLS and certificate access control
+SECURE = ("tls", "quic", "quic-mixed")      # transports with TLS and certificate access control
+# quic-mixed: QUIC with mixed reliability, best-effort streams (StreamSpec.reliable) as datagrams
+ENDPOINT = {"quic-mixed": "quic/{ip}:7447?mixed_rel=1"}
+
+
+def endpoint_for(transport: str) -> str:
+    return ENDPOINT.get(transport, transport + "/{ip}:7447").format(ip=ROBOT_IP)
 
 
 def make_certs(transport: str, tmp: str) -> str:
     """A lab CA and the two machines' certificates + Zenoh configs (cdf certs); returns the directory."""
     out = os.path.join(tmp, f"certs-{transport}")
-    ep = f"{transport}/{ROBOT_IP}:7447"
+    ep = endpoint_for(transport)
     subprocess.run([PY, "-m", "cdf_cli", "certs", "--out", out, "--node", f"router:router:robot:{ROBOT_IP}",
                     "--node", "robot:hand+observer", "--node", "operator:glove+haptics+observer",
                     "--listen", ep, "--connect", ep], check=True, cwd=REPO, capture_output=True, text=True)
@@ -135,7 +141,7 @@ def run_profile(profile_name: str, transport: str, seconds: float, tmp: str) -> 
     lab = LinkLab(PROFILES[profile_name]).up()
     procs: list[Proc] = []
     try:
-        ep = f"{transport}/{ROBOT_IP}:7447"
+        ep = endpoint_for(transport)
 
         def zenoh_args(host: str) -> list[str]:
             return ["--config", os.path.join(certs, f"{host}.json5")] if certs else ["--connect", ep]

@@ -95,7 +95,7 @@ def stream_section(spec: StreamSpec) -> str:
         f"- consumers: {spec.consumers}",
         f"- rate: {spec.rate}",
         f"- qos: priority {_enum(spec.priority)}, congestion {_enum(spec.congestion)}, "
-        f"express {str(spec.express).lower()}",
+        f"express {str(spec.express).lower()}, reliability {'reliable' if spec.reliable else 'best effort'}",
         *([f"- payload: <= {spec.schema.MAX_PAYLOAD_BYTES} bytes"] if spec.schema.MAX_PAYLOAD_BYTES != MAX_PAYLOAD else []),
         "",
         *TABLE_HEAD,

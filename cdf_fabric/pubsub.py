@@ -20,6 +20,7 @@ import zenoh
 
 from .errors import MessageError
 from .flood import DEFAULT_LIMIT, MAX_SOURCE_BYTES, FloodGuard, FloodLimit
+from .lag import QueueingDelay
 from .producers import TAKEOVER_MARK, ProducerGate, producer_token_key
 from .schema import Message, decode
 from .streams import StreamSpec, stream_for_key
@@ -43,7 +44,8 @@ class Publisher:
         self.pid = f"{TAKEOVER_MARK if takeover else ''}{session.info.zid()}-{next(_PUBLISHER_NUMBERS)}"
         self._token = session.liveliness().declare_token(producer_token_key(key, self.pid))
         self._pub = session.declare_publisher(
-            key, priority=spec.priority, congestion_control=spec.congestion, express=spec.express)
+            key, priority=spec.priority, congestion_control=spec.congestion, express=spec.express,
+            reliability=zenoh.Reliability.RELIABLE if spec.reliable else zenoh.Reliability.BEST_EFFORT)
         self._seq = 0
         self._lock = threading.Lock()
         self._source = self.pid.encode()     # the attachment: subscribers' flood guards read it undecoded
@@ -202,24 +204,41 @@ class Stamped:
 
 
 class Latest:
-    """The newest valid message of a subscription, with its age."""
+    """The newest valid message of a subscription, with its age.
 
-    def __init__(self) -> None:
+    With `max_queue_s`, a sample that waited longer than that in a queue on
+    the way (cdf_fabric.lag: its lag beyond the stream's fastest recent
+    sample, no clock sync needed) counts as stale: `get()` returns None for
+    it, as for a sample older than `max_age_s`.  `late` counts such samples
+    and `queued_s` is the newest sample's queueing delay.
+    """
+
+    def __init__(self, max_queue_s: float | None = None) -> None:
         self._lock = threading.Lock()
         self._value: Stamped | None = None
+        self._value_late = False
         self.count = 0
+        self.max_queue_s = max_queue_s
+        self._queueing = QueueingDelay() if max_queue_s is not None else None
+        self.late = 0
+        self.queued_s = 0.0
 
     def __call__(self, msg: Message, key: str, recv_ns: int) -> None:
         stamped = Stamped(msg, key, recv_ns, time.monotonic())
         with self._lock:
-            self._value = stamped
+            late = False
+            if self._queueing is not None:
+                self.queued_s = self._queueing.observe(msg.pid, msg.pub_ns, recv_ns, stamped.recv_mono)
+                late = self.queued_s > self.max_queue_s
+                self.late += late
+            self._value, self._value_late = stamped, late
             self.count += 1
 
     def get(self, max_age_s: float | None = None) -> Stamped | None:
-        """The newest value, or None if there is none or it is older than max_age_s."""
+        """The newest value, or None if there is none, it is older than max_age_s or it came late."""
         with self._lock:
-            value = self._value
-        if value is None:
+            value, late = self._value, self._value_late
+        if value is None or late:
             return None
         if max_age_s is not None and time.monotonic() - value.recv_mono > max_age_s:
             return None

@@ -53,6 +53,10 @@ class StreamSpec:
     # single-producer consumers accept a takeover publisher (cdf replay --force) on this stream;
     # only for what a replay publishes, never for a stream that commands a glove or a motor
     takeover: bool = False
+    # False: best effort. Over a QUIC link with mixed reliability (`?mixed_rel=1`) such samples
+    # travel as datagrams, so a lost packet delays nothing behind it (docs/deploy.md section 8);
+    # every other link carries both alike
+    reliable: bool = True
 
     @property
     def parts(self) -> list[str]:
@@ -100,12 +104,12 @@ GLOVE_RAW = StreamSpec("glove/{side}/raw", m.GloveRaw, "glove bridge", "recorder
                        "decimated: 100 Hz (`cdf glove --aux-rate`), every Nth board cycle", P.DATA, CC.DROP, False)
 GLOVE_JOINTS = StreamSpec("glove/{side}/joints", m.GloveJoints, "glove bridge",
                           "hand bridge, monitor, recorder", "board rate, every cycle (~450-600 Hz at 500 kbaud)",
-                          P.REAL_TIME, CC.DROP, True, takeover=True)
+                          P.REAL_TIME, CC.DROP, True, takeover=True, reliable=False)
 GLOVE_SERVO = StreamSpec("glove/{side}/servo", m.GloveServo, "glove bridge", "monitor, recorder",
                          "decimated: 100 Hz (`cdf glove --aux-rate`), plus right after every write to the board",
                          P.DATA, CC.DROP, False)
 HAPTICS_COMMAND = StreamSpec("haptics/{side}/command", m.HapticsCommand, "haptics", "glove bridge, monitor, recorder",
-                             "on change + 50 Hz keepalive", P.REAL_TIME, CC.DROP, True)
+                             "on change + 50 Hz keepalive", P.REAL_TIME, CC.DROP, True, reliable=False)
 HAPTICS_RELEASE = StreamSpec("haptics/{side}/release", m.HapticsRelease, "haptics", "monitor, recorder, operator",
                              "event", P.INTERACTIVE_HIGH, CC.BLOCK, True)
 HAND_COMMAND = StreamSpec("hand/{side}/command", m.HandCommand, "hand bridge", "monitor, recorder",
@@ -113,9 +117,9 @@ HAND_COMMAND = StreamSpec("hand/{side}/command", m.HandCommand, "hand bridge", "
 HAND_STATE = StreamSpec("hand/{side}/state", m.HandState, "hand bridge", "monitor, recorder",
                         "hand rate (>= 80 Hz)", P.DATA_HIGH, CC.DROP, False)
 HAND_CURRENT = StreamSpec("hand/{side}/current", m.HandCurrent, "hand bridge", "haptics, monitor, recorder",
-                          "hand rate (>= 80 Hz)", P.REAL_TIME, CC.DROP, True)
+                          "hand rate (>= 80 Hz)", P.REAL_TIME, CC.DROP, True, reliable=False)
 TRACKER_POSE = StreamSpec("tracker/{side}/pose", m.TrackerPose, "arm tracker", "arm controller, monitor, recorder",
-                          ">= 90 Hz", P.DATA_HIGH, CC.DROP, True, takeover=True)
+                          ">= 90 Hz", P.DATA_HIGH, CC.DROP, True, takeover=True, reliable=False)
 RECORDER_EVENT = StreamSpec("recorder/event", m.RecorderEvent, "recorder", "cdf record stop, monitor, operator",
                             "event (one per stopped episode)", P.INTERACTIVE_HIGH, CC.BLOCK, False)
 CAMERA_COLOR = StreamSpec("camera/{name}/color", m.CameraImage, "camera bridge", "recorder, monitor",

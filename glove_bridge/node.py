@@ -9,8 +9,8 @@ refresh; LRA words only on change.  glove/{side}/raw and glove/{side}/servo
 (no consumer needs them at the board rate) are published at `aux_hz`, and
 servo also right after every write to the board.
 
-Safety: a haptics command older than `haptics_timeout_s` (200 ms), a
-command that says released, a board that failed `degraded_after`
+Safety: a haptics command older than `haptics_timeout_s` (200 ms) or queued
+over 300 ms on the way (cdf_fabric.lag), a command that says released, a board that failed `degraded_after`
 consecutive cycles, and shutdown all put the glove in the safe state: LRAs
 off, torque off (cables relaxed).  Without any haptics service the glove is
 a pure measuring device with its servos limp.
@@ -26,6 +26,7 @@ import numpy as np
 
 from cdf_fabric.caps import CAPS, FF_FOLLOW, FF_LOCK, FF_OFF, LRA_OFF_WORD
 from cdf_fabric.errors import ConfigError, DeviceError
+from cdf_fabric.lag import MAX_QUEUE_S
 from cdf_fabric.messages import GloveJoints, GloveRaw, GloveServo, HapticsCommand
 from cdf_fabric.node import Node
 from cdf_fabric.pubsub import Latest
@@ -68,7 +69,7 @@ class GloveBridge:
         self.cable_calibrated = self.calibration.cable is not None
         self.model = CycleModel(cfg.kinematics, self.calibration)
         self.follower = CableFollower(cfg.cable, self.calibration.cable)
-        self.haptics = Latest()
+        self.haptics = Latest(max_queue_s=MAX_QUEUE_S)   # a command that queued that long on the way is stale too
         self.pub_raw = node.publisher(GLOVE_RAW)
         self.pub_joints = node.publisher(GLOVE_JOINTS)
         self.pub_servo = node.publisher(GLOVE_SERVO)
@@ -88,7 +89,8 @@ class GloveBridge:
         self._cached: tuple = (None, None, None)
         self._sw_us: list[float] = []
         self._sw_cpu_us: list[float] = []
-        node.extra_counters = lambda: {f"board_{k}": v for k, v in board.counters.items()}
+        node.extra_counters = lambda: {**{f"board_{k}": v for k, v in board.counters.items()},
+                                       **({"late_commands": self.haptics.late} if self.haptics.late else {})}
         node.extra_stats = self._stats
 
     def _stats(self) -> dict[str, float]:

@@ -12,7 +12,8 @@ Each cycle: take the newest glove/{side}/joints (if fresh), retarget, smooth
 clamp to joint limits, command every motor, read every reply, publish
 hand/{side}/command, hand/{side}/state and hand/{side}/current.
 
-Safety: glove data older than `stale_s` (200 ms) -> hold the current
+Safety: glove data older than `stale_s` (200 ms), or that waited longer than
+300 ms in a queue on the way (cdf_fabric.lag; no clock sync needed) -> hold the current
 position with `hold_current_limit`; invalid input never reaches here (the
 subscription drops it); a motor reporting a fault stops being driven (it is
 only read) and the fault is logged and counted until cleared.  Latched faults
@@ -35,6 +36,7 @@ import numpy as np
 
 from cdf_fabric.errors import DeviceError
 from cdf_fabric.hands import hand_spec
+from cdf_fabric.lag import MAX_QUEUE_S
 from cdf_fabric.messages import GloveJoints, HandCommand, HandCurrent, HandState
 from cdf_fabric.node import Node, NodeIdentity, config_hash
 from cdf_fabric.pubsub import Latest
@@ -57,8 +59,8 @@ LATENCY_WINDOW = 10_000     # glove sample -> first frame written, the last N (b
 class GloveSamples(Latest):
     """The newest glove sample, and an event that wakes the loop when one arrives."""
 
-    def __init__(self) -> None:
-        super().__init__()
+    def __init__(self, max_queue_s: float | None = None) -> None:
+        super().__init__(max_queue_s)
         self._new = threading.Event()
 
     def __call__(self, msg, key: str, recv_ns: int) -> None:
@@ -116,7 +118,7 @@ class HandBridge:
         self.model: HandModel = hand_model(cfg.hand, cfg.sixteen_motors)
         self.retarget = load_retargeter(self.model, cfg.side, cfg.retarget_file)
         self.smoother = TargetSmoother(len(self.model.joints), cfg.smoothing)
-        self.glove = GloveSamples()
+        self.glove = GloveSamples(max_queue_s=MAX_QUEUE_S)   # a sample that queued that long on the way is stale too
         node.subscribe(GLOVE_JOINTS.key(cfg.side), self.glove, spec=GLOVE_JOINTS, single_producer=True)
         self.pub_command = node.publisher(HAND_COMMAND)
         self.pub_state = node.publisher(HAND_STATE)
@@ -139,7 +141,8 @@ class HandBridge:
             driver_counters = driver.counters
             node.extra_counters = lambda: {**{f"bus_{k}": v for k, v in driver_counters.items()},
                                            **{f"bus_{k}": v for k, v in driver.transport.counters().items()},
-                                           **({"held_readings": self.readings.held} if self.readings.held else {})}
+                                           **({"held_readings": self.readings.held} if self.readings.held else {}),
+                                           **({"late_glove_samples": self.glove.late} if self.glove.late else {})}
 
     def start(self) -> None:
         """Read every motor once so holding starts where the hand is; latched faults stay unless asked."""
@@ -219,8 +222,12 @@ class HandBridge:
         stamped = self.glove.get(self.cfg.stale_s)
         if stamped is None:
             if not self.holding:
-                log.warning("%s %s: glove data stale (> %.0f ms): holding", self.cfg.hand, self.cfg.side,
-                            self.cfg.stale_s * 1000)
+                if self.glove.queued_s > MAX_QUEUE_S:
+                    log.warning("%s %s: glove data late (queued %.0f ms on the way): holding", self.cfg.hand,
+                                self.cfg.side, self.glove.queued_s * 1000)
+                else:
+                    log.warning("%s %s: glove data stale (> %.0f ms): holding", self.cfg.hand, self.cfg.side,
+                                self.cfg.stale_s * 1000)
                 self.node.counters["stale_holds"] += 1
             self.holding = True
             self._src_ns = 0                 # a hold derives from the hand's own state, not a glove sample

@@ -23,6 +23,7 @@ import numpy as np
 import zenoh
 
 from cdf_fabric.control import ControlError, ask, parse_params
+from cdf_fabric.lag import MAX_QUEUE_S, QueueingDelay
 from cdf_fabric.messages import HandCurrent, HapticsRelease, NodeStatus
 from cdf_fabric.node import Node, NodeIdentity, config_hash
 from cdf_fabric.ratelog import RateLimitedLog
@@ -122,8 +123,16 @@ class HapticsService:
         self.wake.set()
 
     def _queued(self, kind: str, side: str):
+        queueing = QueueingDelay()
+
         def handler(msg, key: str, recv_ns: int) -> None:
-            self._post((kind, side, msg, time.monotonic()))
+            arrived = time.monotonic()
+            # a current that waited on the way (cdf_fabric.lag) is not fresh data: it is dropped and counted,
+            # so the side goes stale (one release) and clears only on a current that came in time
+            if kind == "current" and queueing.observe(msg.pid, msg.pub_ns, recv_ns, arrived) > MAX_QUEUE_S:
+                self.node.counters["late_currents"] += 1
+                return
+            self._post((kind, side, msg, arrived))
         return handler
 
     def on_query(self, query: zenoh.Query) -> None:

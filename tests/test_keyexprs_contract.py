@@ -192,7 +192,8 @@ def test_stream_matches_doc(spec):
     assert doc["schema"] == cls.SCHEMA
     assert doc["version"] == cls.VERSION
     expected_qos = (f"priority {str(spec.priority).split('.')[-1]}, congestion "
-                    f"{str(spec.congestion).split('.')[-1]}, express {str(spec.express).lower()}")
+                    f"{str(spec.congestion).split('.')[-1]}, express {str(spec.express).lower()}, "
+                    f"reliability {'reliable' if spec.reliable else 'best effort'}")
     assert doc["qos"] == expected_qos
     names = [f.name for f in msgspec.structs.fields(cls) if f.name not in HEADER]
     assert list(doc["fields"]) == names, "field names or order differ"
