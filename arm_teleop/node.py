@@ -81,7 +81,7 @@ class ArmTeleop:
 
     # callbacks: hand over, never block -----------------------------------
     def _on_pose(self, msg: TrackerPose, key: str, recv_ns: int) -> None:
-        queued_s = self._pose_queueing.observe(msg.pid, msg.pub_ns, recv_ns, time.monotonic())
+        queued_s = self._pose_queueing.observe(msg.pid, msg.seq, msg.pub_ns, recv_ns, time.monotonic())
         if queued_s > MAX_QUEUE_S:
             # it waited on the way (cdf_fabric.lag): its age is its queueing delay, so it reads stale
             self.node.counters["late_poses"] += 1

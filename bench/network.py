@@ -102,6 +102,32 @@ def med_tail(values) -> str:
     return f"{pct(values, 50):.1f} / {pct(values, 99):.1f}"
 
 
+GAP_MS = 100.0        # an arrival gap this long on a ~100 Hz stream is a stall (or a loss burst)
+SETTLED_N = 5         # latency counts as back once this many samples in a row are at the pre-gap level
+
+
+def recovery_ms(arrivals_ns: list[int], latency_ms: list[float]) -> list[float]:
+    """Per arrival gap: time from the first sample after it until latency is back at its pre-gap level.
+
+    The level is the median of the 2 s before the gap, plus half of it (at least 5 ms); "back" means
+    SETTLED_N samples in a row at or below it. A gap whose latency never settles in the data counts
+    as the time to the end of the data.
+    """
+    t = np.asarray(arrivals_ns, dtype=np.int64)
+    lat = np.asarray(latency_ms)
+    out = []
+    for i in np.nonzero(np.diff(t) > GAP_MS * 1e6)[0] + 1:
+        before = lat[(t >= t[i - 1] - 2_000_000_000) & (t <= t[i - 1])]
+        if len(before) < 20:
+            continue
+        level = float(np.median(before)) + max(5.0, 0.5 * float(np.median(before)))
+        ok = lat[i:] <= level
+        run = np.convolve(ok, np.ones(SETTLED_N, dtype=int), "valid") >= SETTLED_N if len(ok) >= SETTLED_N else []
+        settled = int(np.argmax(run)) if len(run) and run.any() else len(t) - 1 - i
+        out.append((t[i + settled] - t[i]) / 1e6)
+    return out
+
+
 def probe_summary(line: str) -> dict:
     try:
         return json.loads(line)
@@ -178,6 +204,7 @@ def run_profile(profile_name: str, transport: str, seconds: float, tmp: str) -> 
         n_releases = sum(1 for line in releases.lines if '"haptics.release"' in line)
         robot_summary = probe_summary(robot_probe.stop())
         hand_cmd = robot_summary["latency_ms"].get("hand/left/command", [])
+        recoveries = recovery_ms(robot_summary.get("arrivals_ns", {}).get("hand/left/command", []), hand_cmd)
         held = robot_summary.get("held", {}).get("hand/left/command", 0)
         haptic = probe_summary(op_probe.stop())["latency_ms"].get("haptics/left/command", [])
         del hand
@@ -185,7 +212,8 @@ def run_profile(profile_name: str, transport: str, seconds: float, tmp: str) -> 
                   "hand": med_tail(hand_cmd), "haptic": med_tail(haptic),
                 "hand_med": pct(hand_cmd, 50), "hand_p99": pct(hand_cmd, 99),
                 "haptic_med": pct(haptic, 50), "haptic_p99": pct(haptic, 99), "holds": holds,
-                  "releases": n_releases, "died": died, "held": held}
+                  "releases": n_releases, "died": died, "held": held,
+                  "recovery": (f"{len(recoveries)}: {max(recoveries):.0f}" if recoveries else "-")}
     finally:
         for p in reversed(procs):
             p.stop()
@@ -249,13 +277,15 @@ def main() -> int:
                 print(f"part 1 skipped: {reason}")
             else:
                 print("| profile | transport | glove->hand cmd median / p99 (ms) | glove sample->haptics cmd (round trip) "
-                      "median / p99 (ms) | fresh samples | held commands | stale holds | releases | relay stalls | died |")
-                print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+                      "median / p99 (ms) | fresh samples | held commands | stale holds | releases | relay stalls | "
+                      "gaps: slowest recovery (ms) | died |")
+                print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
                 for prof in args.profiles.split(","):
                     for tr in args.transports.split(","):
                         r = run_profile(prof, tr, args.seconds, tmp)
                         print(f"| {prof} | {tr} | {r['hand']} | {r['haptic']} | {r['hand_n']} | {r['held']} | {r['holds']} | "
-                              f"{r['releases']} | {r['stalls']} | {','.join(r['died']) or '-'} |", flush=True)
+                              f"{r['releases']} | {r['stalls']} | {r['recovery']} | {','.join(r['died']) or '-'} |",
+                              flush=True)
         if args.scale:
             print("\n| synthetic rigs | real rig glove->hand cmd median / p99 (ms) | p99 / p99 with 0 rigs | "
                   "router CPU (cores) | cross-talk messages |")

@@ -14,8 +14,9 @@ decoding the payload; samples without one (a foreign client) are one source.
 So a flooder does not use up the legitimate producer's budget: the hand
 keeps following its glove while the flood is dropped.  A key tracks at most
 `SOURCES_PER_KEY` sources; a source silent for `SOURCE_IDLE_S` gives its
-place up, and samples of further sources share the key's one overflow
-bucket (a flooder that changes its id per sample gets that bucket's budget,
+place up, a source that holds a live producer token (single-producer
+subscriptions know them) takes the place of one that does not, and samples
+of further sources share the key's one overflow bucket (a flooder that changes its id per sample gets that bucket's budget,
 never the producer's).  A new source starts with `NEW_SOURCE_CREDIT` tokens,
 not the whole burst, so changing ids cannot buy fresh bursts either.
 
@@ -33,6 +34,7 @@ from __future__ import annotations
 import threading
 import time
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from .errors import ConfigError
@@ -67,9 +69,11 @@ DEFAULT_LIMIT = FloodLimit()
 class FloodGuard:
     """Token buckets per key and source; `admit(key, source)` is False for a sample beyond its budget."""
 
-    def __init__(self, limit: FloodLimit | None = None, clock=time.monotonic):
+    def __init__(self, limit: FloodLimit | None = None, clock=time.monotonic,
+                 trusted: Callable[[bytes], bool] | None = None):
         self.limit = limit or DEFAULT_LIMIT
         self._clock = clock
+        self._trusted = trusted          # a source with a live producer token: it may take a place from another
         self._credit = float(min(self.limit.burst, NEW_SOURCE_CREDIT))
         # key -> source -> [tokens, last refill time]; OVERFLOW is the shared bucket of late sources
         self._buckets: OrderedDict[str, dict[bytes | None, list[float]]] = OrderedDict()
@@ -107,6 +111,11 @@ class FloodGuard:
         named = [s for s in sources if s is not OVERFLOW]
         if source is not OVERFLOW and len(named) >= SOURCES_PER_KEY:
             idle = next((s for s in named if now - sources[s][1] >= SOURCE_IDLE_S), None)
+            if idle is None and self._trusted is not None and self._trusted(source):
+                # a live producer is never left to share the overflow with a flood: it takes the
+                # place of the least recently seen source that holds no token
+                untrusted = [s for s in named if not self._trusted(s)]
+                idle = min(untrusted, key=lambda s: sources[s][1]) if untrusted else None
             if idle is not None:
                 del sources[idle]
             else:

@@ -94,6 +94,11 @@ class ProducerGate:
         else:
             log.warning("%s: producer %s is gone; the next live producer will be bound", self.key, pid)
 
+    def is_alive(self, pid: str) -> bool:
+        """Whether `pid` holds a live producer token on this key (cheap: for the flood guard's placing)."""
+        with self._lock:
+            return pid in self._alive
+
     def admit(self, msg: Message) -> str | None:
         """None to deliver `msg`, else the drop reason (counted by the caller)."""
         pid, seq, now = msg.pid, msg.seq, time.monotonic()

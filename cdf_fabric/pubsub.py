@@ -150,7 +150,8 @@ class Subscription:
         self.delivered = 0
         self.gate = ProducerGate(session, key_expr, conflict_hold_s, allow_takeover=spec is not None and spec.takeover) \
             if single_producer else None
-        self.flood = FloodGuard(flood) if flood is not None else None
+        trusted = (lambda source: self.gate.is_alive(source.decode("utf-8", "replace"))) if self.gate else None
+        self.flood = FloodGuard(flood, trusted=trusted) if flood is not None else None
         # built once: in a flood this drop path runs for every sample
         self._flood_detail = f"more than {flood.rate_hz:g} samples/s from one source on this key" \
             if flood is not None else ""
@@ -219,7 +220,7 @@ class Latest:
         self._value_late = False
         self.count = 0
         self.max_queue_s = max_queue_s
-        self._queueing = QueueingDelay() if max_queue_s is not None else None
+        self._queueing = QueueingDelay(max_queue_s) if max_queue_s is not None else None
         self.late = 0
         self.queued_s = 0.0
 
@@ -228,7 +229,7 @@ class Latest:
         with self._lock:
             late = False
             if self._queueing is not None:
-                self.queued_s = self._queueing.observe(msg.pid, msg.pub_ns, recv_ns, stamped.recv_mono)
+                self.queued_s = self._queueing.observe(msg.pid, msg.seq, msg.pub_ns, recv_ns, stamped.recv_mono)
                 late = self.queued_s > self.max_queue_s
                 self.late += late
             self._value, self._value_late = stamped, late

@@ -129,8 +129,8 @@ class HapticsService:
             arrived = time.monotonic()
             # a current that waited on the way (cdf_fabric.lag) is not fresh data: it is dropped and counted,
             # so the side goes stale (one release) and clears only on a current that came in time
-            if kind == "current" and queueing.observe(msg.pid, msg.pub_ns, recv_ns, arrived) > MAX_QUEUE_S:
-                self.node.counters["late_currents"] += 1
+            if kind == "current" and queueing.observe(msg.pid, msg.seq, msg.pub_ns, recv_ns, arrived) > MAX_QUEUE_S:
+                self.node.counters[f"{side}_late_currents"] += 1
                 return
             self._post((kind, side, msg, arrived))
         return handler

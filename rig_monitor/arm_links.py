@@ -53,7 +53,10 @@ class _Chains:
         if lift is not None and self.lift_adr is not None:
             self.data.qpos[self.lift_adr] = lift
         self.mujoco.mj_kinematics(self.model, self.data)
-        return np.vstack([self.data.xpos[self.bodies[side]], self.data.site_xpos[self.site[side]]])
+        world = np.vstack([self.data.xpos[self.bodies[side]], self.data.site_xpos[self.site[side]]])
+        base = self.bodies[side][0]
+        # robot_base is the base body's frame, wherever the model puts it in its world
+        return (world - self.data.xpos[base]) @ self.data.xmat[base].reshape(3, 3)
 
 
 class ArmLinks:
@@ -85,4 +88,6 @@ class ArmLinks:
             self._problems[robot] = "MuJoCo is not installed (pip install 'cdf-teleop[arm]')"
         except ConfigError as exc:
             self._problems[robot] = str(exc)
+        except Exception as exc:  # a model MuJoCo cannot use: said once, never retried at the log rate
+            self._problems[robot] = f"{type(exc).__name__}: {exc}"
         return None

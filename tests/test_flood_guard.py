@@ -94,6 +94,31 @@ def test_changing_ids_buys_no_fresh_budget():
     assert guard.admit("k", b"producer") and guard.admit("k", b"restarted-producer")
 
 
+def test_a_live_producer_takes_a_place_held_by_sources_without_a_token():
+    """Four ids that keep their places with a sample a second cannot push a restarted producer into the overflow."""
+    clock = Clock()
+    live = {b"producer-2"}
+    guard = FloodGuard(FloodLimit(rate_hz=1000.0, burst=100), clock=clock, trusted=lambda s: s in live)
+    for i in range(SOURCES_PER_KEY):
+        assert guard.admit("k", f"squatter-{i}".encode())
+    for _ in range(200):                       # the overflow is flooded meanwhile
+        guard.admit("k", b"")
+    admitted = 0
+    for _ in range(500):                       # 1 s: the producer at 500 Hz, squatters keep their places
+        clock.now += 0.002
+        for i in range(SOURCES_PER_KEY):
+            guard.admit("k", f"squatter-{i}".encode())
+        guard.admit("k", b"")
+        admitted += guard.admit("k", b"producer-2")
+    assert admitted == 500, admitted
+    untrusted = FloodGuard(FloodLimit(rate_hz=1000.0, burst=100), clock=clock)
+    for i in range(SOURCES_PER_KEY):
+        untrusted.admit("k", f"squatter-{i}".encode())
+    for _ in range(300):
+        untrusted.admit("k", b"")
+    assert not untrusted.admit("k", b"producer-2"), "without token knowledge it shares the flooded overflow"
+
+
 def test_an_oversized_attachment_is_the_overflow_source():
     clock = Clock()
     guard = FloodGuard(FloodLimit(rate_hz=1.0, burst=1), clock=clock)

@@ -11,32 +11,71 @@ from cdf_fabric.pubsub import Latest
 OFFSET_NS = 37_000_000_000 + 123_456      # the publisher's clock is 37 s behind: it must not matter
 
 
+class Stream:
+    """One producer's samples at 100 Hz as a receiver sees them: its clock OFFSET_NS behind, 5 ms path."""
+
+    def __init__(self, q: QueueingDelay, pid: str = "p"):
+        self.q, self.pid, self.seq, self.t = q, pid, 0, 0.0
+
+    def sample(self, wait_s: float = 0.0, skip: int = 0, offset_ns: int = OFFSET_NS) -> float:
+        self.seq += 1 + skip
+        self.t += 0.01 * (1 + skip)
+        pub = 1_000_000_000 + int(self.t * 1e9)
+        return self.q.observe(self.pid, self.seq, pub, pub + offset_ns + 5_000_000 + int(wait_s * 1e9), self.t)
+
+
 def test_offset_cancels_and_a_queue_shows_as_its_wait():
+    s = Stream(QueueingDelay())
+    assert all(s.sample() == 0.0 for _ in range(100))
+    for i in range(100):                                  # a queue grows by 6 ms per sample
+        assert abs(s.sample(wait_s=0.006 * i) - 0.006 * i) < 2e-4     # the base ages by DRIFT (1 us per sample)
+
+
+def test_a_standing_queue_stays_visible():
+    """Ten minutes of samples that all waited 6 s (the link drops some: gaps) never become the base."""
+    s = Stream(QueueingDelay())
+    for _ in range(100):
+        s.sample()
+    got = [s.sample(wait_s=6.0, skip=1) for _ in range(30_000)]          # 600 s
+    assert min(got) > 5.9, min(got)
+
+
+def test_a_clock_step_is_followed_after_a_few_seconds_and_a_queue_is_not():
     q = QueueingDelay()
-    path_ns = 5_000_000
-    for i in range(100):                                  # 1 s at 100 Hz, no queue
-        pub = 1_000_000_000 + i * 10_000_000
-        assert q.observe("p", pub, pub + OFFSET_NS + path_ns, i * 0.01) == 0.0
-    for i in range(100, 200):                             # a queue grows by 60 ms per second
-        pub = 1_000_000_000 + i * 10_000_000
-        wait_ns = (i - 100) * 600_000
-        got = q.observe("p", pub, pub + OFFSET_NS + path_ns + wait_ns, i * 0.01)
-        assert abs(got - wait_ns / 1e9) < 1e-9
+    s = Stream(q)
+    for _ in range(100):
+        s.sample()
+    stepped = [s.sample(offset_ns=OFFSET_NS + 2_000_000_000) for _ in range(1000)]    # 10 s, no gap
+    assert stepped[0] > 1.9 and stepped[-1] == 0.0 and q.rebases == 1
+    late = sum(x > 0.3 for x in stepped)
+    assert 450 <= late <= 550, f"held for {late / 100:.1f} s, REBASE_S is 5 s"
 
 
-def test_a_standing_queue_stays_visible_for_the_window_and_a_new_producer_starts_afresh():
-    q = QueueingDelay(window_s=60.0, bucket_s=10.0)
-    assert q.observe("p", 1, 1 + OFFSET_NS, 0.0) == 0.0
-    for t in range(1, 55):                                # 54 s of samples that all waited 6 s
-        assert abs(q.observe("p", t, t + OFFSET_NS + 6_000_000_000, float(t)) - 6.0) < 1e-9
-    assert q.observe("p", 100, 100 + OFFSET_NS + 6_000_000_000, 100.0) == 0.0, "the window forgot the fast sample"
-    assert q.observe("other", 5, 5 + OFFSET_NS + 6_000_000_000, 101.0) == 0.0, "a new producer has no history"
-    assert q.observe("p", 0, 999, 102.0) == 0.0, "no pub_ns: nothing to judge"
+def test_one_forged_future_sample_does_not_lower_the_base():
+    s = Stream(QueueingDelay())
+    for _ in range(100):
+        s.sample()
+    s.sample(wait_s=-30.0)                                 # pub_ns 30 s in the future
+    assert all(s.sample() < 0.001 for _ in range(100)), "real samples now read as queued"
+
+
+def test_each_producer_keeps_its_own_estimate():
+    q = QueueingDelay()
+    a, b = Stream(q, "a"), Stream(q, "b")
+    for _ in range(100):
+        a.sample()
+        b.sample(offset_ns=OFFSET_NS + 7_000_000_000)     # another machine, another clock
+    assert a.sample(wait_s=1.0) > 0.99 and b.sample() == 0.0
+    assert q.observe("c", 1, 0, 123, 1.0) == 0.0, "no pub_ns: nothing to judge"
+
+
+_SEQ = [0]
 
 
 def _sample(pub_ns: int) -> GloveJoints:
     msg = GloveJoints(angles=[0.0] * 20, calib_hash="")
-    msg.pid, msg.pub_ns, msg.src_ns = "zid-1", pub_ns, pub_ns
+    _SEQ[0] += 1
+    msg.pid, msg.pub_ns, msg.src_ns, msg.seq = "zid-1", pub_ns, pub_ns, _SEQ[0]
     return msg
 
 
@@ -147,7 +186,7 @@ def test_haptics_releases_on_hand_currents_that_arrive_steadily_but_late(procs, 
         wait_until(lambda: commands.items and not commands.items[-1][1].released, 20, interval=0.0,
                    every=lambda: put(0.0), what="haptics armed on fresh currents")
         n_releases = len(releases.items)
-        wait_until(lambda: len(releases.items) > n_releases and counters().get("late_currents", 0) > 0, 20,
+        wait_until(lambda: len(releases.items) > n_releases and counters().get("left_late_currents", 0) > 0, 20,
                    interval=0.0, every=lambda: put(2.0),
                    detail=lambda: f"counters {counters()}, releases {[r.reason for _, r in releases.items]}",
                    what="a release on currents that waited 2 s on the way")
