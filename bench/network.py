@@ -102,29 +102,38 @@ def med_tail(values) -> str:
     return f"{pct(values, 50):.1f} / {pct(values, 99):.1f}"
 
 
-GAP_MS = 100.0        # an arrival gap this long on a ~100 Hz stream is a stall (or a loss burst)
-SETTLED_N = 5         # latency counts as back once this many samples in a row are at the pre-gap level
+EXCURSION_MS = 100.0  # a glove->hand latency peak above this (a stall, a loss burst) is an excursion
+SETTLED_N = 5         # latency counts as back once this many samples in a row are at the level
 
 
 def recovery_ms(arrivals_ns: list[int], latency_ms: list[float]) -> list[float]:
-    """Per arrival gap: time from the first sample after it until latency is back at its pre-gap level.
+    """Per latency excursion (peak > EXCURSION_MS): time from its peak until latency is back at the level.
 
-    The level is the median of the 2 s before the gap, plus half of it (at least 5 ms); "back" means
-    SETTLED_N samples in a row at or below it. A gap whose latency never settles in the data counts
-    as the time to the end of the data.
+    During a stall the hand repeats the last glove sample, so its latency climbs until the link
+    returns (the peak) and then falls as the backlog drains. The level is the median over the
+    whole run plus half of it (at least 5 ms); "back" means SETTLED_N samples in a row at or
+    below it. An excursion that never settles counts as the time to the end of the data.
     """
     t = np.asarray(arrivals_ns, dtype=np.int64)
     lat = np.asarray(latency_ms)
-    out = []
-    for i in np.nonzero(np.diff(t) > GAP_MS * 1e6)[0] + 1:
-        before = lat[(t >= t[i - 1] - 2_000_000_000) & (t <= t[i - 1])]
-        if len(before) < 20:
+    if len(lat) < 50:
+        return []
+    median = float(np.median(lat))
+    level = median + max(5.0, 0.5 * median)
+    out, i = [], 0
+    while i < len(lat):
+        if lat[i] <= EXCURSION_MS:
+            i += 1
             continue
-        level = float(np.median(before)) + max(5.0, 0.5 * float(np.median(before)))
-        ok = lat[i:] <= level
-        run = np.convolve(ok, np.ones(SETTLED_N, dtype=int), "valid") >= SETTLED_N if len(ok) >= SETTLED_N else []
-        settled = int(np.argmax(run)) if len(run) and run.any() else len(t) - 1 - i
-        out.append((t[i + settled] - t[i]) / 1e6)
+        end = i
+        while end < len(lat) and lat[end] > level:
+            end += 1
+        peak = i + int(np.argmax(lat[i:end]))
+        ok = lat[end:] <= level
+        runs = np.convolve(ok, np.ones(SETTLED_N, dtype=int), "valid") >= SETTLED_N if len(ok) >= SETTLED_N else []
+        back = end + (int(np.argmax(runs)) if len(runs) and runs.any() else len(ok) - 1)
+        out.append((t[min(back, len(t) - 1)] - t[peak]) / 1e6)
+        i = max(back, end) + 1
     return out
 
 
@@ -278,7 +287,7 @@ def main() -> int:
             else:
                 print("| profile | transport | glove->hand cmd median / p99 (ms) | glove sample->haptics cmd (round trip) "
                       "median / p99 (ms) | fresh samples | held commands | stale holds | releases | relay stalls | "
-                      "gaps: slowest recovery (ms) | died |")
+                      "excursions: slowest recovery (ms) | died |")
                 print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
                 for prof in args.profiles.split(","):
                     for tr in args.transports.split(","):
