@@ -72,9 +72,11 @@ def fabric(seconds: float, with_rig: bool) -> None:
     try:
         rig.router()
         if with_rig:
+            demo_log = tempfile.NamedTemporaryFile("w+", prefix="arm_loop_demo_", suffix=".log", delete=False)
+            # the demo's own arms stay off: this bench's arm node is the one measured
             demo = subprocess.Popen([sys.executable, "-m", "cdf_cli", "demo", "--mode", "client", "--connect",
-                                     rig.endpoint, "--duration", str(seconds + 30)], cwd=REPO,
-                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                                     rig.endpoint, "--duration", str(seconds + 30), "--arms", "off"], cwd=REPO,
+                                    stdout=demo_log, stderr=subprocess.STDOUT)
         rig.start("arm", "--side", "left", "--backend", "emulated", "--allow-uncalibrated", "--connect", rig.endpoint,
                   ready="running")
         if not with_rig:
@@ -126,6 +128,9 @@ def fabric(seconds: float, with_rig: bool) -> None:
         label = "with the full demo rig" if with_rig else "alone"
         print(f"arm command rate {label}: {rate:.1f} engaged commands/s for {pose_rate:.1f} tracker poses/s "
               f"(target: one per sample, >= 100/s); clutch releases in the window: {releases or 'none'}")
+        if demo is not None and not pose_rate:
+            demo_log.seek(0)
+            print("the demo rig published no tracker pose; its last output:\n" + demo_log.read()[-3000:])
         if n:
             print(f"tracker pose sample -> arm/left/command on the fabric, {n} samples: median {np.median(a):.2f} ms, "
                   f"p99 {np.percentile(a, 99):.2f} ms")

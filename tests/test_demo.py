@@ -54,3 +54,28 @@ def test_demo_runs_the_whole_rig(tmp_path):
     state_names = info["features"]["observation.state"]["names"]
     assert len([n for n in state_names if ".arm." in n or ".lift." in n]) == 15, "14 arm joints + the lift"
     assert "summary" in run.stdout and "haptics left: levels reached" in run.stdout
+
+
+def test_demo_joins_an_existing_fabric_without_a_router_of_its_own(router, zsession, tmp_path):
+    """`--mode client --connect EP`: the rig runs on that fabric (the flags were once accepted and ignored)."""
+    from cdf_fabric.streams import GLOVE_JOINTS, HAND_COMMAND
+
+    from .helpers.fabric import Collector
+
+    session = zsession(router)
+    joints = Collector(session, "glove/left/joints", GLOVE_JOINTS)
+    commands = Collector(session, "hand/right/command", HAND_COMMAND)
+    summary_file = tmp_path / "summary.json"
+    demo = subprocess.Popen([sys.executable, "-m", "cdf_cli", "demo", "--mode", "client", "--connect", router,
+                             "--duration", "6", "--cameras", "off", "--arms", "off", "--summary", str(summary_file),
+                             "--save", str(tmp_path / "d.rrd")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        out, err = demo.communicate(timeout=120)
+    finally:
+        kill_tree(demo)
+    assert demo.returncode == 0, out[-4000:] + err[-2000:]
+    assert f"fabric at {router}" in out
+    summary = json.loads(summary_file.read_text())
+    assert "router" not in summary["exit_codes"], summary["exit_codes"]
+    assert joints.items and commands.items, "the demo's streams did not reach the fabric it was told to join"

@@ -183,7 +183,7 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
         return heartbeat_path(NodeIdentity(device, side), namespace)
 
     specs = [ChildSpec("router", cdf_argv("router", *[a for ep in listen for a in ("--listen", ep)], *ns),
-                       ready="listening", heartbeat=hb("router"))]
+                       ready="listening", heartbeat=hb("router"))] if listen else []
     sim = cfg.sim_scene
     if sim:
         specs.append(ChildSpec("sim", cdf_argv(*demo_sim.sim_argv(sim, cfg.sim_seed, zc)), ready="running scene",
@@ -254,8 +254,11 @@ def _stop_on_signals() -> None:
 
 def run_demo(cfg: DemoConfig, out=sys.stdout) -> int:
     _stop_on_signals()
-    listen = cfg.zenoh.listen or ["tcp/127.0.0.1:7447"]
-    connect = _client_endpoint(listen[0])
+    if cfg.zenoh.connect and cfg.zenoh.mode != "router":
+        listen, connect = [], cfg.zenoh.connect[0]          # join that fabric: no router of the demo's own
+    else:
+        listen = cfg.zenoh.listen or ["tcp/127.0.0.1:7447"]
+        connect = _client_endpoint(listen[0])
     rrd = None if cfg.web else (cfg.save or os.path.join(tempfile.gettempdir(), "cdf-demo.rrd"))
     supervisor = Supervisor(out=out, quiet=True)
     watcher: Watcher | None = None
