@@ -137,6 +137,25 @@ def recovery_ms(arrivals_ns: list[int], latency_ms: list[float]) -> list[float]:
     return out
 
 
+def episode_summary(dataset: str, seconds: float, recorder: Proc) -> str:
+    """`frames / expected` of the episode the recorder wrote, read back from the dataset (or why not)."""
+    if recorder.proc.poll() is None:
+        return "not written in 60 s"
+    try:
+        with open(os.path.join(dataset, "meta", "info.json"), encoding="utf-8") as f:
+            info = json.load(f)
+        import pyarrow.parquet as pq
+
+        rows = sum(pq.read_metadata(os.path.join(root, name)).num_rows
+                   for root, _, names in os.walk(os.path.join(dataset, "data")) for name in names
+                   if name.endswith(".parquet"))
+    except (OSError, ValueError) as exc:
+        return f"unreadable: {exc}"
+    frames = info.get("total_frames", 0)
+    ok = info.get("total_episodes") == 1 and rows == frames
+    return f"{frames} / {int(seconds * info.get('fps', 30))}{'' if ok else ' (parquet rows ' + str(rows) + ')'}"
+
+
 def probe_summary(line: str) -> dict:
     try:
         return json.loads(line)
@@ -203,10 +222,18 @@ def run_profile(profile_name: str, transport: str, seconds: float, tmp: str) -> 
         op_probe = Proc(lab.exec_argv("operator", [PY, "-u", "bench/net_probe.py", "haptics/left/command",
                                                    *zenoh_args("operator")]), ready="probe ready")
         procs += [robot_probe, op_probe]
+        # the recorder on the robot PC records the window: the glove's streams cross the link to it
+        dataset = os.path.join(tmp, f"episodes-{profile_name}-{transport}")
+        recorder = cdf("robot", "record", "--out", dataset, "--duration", str(seconds), "--hands", "ry-h2",
+                       "--task", f"network bench {profile_name}/{transport}", ready="cdf record: ready")
         time.sleep(seconds)            # the measurement window
-        died = [" ".join(p.proc.args[7:9]) for p in procs if p.proc.poll() is not None]
+        def dead(p: Proc) -> bool:        # the recorder ends by itself after its episode: only a failure counts
+            code = p.proc.poll()
+            return code is not None and (p is not recorder or code != 0)
+
+        died = [" ".join(p.proc.args[7:9]) for p in procs if dead(p)]
         for p in procs:
-            if p.proc.poll() is not None:
+            if dead(p):
                 print(f"  died during {profile_name}/{transport}: {' '.join(p.proc.args[7:12])}: {p.last_words()}",
                       flush=True)
         holds = counters_from_status(status, "stale_holds")
@@ -217,12 +244,18 @@ def run_profile(profile_name: str, transport: str, seconds: float, tmp: str) -> 
         held = robot_summary.get("held", {}).get("hand/left/command", 0)
         haptic = probe_summary(op_probe.stop())["latency_ms"].get("haptics/left/command", [])
         del hand
+        try:
+            recorder.proc.wait(60)     # a scripted episode ends by itself, then it is written
+        except subprocess.TimeoutExpired:
+            pass
+        episode = episode_summary(dataset, seconds, recorder)
         result = {"profile": profile_name, "transport": transport, "hand_n": len(hand_cmd),
                   "hand": med_tail(hand_cmd), "haptic": med_tail(haptic),
                 "hand_med": pct(hand_cmd, 50), "hand_p99": pct(hand_cmd, 99),
                 "haptic_med": pct(haptic, 50), "haptic_p99": pct(haptic, 99), "holds": holds,
                   "releases": n_releases, "died": died, "held": held,
-                  "recovery": (f"{len(recoveries)}: {max(recoveries):.0f}" if recoveries else "-")}
+                  "recovery": (f"{len(recoveries)}: {max(recoveries):.0f}" if recoveries else "-"),
+                  "episode": episode}
     finally:
         for p in reversed(procs):
             p.stop()
@@ -287,13 +320,14 @@ def main() -> int:
             else:
                 print("| profile | transport | glove->hand cmd median / p99 (ms) | glove sample->haptics cmd (round trip) "
                       "median / p99 (ms) | fresh samples | held commands | stale holds | releases | relay stalls | "
-                      "excursions: slowest recovery (ms) | died |")
-                print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+                      "excursions: slowest recovery (ms) | episode frames / expected | died |")
+                print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
                 for prof in args.profiles.split(","):
                     for tr in args.transports.split(","):
                         r = run_profile(prof, tr, args.seconds, tmp)
                         print(f"| {prof} | {tr} | {r['hand']} | {r['haptic']} | {r['hand_n']} | {r['held']} | {r['holds']} | "
-                              f"{r['releases']} | {r['stalls']} | {r['recovery']} | {','.join(r['died']) or '-'} |",
+                              f"{r['releases']} | {r['stalls']} | {r['recovery']} | {r['episode']} | "
+                              f"{','.join(r['died']) or '-'} |",
                               flush=True)
         if args.scale:
             print("\n| synthetic rigs | real rig glove->hand cmd median / p99 (ms) | p99 / p99 with 0 rigs | "

@@ -67,7 +67,7 @@ def test_demo_joins_an_existing_fabric_without_a_router_of_its_own(router, zsess
     commands = Collector(session, "hand/right/command", HAND_COMMAND)
     summary_file = tmp_path / "summary.json"
     demo = subprocess.Popen([sys.executable, "-m", "cdf_cli", "demo", "--mode", "client", "--connect", router,
-                             "--duration", "6", "--cameras", "off", "--arms", "off", "--summary", str(summary_file),
+                             "--duration", "3", "--cameras", "off", "--arms", "off", "--summary", str(summary_file),
                              "--save", str(tmp_path / "d.rrd")],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:

@@ -121,7 +121,14 @@ def test_compose_services_run_the_same_commands_without_docker(tmp_path):
     expected = []
     checks: list[tuple[str, str]] = []
     try:
-        order = sorted(compose["services"], key=lambda s: s != "router")
+        # the services of a profile (the arms) are checked as written but not run here: the default
+        # rig is what `up` starts; the arms' image and profile ran on a real engine (docs/deploy.md)
+        for service in compose["services"].values():
+            if service.get("profiles"):
+                parser.parse_args(list(service["command"]))
+                assert service["healthcheck"]["test"][0] == "CMD-SHELL"
+        order = sorted((s for s in compose["services"] if not compose["services"][s].get("profiles")),
+                       key=lambda s: s != "router")
         for name in order:
             service = compose["services"][name]
             command = list(service["command"])

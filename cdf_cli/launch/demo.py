@@ -184,6 +184,19 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
 
     specs = [ChildSpec("router", cdf_argv("router", *[a for ep in listen for a in ("--listen", ep)], *ns),
                        ready="listening", heartbeat=hb("router"))] if listen else []
+    # The monitor starts right after the router, so it stops after every other node (stops run in
+    # reverse): it is niced, and its last flush of the recording must not compete with a running rig.
+    if cfg.web:
+        web = ["--web", "--port", str(cfg.web_port), "--grpc-port", str(cfg.grpc_port)]
+        if cfg.web_host:
+            web += ["--web-host", cfg.web_host]
+        specs.append(ChildSpec("monitor", cdf_argv("monitor", *web, *zc), ready="cdf monitor",
+                               heartbeat=hb("monitor"), hang_timeout_s=HANG_TIMEOUT_S["monitor"],
+                               stop_timeout_s=STOP_TIMEOUT_S["monitor"]))
+    elif rrd:
+        specs.append(ChildSpec("monitor", cdf_argv("monitor", "--save", rrd, *zc), ready="cdf monitor",
+                               heartbeat=hb("monitor"), hang_timeout_s=HANG_TIMEOUT_S["monitor"],
+                               stop_timeout_s=STOP_TIMEOUT_S["monitor"]))
     sim = cfg.sim_scene
     if sim:
         specs.append(ChildSpec("sim", cdf_argv(*demo_sim.sim_argv(sim, cfg.sim_seed, zc)), ready="running scene",
@@ -220,17 +233,6 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
         for name in DEMO_CAMERAS:
             specs.append(ChildSpec(f"camera-{name}", cdf_argv("camera", "--name", name, *source, *zc),
                                    ready=f"-> camera/{name}/color", heartbeat=hb("camera", name)))
-    if cfg.web:
-        web = ["--web", "--port", str(cfg.web_port), "--grpc-port", str(cfg.grpc_port)]
-        if cfg.web_host:
-            web += ["--web-host", cfg.web_host]
-        specs.append(ChildSpec("monitor", cdf_argv("monitor", *web, *zc), ready="cdf monitor",
-                               heartbeat=hb("monitor"), hang_timeout_s=HANG_TIMEOUT_S["monitor"],
-                               stop_timeout_s=STOP_TIMEOUT_S["monitor"]))
-    elif rrd:
-        specs.append(ChildSpec("monitor", cdf_argv("monitor", "--save", rrd, *zc), ready="cdf monitor",
-                               heartbeat=hb("monitor"), hang_timeout_s=HANG_TIMEOUT_S["monitor"],
-                               stop_timeout_s=STOP_TIMEOUT_S["monitor"]))
     if cfg.record:
         # sim: the live renders are too slow for the dataset's 30 fps; the recorder keeps the world states instead
         cams = ["--cameras", ",".join(DEMO_CAMERAS)] if cfg.cameras and not sim else []
