@@ -107,7 +107,7 @@ SETTLED_N = 5         # latency counts as back once this many samples in a row a
 
 
 def recovery_ms(arrivals_ns: list[int], latency_ms: list[float]) -> list[float]:
-    """Per latency excursion (peak > EXCURSION_MS): time from its peak until latency is back at the level.
+    """Per latency excursion (peak above EXCURSION_MS and the level): time from its peak back to the level.
 
     During a stall the hand repeats the last glove sample, so its latency climbs until the link
     returns (the peak) and then falls as the backlog drains. The level is the median over the
@@ -121,8 +121,9 @@ def recovery_ms(arrivals_ns: list[int], latency_ms: list[float]) -> list[float]:
     median = float(np.median(lat))
     level = median + max(5.0, 0.5 * median)
     out, i = [], 0
+    threshold = max(EXCURSION_MS, level)
     while i < len(lat):
-        if lat[i] <= EXCURSION_MS:
+        if lat[i] <= threshold:
             i += 1
             continue
         end = i
