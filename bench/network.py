@@ -10,8 +10,11 @@ bridge, haptics) runs in the operator namespace, the router and the hand side
 glove sample -> hand command seen on the robot PC (median, p99; held commands
 counted apart), glove sample -> haptics command seen on the operator side (the
 hand current carries the glove sample's time, so this is the round trip over
-the link), the hand bridge's stale holds, haptic safety releases, and any
-process that died. `tls` and `quic` run the rig as docs/deploy.md deploys it
+the link), the hand bridge's stale holds, haptic safety releases, the
+slowest recovery after a latency excursion (a stall or loss burst: from the
+peak back to the run's level), the episode a recorder on the robot side
+wrote across the link (frames read back / expected), and any process that
+died. `tls` and `quic` run the rig as docs/deploy.md deploys it
 across a lab network: `cdf certs` makes a CA and one certificate per machine
 (robot: hand + observer; operator: glove + haptics + observer), the router
 enforces mutual TLS and access control, every process takes its machine's
