@@ -1,6 +1,7 @@
 """Bench helper process: subscribes to stream keys and reports receive - src_ns latency per key as JSON.
 
-Hand commands sent while the bridge holds (`holding`) are counted apart, never as latency.
+Hand commands sent while the bridge holds (`holding`) and arm commands while the clutch is
+released (`engaged` false) are counted apart, never as latency.
 
     python bench/net_probe.py --connect EP KEY [KEY ...]      (SIGTERM prints the summary line)
 
@@ -16,6 +17,7 @@ import os
 import sys
 import threading
 import time
+from collections import deque
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
@@ -39,11 +41,30 @@ def main() -> int:
     lock = threading.Lock()
     session = open_session(cfg)
     subs = []
+    # an engaged arm command carries the wrist pose's time only when a pose arrived for it (its 50 Hz
+    # holds carry their own): count as latency only those whose src_ns is a pose's seen here
+    pose_times: deque[int] = deque(maxlen=5000)
+    pose_set: set[int] = set()
+
+    def on_pose(msg, k, recv_ns):
+        with lock:
+            if len(pose_times) == pose_times.maxlen:
+                pose_set.discard(pose_times[0])
+            pose_times.append(msg.src_ns)
+            pose_set.add(msg.src_ns)
+
+    for key in args.keys:
+        if key.startswith("arm/"):
+            pose_key = f"tracker/{key.split('/')[1]}/pose"
+            subs.append(Subscription(session, pose_key, on_pose, spec=stream_for_key(pose_key)))
+            break
     for key in args.keys:
         spec = stream_for_key(key)
 
         def on_msg(msg, k, recv_ns, key=key):
-            if getattr(msg, "holding", False):      # a held command carries its own time, not a glove sample's
+            # a held hand command, or an arm command with the clutch released, carries no fresh sample's time
+            if getattr(msg, "holding", False) or getattr(msg, "engaged", True) is False \
+                    or (key.startswith("arm/") and msg.src_ns not in pose_set):
                 with lock:
                     held[key] = held.get(key, 0) + 1
                 return

@@ -141,6 +141,18 @@ def recovery_ms(arrivals_ns: list[int], latency_ms: list[float]) -> list[float]:
     return out
 
 
+def engage_clutch(lab, zenoh_args: list[str], timeout_s: float = 30.0) -> bool:
+    """`cdf clutch left on` on the robot side until the arm node engages (it needs fresh wrist poses)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        out = subprocess.run(lab.exec_argv("robot", [PY, "-m", "cdf_cli", "clutch", "left", "on", *zenoh_args]),
+                             capture_output=True, text=True, cwd=REPO, timeout=60)
+        if out.returncode == 0:
+            return True
+        time.sleep(0.5)            # the tracker's first poses are on their way: ask again
+    return False
+
+
 def episode_summary(dataset: str, seconds: float, recorder: Proc) -> str:
     """`frames / expected` of the episode the recorder wrote, read back from the dataset (or why not)."""
     if recorder.proc.poll() is None:
@@ -189,7 +201,8 @@ def make_certs(transport: str, tmp: str) -> str:
     out = os.path.join(tmp, f"certs-{transport}")
     ep = endpoint_for(transport)
     subprocess.run([PY, "-m", "cdf_cli", "certs", "--out", out, "--node", f"router:router:robot:{ROBOT_IP}",
-                    "--node", "robot:hand+observer", "--node", "operator:glove+haptics+observer",
+                    "--node", "robot:hand+arm_teleop+arm+recorder+operator+observer",
+                    "--node", "operator:glove+haptics+tracker+observer",
                     "--listen", ep, "--connect", ep], check=True, cwd=REPO, capture_output=True, text=True)
     return out
 
@@ -218,11 +231,16 @@ def run_profile(profile_name: str, transport: str, seconds: float, tmp: str) -> 
         hand = cdf("robot", "hand", "ry-h2", "--side", "left", "--port", f"{tmp}/hand", ready="running")
         cdf("operator", "glove", "--side", "left", "--port", f"{tmp}/glove", ready="running")
         cdf("operator", "haptics", "--side", "left", ready="running")
+        # the wrist: the tracker on the operator side, the arm teleop node (emulated arm) on the robot PC
+        cdf("operator", "tracker", "--source", "emulated", ready="running")
+        cdf("robot", "arm", "--side", "left", "--backend", "emulated", "--allow-uncalibrated", ready="running")
         status = cdf("robot", "echo", "hand/left/status")
         releases = cdf("operator", "echo", "haptics/left/release")
+        clutch = cdf("robot", "echo", "teleop/left/clutch/state")
+        engaged = engage_clutch(lab, zenoh_args("robot"))
         time.sleep(WARMUP_S)           # start-up transients are not the link's behaviour
         robot_probe = Proc(lab.exec_argv("robot", [PY, "-u", "bench/net_probe.py", "hand/left/command",
-                                                   *zenoh_args("robot")]), ready="probe ready")
+                                                   "arm/left/command", *zenoh_args("robot")]), ready="probe ready")
         op_probe = Proc(lab.exec_argv("operator", [PY, "-u", "bench/net_probe.py", "haptics/left/command",
                                                    *zenoh_args("operator")]), ready="probe ready")
         procs += [robot_probe, op_probe]
@@ -244,6 +262,12 @@ def run_profile(profile_name: str, transport: str, seconds: float, tmp: str) -> 
         n_releases = sum(1 for line in releases.lines if '"haptics.release"' in line)
         robot_summary = probe_summary(robot_probe.stop())
         hand_cmd = robot_summary["latency_ms"].get("hand/left/command", [])
+        arm_cmd = robot_summary["latency_ms"].get("arm/left/command", [])
+        arm_held = robot_summary.get("held", {}).get("arm/left/command", 0)
+        # the state is republished: a release is one changed_ns; start and operator releases are not the link's
+        clutch_states = [json.loads(line)["msg"] for line in clutch.lines if line.startswith('{"key"')]
+        clutch_releases = len({m["changed_ns"] for m in clutch_states
+                               if not m["engaged"] and m["reason"] not in ("start", "operator")})
         recoveries = recovery_ms(robot_summary.get("arrivals_ns", {}).get("hand/left/command", []), hand_cmd)
         held = robot_summary.get("held", {}).get("hand/left/command", 0)
         haptic = probe_summary(op_probe.stop())["latency_ms"].get("haptics/left/command", [])
@@ -259,7 +283,9 @@ def run_profile(profile_name: str, transport: str, seconds: float, tmp: str) -> 
                 "haptic_med": pct(haptic, 50), "haptic_p99": pct(haptic, 99), "holds": holds,
                   "releases": n_releases, "died": died, "held": held,
                   "recovery": (f"{len(recoveries)}: {max(recoveries):.0f}" if recoveries else "-"),
-                  "episode": episode}
+                  "episode": episode,
+                  "arm": (f"{med_tail(arm_cmd)} | {arm_held} | {clutch_releases}" if engaged
+                          else "clutch never engaged | - | -")}
     finally:
         for p in reversed(procs):
             p.stop()
@@ -324,13 +350,14 @@ def main() -> int:
             else:
                 print("| profile | transport | glove->hand cmd median / p99 (ms) | glove sample->haptics cmd (round trip) "
                       "median / p99 (ms) | fresh samples | held commands | stale holds | releases | relay stalls | "
-                      "excursions: slowest recovery (ms) | episode frames / expected | died |")
-                print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+                      "excursions: slowest recovery (ms) | episode frames / expected | "
+                      "wrist->arm cmd median / p99 (ms) | arm holds | clutch releases | died |")
+                print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
                 for prof in args.profiles.split(","):
                     for tr in args.transports.split(","):
                         r = run_profile(prof, tr, args.seconds, tmp)
                         print(f"| {prof} | {tr} | {r['hand']} | {r['haptic']} | {r['hand_n']} | {r['held']} | {r['holds']} | "
-                              f"{r['releases']} | {r['stalls']} | {r['recovery']} | {r['episode']} | "
+                              f"{r['releases']} | {r['stalls']} | {r['recovery']} | {r['episode']} | {r['arm']} | "
                               f"{','.join(r['died']) or '-'} |",
                               flush=True)
         if args.scale:
