@@ -210,8 +210,9 @@ class Latest:
     With `max_queue_s`, a sample that waited longer than that in a queue on
     the way (cdf_fabric.lag: its lag beyond the stream's fastest recent
     sample, no clock sync needed) counts as stale: `get()` returns None for
-    it, as for a sample older than `max_age_s`.  `late` counts such samples
-    and `queued_s` is the newest sample's queueing delay.
+    it, as for a sample older than `max_age_s`.  `late` counts such samples,
+    `newest_late` says whether the newest was one, and `queued_s` is the
+    newest sample's queueing delay.
     """
 
     def __init__(self, max_queue_s: float | None = None) -> None:
@@ -234,6 +235,12 @@ class Latest:
                 self.late += late
             self._value, self._value_late = stamped, late
             self.count += 1
+
+    @property
+    def newest_late(self) -> bool:
+        """Whether the newest sample waited longer than `max_queue_s` on the way."""
+        with self._lock:
+            return self._value_late
 
     def get(self, max_age_s: float | None = None) -> Stamped | None:
         """The newest value, or None if there is none, it is older than max_age_s or it came late."""

@@ -222,7 +222,7 @@ class HandBridge:
         stamped = self.glove.get(self.cfg.stale_s)
         if stamped is None:
             if not self.holding:
-                if self.glove.queued_s > MAX_QUEUE_S:
+                if self.glove.newest_late:
                     log.warning("%s %s: glove data late (queued %.0f ms on the way): holding", self.cfg.hand,
                                 self.cfg.side, self.glove.queued_s * 1000)
                 else:

@@ -40,7 +40,6 @@ class _Chains:
                 chain.append(body)
                 body = int(self.model.body_parentid[body])
             self.bodies[side] = [base, *reversed(chain)]
-        for side, arm in self.robot.arms.items():
             self.data.qpos[self.qadr[side]] = arm.home
         self.lift_adr = self.model.joint(self.robot.lift.joint).qposadr[0] if self.robot.lift else None
         if self.lift_adr is not None:

@@ -10,10 +10,11 @@ import pytest
 
 from cdf_fabric.messages import HandCurrent
 from cdf_fabric.pubsub import Publisher
-from cdf_fabric.streams import HAND_CURRENT, HAPTICS_COMMAND, HAPTICS_RELEASE, NODE_STATUS
+from cdf_fabric.streams import HAND_CURRENT, HAPTICS_COMMAND
 
 from .conftest import wait_for_line
 from .helpers.fabric import Collector
+from .helpers.haptics_watch import start_left_haptics
 from .helpers.wait import wait_until
 
 
@@ -73,12 +74,8 @@ def test_congested_release_link_cannot_stall_commands(procs, router, zsession, t
 
 def test_unusable_hand_data_is_stale_data(procs, router, zsession, talker):
     """Messages that yield no force (a hand the policy has no finger map for) must not keep haptics armed."""
-    haptics = procs.cdf("haptics", "--side", "left", "--connect", router)
-    wait_for_line(haptics, "running")
-    session = zsession(router)
-    commands = Collector(session, "haptics/left/command", HAPTICS_COMMAND)
-    events = Collector(session, "haptics/left/release", HAPTICS_RELEASE)
-    status = Collector(session, "haptics/left/status", NODE_STATUS)
+    watch = start_left_haptics(procs, router, zsession)
+    commands, events, status = watch.commands, watch.releases, watch.status
     wait_until(lambda: (c := _newest(commands)) and not c.released, what="an active command")
     talker.set("shadow-sim", [0.0] * 24)                           # valid on the wire, no force from it
     wait_until(lambda: (c := _newest(commands)) and c.released and c.reason == "stale_hand",

@@ -155,18 +155,13 @@ def test_haptics_releases_on_hand_currents_that_arrive_steadily_but_late(procs, 
 
     from cdf_fabric.messages import HandCurrent
     from cdf_fabric.pubsub import Publisher
-    from cdf_fabric.streams import HAND_CURRENT, HAPTICS_COMMAND, HAPTICS_RELEASE, NODE_STATUS
+    from cdf_fabric.streams import HAND_CURRENT
 
-    from .conftest import wait_for_line
-    from .helpers.fabric import Collector
+    from .helpers.haptics_watch import start_left_haptics
     from .helpers.wait import wait_until
 
-    haptics = procs.cdf("haptics", "--side", "left", "--connect", router)
-    wait_for_line(haptics, "running")
-    session = zsession(router)
-    releases = Collector(session, "haptics/left/release", HAPTICS_RELEASE)
-    commands = Collector(session, "haptics/left/command", HAPTICS_COMMAND)
-    status = Collector(session, "haptics/*/status", NODE_STATUS)
+    watch = start_left_haptics(procs, router, zsession)
+    session, releases, commands, status = watch.session, watch.releases, watch.commands, watch.status
     producer = Publisher(session, HAND_CURRENT, "hand/left/current")
     raw = session.declare_publisher("hand/left/current", congestion_control=zenoh.CongestionControl.BLOCK)
     seq = [0]

@@ -187,14 +187,12 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
     # The monitor starts right after the router, so it stops after every other node (stops run in
     # reverse): it is niced, and its last flush of the recording must not compete with a running rig.
     if cfg.web:
-        web = ["--web", "--port", str(cfg.web_port), "--grpc-port", str(cfg.grpc_port)]
-        if cfg.web_host:
-            web += ["--web-host", cfg.web_host]
-        specs.append(ChildSpec("monitor", cdf_argv("monitor", *web, *zc), ready="cdf monitor",
-                               heartbeat=hb("monitor"), hang_timeout_s=HANG_TIMEOUT_S["monitor"],
-                               stop_timeout_s=STOP_TIMEOUT_S["monitor"]))
-    elif rrd:
-        specs.append(ChildSpec("monitor", cdf_argv("monitor", "--save", rrd, *zc), ready="cdf monitor",
+        sink = ["--web", "--port", str(cfg.web_port), "--grpc-port", str(cfg.grpc_port),
+                *(["--web-host", cfg.web_host] if cfg.web_host else [])]
+    else:
+        sink = ["--save", rrd] if rrd else []
+    if sink:
+        specs.append(ChildSpec("monitor", cdf_argv("monitor", *sink, *zc), ready="cdf monitor",
                                heartbeat=hb("monitor"), hang_timeout_s=HANG_TIMEOUT_S["monitor"],
                                stop_timeout_s=STOP_TIMEOUT_S["monitor"]))
     sim = cfg.sim_scene
