@@ -9,6 +9,13 @@ glove sample (src_ns carried in glove/{side}/joints) to the moment it writes
 the hand command; this script reads its status.  In the same run the lab
 driver's approach (40 Hz loop: send six commands, sleep 5 ms, read the
 replies once) runs in this process against a fresh RY-H2 emulator.
+
+Ceilings, per hand: the line limit (requests + replies at 460800 baud, no
+turnaround) and the exchange ceiling: our driver alone in this process, back
+to back, the same two groups per cycle, no glove, no Zenoh, no retargeting,
+against a fresh emulator.  It is what this machine's PTYs and the emulator's
+modelled motor turnaround (50 us per frame) allow; the bridge's rate is
+reported as a fraction of both.
 """
 
 from __future__ import annotations
@@ -49,6 +56,31 @@ def run_bridge(rig: Rig, tmp: str, hand: str, seconds: float) -> dict[str, float
     return {"rate": stats.get("loop_hz", 0.0), "p50": stats.get("glove_to_command_p50_us", 0.0) / 1000,
             "p99": stats.get("glove_to_command_p99_us", 0.0) / 1000,
             "timeouts": last.msg.counters.get("bus_reply_timeouts", 0), "cycles": last.msg.counters.get("bus_cycles", 0)}
+
+
+def run_exchange_ceiling(rig: Rig, tmp: str, hand: str, seconds: float) -> dict[str, float]:
+    """Our driver alone, back to back, two groups per cycle (as the bridge writes them): cycles per second."""
+    from hand_bridges.driver import DriverConfig, HandDriver
+    from hand_bridges.models import hand_model
+    from hand_bridges.transport import SerialConfig, SerialTransport
+
+    link = os.path.join(tmp, f"hand-ceiling-{hand}")
+    emu = rig.start("emulate", "hand", hand, "--link", link, ready="ready")
+    model = hand_model(hand)
+    n = len(model.motor_ids)
+    transport = SerialTransport(SerialConfig(link))
+    transport.open()
+    driver = HandDriver(model.motor_ids, transport, DriverConfig())
+    words, limit, drive = np.full(n, 1000), np.full(n, 1000), np.ones(n, dtype=bool)
+    cycles, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        driver.cycle(words, 3000, limit, drive, refresh=lambda: None)
+        cycles += 1
+    rate = cycles / (time.perf_counter() - t0)
+    transport.close()
+    rig.stop(emu)
+    line = 1.0 / (2 * n * 13 * 10.0 / 460_800)
+    return {"ceiling": rate, "line": line, "timeouts": driver.counters["reply_timeouts"], "cycles": cycles}
 
 
 def run_lab_approach(rig: Rig, tmp: str, seconds: float) -> dict[str, float]:
@@ -101,14 +133,20 @@ def main() -> int:
             rig.start("glove", "--side", "left", "--port", glove_link, "--connect", rig.endpoint, ready="running")
             for hand in ("ry-h2", "ry-h1"):
                 results[hand] = run_bridge(rig, tmp, hand, args.seconds)
+                results[f"{hand}-ceiling"] = run_exchange_ceiling(rig, tmp, hand, args.seconds)
             results["lab"] = run_lab_approach(rig, tmp, args.seconds)
         finally:
             rig.close()
-    print(f"hand emulators at 460800 baud, glove bridge at 250 Hz, {args.seconds:.0f} s each, 2-core machine")
+    print(f"hand emulators at 460800 baud, glove bridge running back to back, {args.seconds:.0f} s each, "
+          f"{os.cpu_count()}-core machine")
+    targets = {"ry-h2": 260.0, "ry-h1": 105.0}
     for hand in ("ry-h2", "ry-h1"):
-        r = results[hand]
-        print(f"{hand}: loop {r['rate']:.0f} Hz; glove sample -> hand command written: median {r['p50']:.2f} ms, "
-              f"p99 {r['p99']:.2f} ms; reply timeouts {r['timeouts']} in {r['cycles']} cycles")
+        r, c = results[hand], results[f"{hand}-ceiling"]
+        print(f"{hand}: loop {r['rate']:.0f} Hz (target {targets[hand]:.0f}); glove sample -> hand command written: "
+              f"median {r['p50']:.2f} ms, p99 {r['p99']:.2f} ms; reply timeouts {r['timeouts']} in {r['cycles']} cycles")
+        print(f"  line limit {c['line']:.0f} Hz; exchange ceiling (driver alone, this process) {c['ceiling']:.0f} Hz, "
+              f"{c['timeouts']} timeouts in {c['cycles']} cycles; bridge / ceiling {r['rate'] / c['ceiling']:.2f}, "
+              f"bridge / line {r['rate'] / c['line']:.2f}")
     lab = results["lab"]
     print(f"lab driver approach (40 Hz, send six, sleep, read once), RY-H2: loop {lab['rate']:.0f} Hz; "
           f"glove sample -> command median {lab['p50']:.2f} ms, p99 {lab['p99']:.2f} ms")

@@ -4,7 +4,9 @@ A cycle can go out in `groups` writes: the next group is sent once the bus is
 idle again (every reply of the previous group in, or its deadline passed),
 and just before it a `refresh` callable may return newer positions, so a
 glove sample that arrives mid-cycle reaches every motor whose frame has not
-been written yet.
+been written yet.  `on_sent` runs once the last group is written, while its
+replies are still on the line: work that needs the cycle's frames but not its
+replies (publishing the command) then costs no bus time.
 """
 
 from __future__ import annotations
@@ -61,10 +63,12 @@ class HandDriver:
         return frames
 
     def cycle(self, positions: np.ndarray, velocity: int, current_limit: np.ndarray, drive: np.ndarray,
-              refresh: Callable[[], np.ndarray | None] | None = None) -> list[Reply | None]:
+              refresh: Callable[[], np.ndarray | None] | None = None,
+              on_sent: Callable[[], None] | None = None) -> list[Reply | None]:
         """Send 0xAA to each driven motor (0xA0 read to the others), collect replies in motor order.
 
         refresh: called before each later group; newer positions (motor words) or None (keep).
+        on_sent: called once every frame of the cycle is written, before the last replies are read.
         """
         n = len(self.motor_ids)
         groups = max(1, min(self.cfg.groups, n)) if refresh is not None else 1
@@ -77,7 +81,7 @@ class HandDriver:
                     positions = newer
             frames = self._frames(positions, velocity, current_limit, drive, bounds[k])[:bounds[k + 1] - bounds[k]]
             self.sent_positions[bounds[k]:bounds[k + 1]] = positions[bounds[k]:bounds[k + 1]]
-            got.update(self._exchange(frames, flush=k == 0))
+            got.update(self._exchange(frames, flush=k == 0, on_sent=on_sent if k == groups - 1 else None))
         self.counters["cycles"] += 1
         return [got.get(motor) for motor in self.motor_ids]
 
@@ -86,12 +90,15 @@ class HandDriver:
         self.counters["cycles"] += 1
         return [got.get(m) for m in motors]
 
-    def _exchange(self, frames: list[tuple[int, bytes]], flush: bool = True) -> dict[int, Reply]:
+    def _exchange(self, frames: list[tuple[int, bytes]], flush: bool = True,
+                  on_sent: Callable[[], None] | None = None) -> dict[int, Reply]:
         expected = {motor for motor, _ in frames}
         got: dict[int, Reply] = {}
         self.transport.send(frames, flush=flush)
         # replies need the line time of every request and reply, plus the timeout
         deadline = time.perf_counter() + self._line_time(2 * len(frames)) + self.cfg.reply_timeout_s
+        if on_sent is not None:
+            on_sent()
         final = False
         while len(got) < len(expected) and not final:
             # past the deadline, one last look at what has arrived: this process may have been off the

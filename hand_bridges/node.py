@@ -242,7 +242,6 @@ class HandBridge:
             raw_target = self.retarget(np.asarray(msg.angles))
             target = self.smoother.step(raw_target, dt)
         target = self.model.clip(target)       # joint space, so a differential pair keeps its swing
-        motors: list[int] = []
         statuses = [0] * len(target)
         currents = np.zeros(len(target))
         if self.driver is not None:
@@ -252,8 +251,17 @@ class HandBridge:
             limit = np.full(len(words), self.cfg.hold_current_limit if self.holding else self.cfg.current_limit)
             t_send = time.time_ns()
             self._refreshed = None
+            cycle_target = target
+
+            def publish_command() -> None:   # every frame is written: what was sent, while replies come in
+                sent = self._refreshed if self._refreshed is not None else cycle_target
+                self.pub_command.put(HandCommand(hand=self.cfg.hand, target=sent.tolist(),
+                                                 motor=self.driver.sent_positions.tolist(),
+                                                 holding=self.holding, src_ns=self._src_ns or time.time_ns()))
+
             try:
-                replies = self.driver.cycle(words, self.cfg.velocity, limit, drive, refresh=self._refresh)
+                replies = self.driver.cycle(words, self.cfg.velocity, limit, drive, refresh=self._refresh,
+                                            on_sent=publish_command)
                 t_reply = time.time_ns()
             except DeviceError as exc:
                 self._bus_failed(exc)
@@ -261,14 +269,10 @@ class HandBridge:
             if fresh:                        # a reused or held sample is not a latency measurement
                 with self._stats_lock:
                     self.latency_us.append((t_send - src_ns) / 1000.0)
-            if self._refreshed is not None:  # later frames carried a newer sample: publish what was sent
-                target = self._refreshed
-            words = self.driver.sent_positions
             statuses = self._absorb(replies)
             self._track_faults(statuses)
             currents, velocity, pressure = self.readings.absorb(replies, self.cfg.current_unit_a,
                                                                 self.cfg.velocity_unit, time.monotonic())
-            motors = [int(w) for w in words]
             joint_velocity = self.model.motors_to_joints(velocity, self.cfg.side)   # the maps are linear
             self.node.set_health("degraded" if self.faulted or Status.NO_REPLY in statuses else "ok")
         else:
@@ -279,8 +283,9 @@ class HandBridge:
             self.node.set_health("ok")
         src = self._src_ns or time.time_ns()
         hand = self.cfg.hand
-        self.pub_command.put(HandCommand(hand=hand, target=target.tolist(), motor=motors, holding=self.holding,
-                                         src_ns=src))
+        if self.driver is None:              # a bus publishes its command as soon as its frames are written
+            self.pub_command.put(HandCommand(hand=hand, target=target.tolist(), motor=[], holding=self.holding,
+                                             src_ns=src))
         self.pub_state.put(HandState(hand=hand, position=np.clip(self.measured, -np.pi, np.pi).tolist(),
                                      velocity=np.clip(joint_velocity, -100, 100).tolist(), status=statuses,
                                      pressure=pressure, simulated=self.driver is None, src_ns=src))

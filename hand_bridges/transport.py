@@ -8,6 +8,8 @@ extra `can`).
 from __future__ import annotations
 
 import logging
+import os
+import select
 import time
 from dataclasses import dataclass
 
@@ -96,6 +98,23 @@ class SerialTransport(HandTransport):
 
     def receive(self, timeout_s: float) -> list[tuple[int, bytes]]:
         port = self._require()
+        fd = _fileno(port)
+        try:
+            if fd is not None:               # a real or pseudo terminal: wait on the descriptor itself
+                if select.select([fd], [], [], max(0.0, timeout_s))[0]:
+                    chunk = os.read(fd, 4096)
+                    if not chunk:            # readable and empty: the device is gone
+                        raise serial.SerialException("device disconnected (read returned nothing)")
+                    return self.scanner.feed(chunk)
+                return []
+        except (serial.SerialException, OSError) as exc:
+            self.port_errors += 1
+            self.close()
+            raise DeviceError(f"hand port {self.cfg.port} failed: {exc}") from exc
+        return self._receive_polled(port, timeout_s)
+
+    def _receive_polled(self, port: serial.SerialBase, timeout_s: float) -> list[tuple[int, bytes]]:
+        """receive() for ports without a descriptor (pyserial URL handlers such as loop://)."""
         deadline = time.perf_counter() + timeout_s
         out: list[tuple[int, bytes]] = []
         try:
@@ -121,6 +140,14 @@ class SerialTransport(HandTransport):
     def counters(self) -> dict[str, int]:
         return {"skipped_bytes": self.scanner.skipped, "bad_checksums": self.scanner.bad_checksums,
                 "port_errors": self.port_errors}
+
+
+def _fileno(port: serial.SerialBase) -> int | None:
+    """The port's file descriptor, or None where pyserial has none (URL handlers)."""
+    try:
+        return port.fileno()
+    except (AttributeError, OSError, serial.SerialException, NotImplementedError):
+        return None
 
 
 @dataclass(frozen=True)

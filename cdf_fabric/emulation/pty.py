@@ -15,6 +15,7 @@ client decodes the device's reply as garbage.
 
 from __future__ import annotations
 
+import ctypes
 import logging
 import os
 import select
@@ -32,6 +33,8 @@ from .uart import client_baud, reframe
 
 log = logging.getLogger(__name__)
 SERVICE_WINDOW = 20_000      # recent requests kept for the service-time summary
+MAX_WAKE_LEAD_S = 0.0003     # the learned sleep overshoot the device wakes ahead by, at most
+PR_SET_TIMERSLACK = 29
 
 
 @dataclass
@@ -90,6 +93,10 @@ class PtyDevice:
         # per answered request: the device's own time from the request's last byte to its reply being ready
         # (Python work + wake-up), against the modelled line time it must fit in
         self.service_s: deque[float] = deque(maxlen=SERVICE_WINDOW)
+        # per reply that waited for its line time: when it was written minus when the line model says it is
+        # due (+ late, - early); the sleep's own overshoot is learned and slept ahead of (`_wake_lead_s`)
+        self.reply_error_s: deque[float] = deque(maxlen=SERVICE_WINDOW)
+        self._wake_lead_s = 0.0
 
     def now(self) -> float:
         return time.monotonic() - self._t0
@@ -118,6 +125,7 @@ class PtyDevice:
     # serving ---------------------------------------------------------------
     def serve(self) -> None:
         """Answer requests until stopped, honouring the disconnect schedule."""
+        fine_timer_slack()
         try:
             while not self.stop.is_set():
                 until = self.cfg.disconnect_after_s
@@ -193,10 +201,11 @@ class PtyDevice:
         """
         wire_bytes = 0
         out = b""
+        now = self.now()             # the batch arrived together: one instant for the device model
         for frame in frames:
             self.counters.frames += 1
             wire_bytes += len(frame)
-            reply = self.respond(frame, self.now())
+            reply = self.respond(frame, now)
             if reply is None:
                 continue
             if self.cfg.drop_pct and self._rng.uniform(0, 100) < self.cfg.drop_pct:
@@ -217,28 +226,61 @@ class PtyDevice:
         self.service_s.append(service / len(frames))
         if service > wait:
             self.counters.late += 1
-        self._sleep(rx_at + wait - self._clock())
+        self._wait_until(rx_at + wait)
         try:
             os.write(self._master, out)
         except OSError as exc:
             log.debug("reply not written: %s", exc)
 
 
+    def _wait_until(self, due: float) -> None:
+        """Sleep until `due` (monotonic), waking ahead by the sleep overshoot learned so far.
+
+        A sleep here overshoots by about 80 us in the median (more on a busy
+        machine), which would make every emulated reply late against the line
+        it models; the overshoot is learned (a slow average, capped at
+        MAX_WAKE_LEAD_S) and slept ahead of, so replies are due on time in the
+        median.  `reply_error_s` keeps how far off each one was.
+        """
+        lead = self._wake_lead_s
+        ahead = due - self._clock() - lead
+        self._sleep(ahead)
+        woke = self._clock()
+        self.reply_error_s.append(woke - due)
+        if ahead <= 0:
+            return                                   # no sleep (late work, counted): nothing to learn
+        overshoot = woke - (due - lead)              # the sleep's own overshoot this time
+        self._wake_lead_s += 0.05 * (min(MAX_WAKE_LEAD_S, max(0.0, overshoot)) - lead)
+
+
+def fine_timer_slack() -> None:
+    """Ask Linux for 1 us timer slack on this thread (default 50 us): line-time sleeps end nearer their time."""
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_TIMERSLACK, 1000, 0, 0, 0)
+    except (OSError, AttributeError):
+        pass                                         # not Linux: the default slack stays
+
+
+def _us(values: deque[float], q: float) -> float:
+    return round(float(np.percentile(np.asarray(values), q)) * 1e6, 1) if values else 0.0
+
+
 def service_summary(device: PtyDevice) -> dict[str, float]:
-    """The device's own service time per request (median, p99, in us) over the recent window, and late replies."""
-    times = np.asarray(device.service_s) * 1e6
-    if not len(times):
-        return {"service_p50_us": 0.0, "service_p99_us": 0.0, "late": device.counters.late}
-    return {"service_p50_us": round(float(np.median(times)), 1),
-            "service_p99_us": round(float(np.percentile(times, 99)), 1), "late": device.counters.late}
+    """The device's own timing over the recent window, in us: service time per request (its Python work
+    and wake-up, median and p99), how far replies were off their modelled line time (median, p99; +
+    late), and the count of replies its work made late."""
+    return {"service_p50_us": _us(device.service_s, 50), "service_p99_us": _us(device.service_s, 99),
+            "reply_error_p50_us": _us(device.reply_error_s, 50), "reply_error_p99_us": _us(device.reply_error_s, 99),
+            "late": device.counters.late}
 
 
 def _sleep_precise(seconds: float) -> None:
     """Sleep for the modelled line time.
 
-    A plain sleep overshoots by ~50-100 us here, which errs on the slow side
-    of the real line; spinning for precision would steal a core from the
-    bridge on a 2-core machine and distort its timing far more.
+    A plain sleep overshoots (about 80 us median here with 1 us timer slack);
+    `PtyDevice._wait_until` learns that and wakes ahead of it.  Spinning for
+    precision would steal a core from the bridge on a 2-core machine and
+    distort its timing far more.
     """
     if seconds > 0:
         time.sleep(seconds)
