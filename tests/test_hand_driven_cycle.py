@@ -96,3 +96,14 @@ def test_a_new_sample_wakes_the_loop_at_once_and_only_once():
     assert woke == [True]
     assert samples.get() is not None
     assert samples.wait_new(0.0) is False          # consumed: no second wake for the same sample
+
+
+def test_on_sent_sees_every_frame_of_the_cycle_once(emulated_line):
+    """The command is published from on_sent: once per cycle, with the refreshed words of the later group."""
+    hand, transport = emulated_line
+    driver = HandDriver(tuple(range(1, 7)), transport, DriverConfig(groups=2, reply_timeout_s=0.5))
+    seen = []
+    replies = driver.cycle(np.full(6, 1000), 3000, np.full(6, 1000), np.ones(6, dtype=bool),
+                           refresh=lambda: np.full(6, 2000), on_sent=lambda: seen.append(driver.sent_positions.tolist()))
+    assert all(r is not None for r in replies)
+    assert seen == [[1000] * 3 + [2000] * 3]
