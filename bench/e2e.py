@@ -113,12 +113,15 @@ def run_demo(seconds: float, tmp: str, repeats: int) -> dict:
                         procs[p.pid] = (process_name(p), p)
                         p.cpu_percent(None)          # first call starts the measurement
                 total = 0.0
+                by_name: dict[str, float] = {}       # same-named processes (both sides' emulators) add up
                 for name, proc in list(procs.values()):
                     with contextlib.suppress(psutil.Error):
                         pct = proc.cpu_percent(None)
-                        cpu.setdefault(name, []).append(pct)
+                        by_name[name] = by_name.get(name, 0.0) + pct
                         if not name.startswith(EMULATOR_WORDS) and not name.startswith("demo "):
                             total += pct
+                for name, pct in by_name.items():
+                    cpu.setdefault(name, []).append(pct)
                 rig_total.append(total)
             except psutil.Error:
                 pass
@@ -165,7 +168,12 @@ def quiet(fn, *args):
 
 
 def plots(out: str, summary: dict, cpu: dict, hops: str) -> list[str]:
-    import matplotlib
+    """The rate and CPU plots as PNG files; none (and a note) without matplotlib, the report is still written."""
+    try:
+        import matplotlib
+    except ImportError:
+        print("note: matplotlib is not installed (pip install -e '.[bench]'): report without plots", file=sys.stderr)
+        return []
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -266,7 +274,7 @@ def main() -> int:
         lines.append(f"| {name} | {st.stats.get('loop_hz', float('nan')):.0f} | {c.get('drops', 0)} | {errors} |")
     lines += ["", "## Stream rates", "", "| key | Hz |", "| --- | --- |"]
     lines += [f"| {k} | {v:.1f} |" for k, v in summary["rates"].items()]
-    lines += ["", f"![rates]({os.path.basename(files[0])})", "", "## Latency at the fabric (demo watcher)", "",
+    lines += ["", *([f"![rates]({os.path.basename(files[0])})"] if files else []), "", "## Latency at the fabric (demo watcher)", "",
               "| path | median ms | p99 ms |", "| --- | --- | --- |"]
     lines += [f"| {k} | {v[0]:.2f} | {v[1]:.2f} |" for k, v in sorted(summary["latency_ms"].items())]
     lines += ["", "## Contact -> haptics by hop (bench/haptic_latency.py)", "", "```", hops.strip(), "```", "",
@@ -283,7 +291,7 @@ def main() -> int:
     z, u = r["rtt"]["zenoh"], r["rtt"]["udp"]
     ours, lab = glove["ours"], glove["lab"]
     emu = glove["emulator"][0]
-    lines += ["", f"![cpu]({os.path.basename(files[1])})", "",
+    lines += ["", *([f"![cpu]({os.path.basename(files[1])})"] if files else []), "",
               f"## Baselines (interleaved blocks, {args.repeats} each: median [min..max])", "",
               f"- Glove: our bridge cycle {spread([b['rate_hz'] for b in ours])} Hz (software CPU median "
               f"{spread([b['cpu_p50_us'] for b in ours])} us) vs the lab host approach (request, sleep 5 ms, poll) "

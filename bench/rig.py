@@ -38,7 +38,8 @@ class ChildCpu:
     """CPU time of every descendant of a process, sampled once a second on a thread.
 
     Per child (named by `name(cmdline)`): CPU seconds and wall seconds since it was first
-    seen, so start-up before the first sample is left out.  `stop()` returns them.
+    seen, so start-up before the first sample is left out.  Children with the same name
+    (both sides' emulators) are summed under "NAME (xN)".  `stop()` returns them.
     """
 
     def __init__(self, pid: int, name: Callable[[list[str]], str]):
@@ -46,6 +47,7 @@ class ChildCpu:
         self._name = name
         self._seen: dict[int, tuple[str, psutil.Process, float, float]] = {}
         self.usage: dict[str, tuple[float, float]] = {}       # name -> (cpu seconds, wall seconds)
+        self._last: dict[int, tuple[str, float, float]] = {}  # pid -> (name, cpu seconds, wall seconds)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
@@ -65,9 +67,18 @@ class ChildCpu:
                 if p.pid not in self._seen:
                     with contextlib.suppress(psutil.Error):
                         self._seen[p.pid] = (self._name(p.cmdline()) or str(p.pid), p, self._cpu(p), time.monotonic())
-            for name, p, cpu0, t0 in list(self._seen.values()):
+            per_process: dict[int, tuple[str, float, float]] = {}
+            for pid, (name, p, cpu0, t0) in list(self._seen.items()):
                 with contextlib.suppress(psutil.Error):
-                    self.usage[name] = (self._cpu(p) - cpu0, time.monotonic() - t0)
+                    per_process[pid] = (name, self._cpu(p) - cpu0, time.monotonic() - t0)
+            self._last.update(per_process)             # a process that exited keeps its last figure
+            usage: dict[str, tuple[float, float]] = {}
+            counts: dict[str, int] = {}
+            for name, cpu, wall in self._last.values():   # same-named processes (both sides' emulators) add up
+                total, longest = usage.get(name, (0.0, 0.0))
+                usage[name] = (total + cpu, max(longest, wall))
+                counts[name] = counts.get(name, 0) + 1
+            self.usage = {(f"{name} (x{counts[name]})" if counts[name] > 1 else name): v for name, v in usage.items()}
 
     def stop(self) -> dict[str, tuple[float, float]]:
         """Stop sampling; per child name (cpu seconds, wall seconds)."""
