@@ -83,11 +83,13 @@ def _hand(args: argparse.Namespace) -> int:
 
 
 def _register_node(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("hand", help="hand bridge: glove/{side}/joints -> retarget -> RY-H2 / RY-H1 / Shadow sim")
+    p = sub.add_parser("hand", help="hand bridge: glove/{side}/joints -> retarget -> RY-H2 / RY-H1 / the simulated "
+                                    "Shadow (`shadow`, in `cdf sim`) / no hand (`shadow-sim`)")
     p.add_argument("hand", choices=hand_types())
     p.add_argument("--side", required=True, choices=("left", "right"))
     p.add_argument("--port", default=None, metavar="PATH",
-                   help="RS485 port (or can:INTERFACE:CHANNEL); not used by shadow-sim")
+                   help="RS485 port (or can:INTERFACE:CHANNEL); not used by shadow (the world is its bus) "
+                        "or shadow-sim")
     p.add_argument("--baud", type=int, default=460_800, help="RS485 line rate (default 460800)")
     p.add_argument("--rate", type=float, default=200.0, help="cycle rate without new glove samples (hold, keepalive) in Hz (default 200); "
                         "each new glove sample starts a cycle at once")

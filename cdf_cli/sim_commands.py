@@ -6,6 +6,7 @@ import argparse
 
 from cdf_fabric.messages import SIM_SCENES
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
+from workcell.scene_hands import SIM_HAND_MODELS
 
 from .commands import Commands
 
@@ -13,12 +14,14 @@ from .commands import Commands
 def _sim(args: argparse.Namespace) -> int:
     from workcell.node import SimConfig, run_sim
 
-    return run_sim(SimConfig(scene=args.scene, seed=args.seed), zenoh_config_from_args(args))
+    return run_sim(SimConfig(scene=args.scene, seed=args.seed, hand=args.hand), zenoh_config_from_args(args))
 
 
 def register(sub: Commands) -> None:
     p = sub.add_parser("sim", help="simulated workcell: a MuJoCo world the emulators in --sim mode join")
     p.add_argument("--scene", choices=SIM_SCENES, default="cups", help="scene (default cups)")
     p.add_argument("--seed", type=int, default=0, help="seed of the objects' start poses (default 0)")
+    p.add_argument("--hand", choices=SIM_HAND_MODELS, default=None,
+                   help="the hand on both wrists (default: the scene's: shadow for shadow-gestures, else ry-h2)")
     add_zenoh_args(p)
     p.set_defaults(func=_sim)

@@ -33,7 +33,7 @@ class HandSpec:
     limits: tuple[tuple[float, float], ...]   # (lo, hi) per joint, rad
     joint_counts: tuple[int, ...]             # array lengths a message may have (names: joints[:n]); first = default
     motor_ids: tuple[int, ...] = ()           # bus id per joint (the largest variant); () = no motors (simulation)
-    bus: str = ""                             # motor bus protocol ("ruiyan"); "" = none, joint targets only
+    bus: str = ""                             # motor bus: "ruiyan", "sim" (the simulated world's sim/ keys), "" = none
     motor_map: str = "none"                   # joint <-> motor word map in hand_bridges.models (MOTOR_MAPS)
     force_motors: tuple[int, ...] = ()        # index into hand/{side}/current read per finger, thumb..pinky
     retarget: str = ""                        # default retarget config: a file of hand_bridges/configs/, or a path
@@ -144,13 +144,20 @@ _SHADOW_LIMITS_RAD = {
     "LFJ5": (0.0, 0.785), "THJ5": (-1.047, 1.047), "THJ4": (0.0, 1.222), "THJ3": (-0.209, 0.209),
     "THJ2": (-0.698, 0.698), "THJ1": (-0.262, 1.571),
 }
+_SHADOW_LIMITS = tuple(_SHADOW_LIMITS_RAD.get(n, _SHADOW_LIMITS_RAD.get(n[-2:])) for n in SHADOW_JOINTS)
+_SHADOW_SKELETON = (*((f"{f}_{g}", f"{p}{h}", 1.0) for f, p in _SHADOW_FINGERS
+                      for g, h in (("mcp_split", "J4"), ("mcp", "J3"), ("pip", "J2"), ("dip", "J1"))),
+                    ("thumb_tm_split", "THJ5", 1.0), ("thumb_tm_bend", "THJ4", 1.0),
+                    ("thumb_mcp", "THJ2", 1.0), ("thumb_ip", "THJ1", 1.0))
+# The Shadow-class hand in the simulated workcell: its "bus" is the world (sim/{side}/hand/command and
+# /state, one row per joint), its state is measured by the physics (`cdf sim`, workcell/shadow_hand.xml).
 SHADOW = register(HandSpec(
-    name="shadow-sim", joints=SHADOW_JOINTS,
-    limits=tuple(_SHADOW_LIMITS_RAD.get(n, _SHADOW_LIMITS_RAD.get(n[-2:])) for n in SHADOW_JOINTS),
-    joint_counts=(24,), retarget="shadow-sim.json",
-    skeleton=(*((f"{f}_{g}", f"{p}{h}", 1.0) for f, p in _SHADOW_FINGERS
-                for g, h in (("mcp_split", "J4"), ("mcp", "J3"), ("pip", "J2"), ("dip", "J1"))),
-              ("thumb_tm_split", "THJ5", 1.0), ("thumb_tm_bend", "THJ4", 1.0),
-              ("thumb_mcp", "THJ2", 1.0), ("thumb_ip", "THJ1", 1.0))))
+    name="shadow", joints=SHADOW_JOINTS, limits=_SHADOW_LIMITS, joint_counts=(24,), bus="sim",
+    retarget="shadow.json", skeleton=_SHADOW_SKELETON))
+# No hand at all: the bridge echoes its joint targets as the state, marked `simulated` (not a measurement).
+# The hardware-free hand of tests and of rigs without a world; `shadow` is the one with physics.
+SHADOW_SIM = register(HandSpec(
+    name="shadow-sim", joints=SHADOW_JOINTS, limits=_SHADOW_LIMITS, joint_counts=(24,),
+    retarget="shadow.json", skeleton=_SHADOW_SKELETON))
 
 DEFAULT_HAND = RY_H2.name

@@ -341,7 +341,7 @@ class LiftState(Message, kw_only=True, tag=1):
 # ---- simulated workcell (cdf sim <-> emulators in --sim mode, renderers) ----
 SIM_SCENES = ("cups", "film-roll", "shadow-gestures", "empty")
 # the emulated (Ruiyan bus) hands the world simulates, and their motor counts, from the hand registry
-SIM_HANDS = hand_types(bus="ruiyan")
+SIM_HANDS = (*hand_types(bus="ruiyan"), *hand_types(bus="sim"))   # hands that can stand in a simulated world
 SIM_MOTORS = tuple(sorted({n for h in SIM_HANDS for n in hand_spec(h).joint_counts}))
 Stroke = Float(0.0, 1.0)
 

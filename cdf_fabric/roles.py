@@ -31,7 +31,8 @@ ROLE_RIGHTS: dict[str, RoleRights] = {
     "router": RoleRights(devices=("router",)),
     "glove": RoleRights(devices=("glove", "glove_guardian"), publish=("glove/**",)),
     "haptics": RoleRights(devices=("haptics",), publish=("haptics/**",), serve=("haptics/control",)),
-    "hand": RoleRights(devices=("hand",), publish=("hand/**",)),
+    # a hand bridge; one of the simulated Shadow also commands its hand in the world
+    "hand": RoleRights(devices=("hand",), publish=("hand/**", "sim/*/hand/command")),
     "tracker": RoleRights(devices=("tracker",), publish=("tracker/**",)),
     "arm_teleop": RoleRights(devices=("arm_teleop",), publish=("arm/*/command", "teleop/**", "lift/both/command"),
                              serve=("teleop/*/clutch",)),

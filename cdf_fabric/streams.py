@@ -138,9 +138,11 @@ LIFT_COMMAND = StreamSpec("lift/both/command", m.LiftCommand, "arm teleop (the r
                           "arm driver, recorder", "with the arm commands", P.REAL_TIME, CC.DROP, True)
 LIFT_STATE = StreamSpec("lift/both/state", m.LiftState, "arm driver (lift side)", "monitor, recorder",
                         "driver rate", P.DATA_HIGH, CC.DROP, False)
-SIM_HAND_COMMAND = StreamSpec("sim/{side}/hand/command", m.SimHandCommand, "hand emulator (--sim)", "cdf sim",
-                              "on every 0xAA that changes a motor + 20 Hz keepalive", P.REAL_TIME, CC.DROP, True)
-SIM_HAND_STATE = StreamSpec("sim/{side}/hand/state", m.SimHandState, "cdf sim", "hand emulator (--sim)",
+SIM_HAND_COMMAND = StreamSpec("sim/{side}/hand/command", m.SimHandCommand,
+                              "hand emulator (--sim); hand bridge of the simulated Shadow", "cdf sim",
+                              "on every 0xAA that changes a motor + 20 Hz keepalive; Shadow: every bridge cycle", P.REAL_TIME, CC.DROP, True)
+SIM_HAND_STATE = StreamSpec("sim/{side}/hand/state", m.SimHandState, "cdf sim",
+                            "hand emulator (--sim); hand bridge of the simulated Shadow",
                             "250 Hz (every 2nd physics step)", P.REAL_TIME, CC.DROP, True)
 SIM_WORLD = StreamSpec("sim/both/world", m.SimWorld, "cdf sim", "camera bridge (--source sim), recorder, monitor",
                        "30 Hz", P.DATA, CC.DROP, False)

@@ -1,4 +1,7 @@
-"""`cdf hand ry-h2|ry-h1|shadow-sim --side left|right [--port PATH]`: the hand bridge node.
+"""`cdf hand ry-h2|ry-h1|shadow|shadow-sim --side left|right [--port PATH]`: the hand bridge node.
+
+`shadow` drives the Shadow-class hand of a running `cdf sim` (world_link.py);
+`shadow-sim` is no hand at all (its state is its own target, marked simulated).
 
 The loop is driven by the glove: a new glove/{side}/joints sample starts the
 next bus cycle at once when the bus is free, cycles run back to back while
@@ -51,6 +54,7 @@ from .retarget import load_retargeter
 from .ruiyan import FAULT_STATUSES, STATUS_TEXT, Status
 from .smoothing import SmoothingConfig, TargetSmoother
 from .transport import HandTransport, SerialConfig, SerialTransport
+from .world_link import WorldLink
 
 log = logging.getLogger(__name__)
 LATENCY_WINDOW = 10_000     # glove sample -> first frame written, the last N (bench/e2e.py wants >= 5000)
@@ -123,6 +127,9 @@ class HandBridge:
         self.pub_command = node.publisher(HAND_COMMAND)
         self.pub_state = node.publisher(HAND_STATE)
         self.pub_current = node.publisher(HAND_CURRENT)
+        # a hand whose bus is the simulated world (the Shadow): targets to `cdf sim`, measured joints back
+        self.world = WorldLink(node, cfg.side, self.model) if hand_spec(cfg.hand).bus == "sim" else None
+        self._world_log = RateLimitedLog(log)
         n = len(self.model.joints)
         self.measured = np.zeros(n)          # joint space (rad)
         self.motor_position = np.zeros(n)
@@ -275,6 +282,21 @@ class HandBridge:
                                                                 self.cfg.velocity_unit, time.monotonic())
             joint_velocity = self.model.motors_to_joints(velocity, self.cfg.side)   # the maps are linear
             self.node.set_health("degraded" if self.faulted or Status.NO_REPLY in statuses else "ok")
+        elif self.world is not None:
+            self.world.command(target)
+            reading = self.world.reading()
+            t_reply = time.time_ns()
+            self.pub_command.put(HandCommand(hand=self.cfg.hand, target=target.tolist(), motor=[],
+                                             holding=self.holding, src_ns=self._src_ns or time.time_ns()))
+            if reading is None:              # nothing measured: no state, no current (haptics then releases)
+                self.node.counters["no_world_state"] += 1
+                self.node.set_health("degraded")
+                self._world_log("%s %s: no state from the simulated world for 0.5 s: is `cdf sim` running "
+                                "with this hand (`--hand %s`)?", self.cfg.hand, self.cfg.side, self.cfg.hand)
+                return
+            self.measured, joint_velocity, currents = reading.position, reading.velocity, reading.current
+            pressure = [int(min(4095.0, 400.0 * f)) for f in reading.contact]   # 400 counts per N, as the hands
+            self.node.set_health("ok")
         else:
             self.measured = target
             t_reply = time.time_ns()
@@ -283,12 +305,13 @@ class HandBridge:
             self.node.set_health("ok")
         src = self._src_ns or time.time_ns()
         hand = self.cfg.hand
-        if self.driver is None:              # a bus publishes its command as soon as its frames are written
+        if self.driver is None and self.world is None:   # a bus or the world published it already
             self.pub_command.put(HandCommand(hand=hand, target=target.tolist(), motor=[], holding=self.holding,
                                              src_ns=src))
         self.pub_state.put(HandState(hand=hand, position=np.clip(self.measured, -np.pi, np.pi).tolist(),
                                      velocity=np.clip(joint_velocity, -100, 100).tolist(), status=statuses,
-                                     pressure=pressure, simulated=self.driver is None, src_ns=src))
+                                     pressure=pressure, simulated=self.driver is None and self.world is None,
+                                     src_ns=src))
         force = [c * self.cfg.newton_per_amp * self.cfg.force_scale.get(m, 1.0)
                  for c, m in zip(currents, self.model.motor_ids or range(len(currents)), strict=False)]
         self.pub_current.put(HandCurrent(hand=hand, current=np.clip(currents, -20, 20).tolist(),
@@ -327,7 +350,7 @@ class HandBridge:
 
 
 def make_transport(cfg: HandBridgeConfig) -> HandTransport | None:
-    if not hand_spec(cfg.hand).bus:     # a simulated hand: joint targets only, no port
+    if hand_spec(cfg.hand).bus in ("", "sim"):     # no hand, or the simulated world as its bus: no port
         return None
     if not cfg.port:
         raise DeviceError(f"--port is required for {cfg.hand}")
@@ -355,7 +378,8 @@ def run_hand_bridge(cfg: HandBridgeConfig, zenoh_cfg: ZenohConfig) -> int:
                 bridge.start()
             except DeviceError as exc:          # the loop keeps trying to read the hand before commanding it
                 bridge._bus_failed(exc)
-            print(f"cdf hand {cfg.hand} {cfg.side}: running on {cfg.port or 'simulation'} "
+            where = cfg.port or ("the simulated world (cdf sim)" if bridge.world is not None else "no hand (targets only)")
+            print(f"cdf hand {cfg.hand} {cfg.side}: running on {where} "
                   f"({len(model.joints)} joints)", flush=True)
             try:
                 node.run_loop(cfg.rate_hz, bridge.run_cycle, paced=False)

@@ -8,8 +8,9 @@ shipped configs (hand_bridges/configs/*.json) hold the paper's mappings:
 - RY-H1: per finger swing from MCP split, proximal from MCP bend, distal from
   PIP and DIP (mean); thumb swing from TM split, proximal from TM bend, distal
   from IP (16th motor from MCP); motors then through the differential pair.
-- Shadow (shadow-sim): every joint, with DIP (J1) and PIP (J2) driven
-  separately, which exposes the glove's PIP-from-DIP coupling.
+- Shadow (shadow and shadow-sim, one file): every joint, with DIP (J1) and
+  PIP (J2) driven separately, which exposes the glove's PIP-from-DIP coupling
+  (the simulated hand's coupled pair then actuates their sum).
 A config may override any joint; `--retarget FILE` loads another one.
 """
 
@@ -74,8 +75,9 @@ def load_retargeter(model: HandModel, side: str, path: str | Path | None = None)
         data = json.loads(path.read_text())
     except (OSError, ValueError) as exc:
         raise ConfigError(f"cannot read retarget config {path}: {exc}") from exc
-    if data.get("hand") != model.name:
-        raise ConfigError(f"{path} is for hand {data.get('hand')!r}, not {model.name}")
+    hands = data.get("hands", [data.get("hand")])      # one file may serve several types of the same hand
+    if model.name not in hands:
+        raise ConfigError(f"{path} is for hand {' / '.join(map(str, hands))}, not {model.name}")
     rows = {row["joint"]: row for row in data.get("joints", [])}
     maps = []
     for i, joint in enumerate(model.joints):

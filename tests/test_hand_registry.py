@@ -40,11 +40,11 @@ def test_hand(tmp_path):
 
 
 def test_builtin_hands_are_the_wire_contracts():
-    assert hand_types() == ("ry-h2", "ry-h1", "shadow-sim")
+    assert hand_types() == ("ry-h2", "ry-h1", "shadow", "shadow-sim")
     assert hand_types(bus="ruiyan") == ("ry-h2", "ry-h1")
     assert hand_spec("ry-h1").joint_names(15)[-1] == "pinky_distal"
     assert hand_spec("ry-h1").joint_names(16)[-1] == "thumb_second"
-    with pytest.raises(KeyError, match="known: ry-h2, ry-h1, shadow-sim"):
+    with pytest.raises(KeyError, match="known: ry-h2, ry-h1, shadow, shadow-sim"):
         hand_spec("ry-h9")
     with pytest.raises(KeyError, match="not 7"):
         hand_spec("ry-h2").joint_names(7)

@@ -1,7 +1,8 @@
 """Compose a scene's MuJoCo model from this folder's MJCF files.
 
 workcell.xml (table, head camera, physics options) + the scene's objects
-(cups.xml, film_roll.xml, ...) + one RY-H2 per side.  Each hand is a free
+(cups.xml, film_roll.xml, ...) + one hand per side: the RY-H2 (ry_h2.xml), or
+the Shadow-class hand (shadow_hand.xml) where the scene or `--hand` asks.  Each hand is a free
 body welded to a mocap body (`<side>_mount`): the wrist pose from the
 tracker moves the mount and the weld drags the hand after it, so a target
 inside the table presses the hand on the table instead of teleporting it
@@ -18,11 +19,14 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from .scene_hands import scene_hand
+
 log = logging.getLogger(__name__)
 # MuJoCo's own warnings go to our log, not to stdout and a MUJOCO_LOG.TXT in the working directory.
 mujoco.set_mju_user_warning(lambda text: log.warning("mujoco: %s", text.strip()))
 MODELS = Path(__file__).resolve().parent / "models"
 SCENE_FILES = {"cups": "cups.xml", "film-roll": "film_roll.xml", "shadow-gestures": None, "empty": None}
+HAND_FILES = {"ry-h2": "ry_h2.xml", "shadow": "shadow_hand.xml"}     # one per scene_hands.SIM_HAND_MODELS
 # Neutral mount poses (before the first tracker pose): above the table's near edge, palms facing in.
 HOME = {"left": ((0.40, 0.25, 0.95), (0.7071068, -0.7071068, 0.0, 0.0)),
         "right": ((0.40, -0.25, 0.95), (0.7071068, 0.7071068, 0.0, 0.0))}
@@ -45,16 +49,17 @@ def _mirror_y(spec: mujoco.MjSpec) -> None:
         joint.axis = [-joint.axis[0], joint.axis[1], -joint.axis[2]]
 
 
-def hand_spec(side: str) -> mujoco.MjSpec:
-    """The RY-H2 model of one side (the file is the right hand)."""
-    spec = mujoco.MjSpec.from_file(str(MODELS / "ry_h2.xml"))
+def hand_spec(side: str, hand: str = "ry-h2") -> mujoco.MjSpec:
+    """The model of one side's hand (each file is the right hand)."""
+    spec = mujoco.MjSpec.from_file(str(MODELS / HAND_FILES[hand]))
     if side == "left":
         _mirror_y(spec)
     return spec
 
 
-def scene_spec(scene: str) -> mujoco.MjSpec:
-    """The whole world of a scene as an (uncompiled) MjSpec."""
+def scene_spec(scene: str, hand: str | None = None) -> mujoco.MjSpec:
+    """The whole world of a scene as an (uncompiled) MjSpec, with `scene_hand(scene, hand)` on both wrists."""
+    hand = scene_hand(scene, hand)
     if scene not in SCENE_FILES:
         raise ValueError(f"unknown scene {scene!r}; known: {sorted(SCENE_FILES)}")
     spec = mujoco.MjSpec.from_file(str(MODELS / "workcell.xml"))
@@ -68,9 +73,9 @@ def scene_spec(scene: str) -> mujoco.MjSpec:
         mount = spec.worldbody.add_body(name=f"{side}_mount", mocap=True, pos=pos, quat=quat)
         mount.add_site(name=f"{side}_mount", size=[0.008, 0, 0], rgba=[0.2, 0.9, 0.2, 0.5], group=5)  # not rendered
         frame = spec.worldbody.add_frame(pos=pos, quat=quat)
-        hand = frame.attach_body(hand_spec(side).body("hand"), f"{side}_", "")
-        hand.add_freejoint(name=f"{side}_wrist")
-        cam = hand.add_camera(name=f"{side}_wrist", pos=list(WRIST_CAMERA["pos"]), fovy=WRIST_CAMERA["fovy"])
+        root = frame.attach_body(hand_spec(side, hand).body("hand"), f"{side}_", "")
+        root.add_freejoint(name=f"{side}_wrist")
+        cam = root.add_camera(name=f"{side}_wrist", pos=list(WRIST_CAMERA["pos"]), fovy=WRIST_CAMERA["fovy"])
         cam.alt.type = mujoco.mjtOrientation.mjORIENTATION_XYAXES
         cam.alt.xyaxes = list(WRIST_CAMERA["xyaxes"])
         # data: anchor 0, relative pose identity, torque scale 1 (the spec's default data is a joint polycoef)
@@ -80,11 +85,11 @@ def scene_spec(scene: str) -> mujoco.MjSpec:
     return spec
 
 
-def build(scene: str) -> mujoco.MjModel:
-    """Compile a scene."""
+def build(scene: str, hand: str | None = None) -> mujoco.MjModel:
+    """Compile a scene (with `scene_hand(scene, hand)` on both wrists)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return scene_spec(scene).compile()
+        return scene_spec(scene, hand).compile()
 
 
 def set_state(model: mujoco.MjModel, data: mujoco.MjData, bodies, poses, joints) -> None:

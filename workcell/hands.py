@@ -1,4 +1,4 @@
-"""What the world needs to know about a simulated hand's motors: one row per motor.
+"""What the world needs to know about a simulated hand: one row per motor (RY-H2) or per joint (Shadow).
 
 The stroke of each motor is its actuator's control range in the model file
 (one place); this table adds what the file cannot say: the lever that turns
@@ -41,3 +41,38 @@ RY_H2 = (
     SimMotor("m6", 0.072, ("pinky_prox", "pinky_dist")),
 )
 SIM_HANDS = {"ry-h2": RY_H2}
+
+
+@dataclass(frozen=True)
+class SimJoint:
+    """One joint of a joint-servo hand (the Shadow-class model): one row of its sim/{side}/hand/* arrays.
+
+    A coupled pair (J1, J2) shares its tendon's actuator (J0): the world drives
+    the pair's summed target and measures each joint on its own.
+    """
+
+    joint: str               # joint name in the model file (prefixed with the side in a scene)
+    actuator: str            # the actuator driving it
+    lever_m: float           # fingertip distance from the joint (for the current map)
+    link: str                # the body this joint moves; contacts on it load this row
+
+
+def _shadow_rows() -> tuple[SimJoint, ...]:
+    rows = [SimJoint("WRJ2", "A_WRJ2", 0.190, "wrist"), SimJoint("WRJ1", "A_WRJ1", 0.180, "palm")]
+    for f, name in (("FF", "ff"), ("MF", "mf"), ("RF", "rf"), ("LF", "lf")):
+        length = (0.040, 0.022, 0.024) if f == "LF" else (0.045, 0.025, 0.026)
+        if f == "LF":
+            rows.append(SimJoint("LFJ5", "A_LFJ5", 0.060 + sum(length), "lf_metacarpal"))
+        rows += [SimJoint(f"{f}J4", f"A_{f}J4", sum(length), f"{name}_proximal"),
+                 SimJoint(f"{f}J3", f"A_{f}J3", sum(length), f"{name}_proximal"),
+                 SimJoint(f"{f}J2", f"A_{f}J0", sum(length[1:]), f"{name}_middle"),
+                 SimJoint(f"{f}J1", f"A_{f}J0", length[2], f"{name}_distal")]
+    rows += [SimJoint("THJ5", "A_THJ5", 0.098, "th_proximal"), SimJoint("THJ4", "A_THJ4", 0.098, "th_proximal"),
+             SimJoint("THJ3", "A_THJ3", 0.060, "th_middle"), SimJoint("THJ2", "A_THJ2", 0.060, "th_middle"),
+             SimJoint("THJ1", "A_THJ1", 0.028, "th_distal")]
+    return tuple(rows)
+
+
+# Rows in the hand registry's joint order (cdf_fabric.hands SHADOW_JOINTS; a test checks they agree).
+SHADOW = _shadow_rows()
+JOINT_HANDS = {"shadow": SHADOW}

@@ -41,6 +41,7 @@ class SimConfig:
     max_steps: int = 25           # physics steps per cycle at most (50 ms of simulated time)
     max_lag_s: float = 0.25
     pose_max_age_s: float = 0.2   # an older tracker pose is not applied (the mount holds)
+    hand: str | None = None       # the hand on both wrists (None: the scene's, workcell.build.SCENE_HANDS)
 
 
 class SimRunner:
@@ -49,7 +50,7 @@ class SimRunner:
     def __init__(self, cfg: SimConfig, node: Node):
         self.cfg = cfg
         self.node = node
-        self.world = World(cfg.scene, cfg.seed)
+        self.world = World(cfg.scene, cfg.seed, cfg.hand)
         self.dt = float(self.world.model.opt.timestep)
         self.poses = {side: Latest() for side in SIDES}
         self.commands = {side: Latest() for side in SIDES}
@@ -138,7 +139,8 @@ def run_sim(cfg: SimConfig, zenoh_cfg: ZenohConfig) -> int:
     with Node(NodeIdentity("sim", "both"), zenoh_cfg, config_digest=config_hash(cfg.__dict__)) as node:
         runner = SimRunner(cfg, node)
         m = runner.world.model
-        print(f"cdf sim: running scene {cfg.scene} (seed {cfg.seed}, physics {1 / runner.dt:.0f} Hz, "
+        print(f"cdf sim: running scene {cfg.scene} (seed {cfg.seed}, hand {runner.world.hands['left'].hand}, "
+              f"physics {1 / runner.dt:.0f} Hz, "
               f"{m.nbody} bodies, {m.nu} actuators, objects at {runner.world.placed})", flush=True)
         node.run_loop(cfg.loop_hz, runner.cycle)
         print(f"cdf sim: stopped (resets {runner.world.counters.resets}, rtf {runner.rtf:.3f}, "

@@ -27,7 +27,9 @@ import mujoco
 import numpy as np
 
 from .build import HOME, build
-from .hands import AMP_PER_NEWTON, SIM_HANDS, SimMotor
+from .hands import AMP_PER_NEWTON, JOINT_HANDS, SIM_HANDS, SimMotor
+from .joint_hand import JointServos
+from .scene_hands import scene_hand
 from .scenes import DETECTORS, place_objects
 
 log = logging.getLogger(__name__)
@@ -107,19 +109,23 @@ class Counters:
 class World:
     """A scene's world: `command_hand`, `set_wrist`, `step`, `hand_state`, `snapshot`."""
 
-    def __init__(self, scene: str, seed: int = 0, hand: str = "ry-h2"):
+    def __init__(self, scene: str, seed: int = 0, hand: str | None = None):
         self.scene = scene
         self.seed = seed
-        self.model = build(scene)
+        hand = scene_hand(scene, hand)
+        self.model = build(scene, hand)
         self.data = mujoco.MjData(self.model)
         self.counters = Counters()
         self.events: list[tuple[float, str]] = []
         motors, acts, strokes = [], [], []
         self.hands = {}
+        # a joint-servo hand (Shadow) has one row per joint instead of motor drives
+        self.servos = {side: JointServos(self.model, side, JOINT_HANDS[hand]) for side in SIDES} \
+            if hand in JOINT_HANDS else {}
         for side in SIDES:
             first = len(motors)
             links = []
-            for motor in SIM_HANDS[hand]:
+            for motor in SIM_HANDS.get(hand, ()):
                 act = self.model.actuator(f"{side}_{motor.actuator}").id
                 motors.append(motor)
                 acts.append(act)
@@ -129,8 +135,8 @@ class World:
             self.hands[side] = HandSim(hand, slice(first, len(motors)), links,
                                        (np.array(pos, float), np.array(quat, float)))
         self.drives = Drives(motors, acts, strokes)
-        self.joint_adr = np.array([self.model.jnt_qposadr[self.model.actuator_trnid[a][0]] for a in acts])
-        self.dof_adr = np.array([self.model.jnt_dofadr[self.model.actuator_trnid[a][0]] for a in acts])
+        self.joint_adr = np.array([self.model.jnt_qposadr[self.model.actuator_trnid[a][0]] for a in acts], dtype=int)
+        self.dof_adr = np.array([self.model.jnt_dofadr[self.model.actuator_trnid[a][0]] for a in acts], dtype=int)
         self.mocap = {side: self.model.body(f"{side}_mount").mocapid[0] for side in SIDES}
         self.free_bodies = [self.model.body(self.model.jnt_bodyid[j]).name for j in range(self.model.njnt)
                             if self.model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
@@ -151,6 +157,8 @@ class World:
             h.mount_settled = False
         self.drives.clear()
         mujoco.mj_forward(self.model, self.data)
+        for servos in self.servos.values():
+            servos.reset(self.data)
 
     def reset(self, reason: str) -> None:
         """Back to the scene's start; logged and counted."""
@@ -184,7 +192,14 @@ class World:
 
     # commands ----------------------------------------------------------
     def command_hand(self, side: str, target, speed, current_limit, enabled) -> bool:
-        """Latest motor commands of one hand (stroke fractions, strokes/s, A); refused if malformed."""
+        """Latest motor commands of one hand (stroke fractions, strokes/s, A); refused if malformed.
+
+        A joint-servo hand takes joint range fractions and `enabled` (joint_hand.py)."""
+        if side in self.servos:
+            if not self.servos[side].command(self.data, target, enabled):
+                self.counters.refused_commands += 1
+                return False
+            return True
         rows = self.hands[side].rows
         n = rows.stop - rows.start
         arrays = [np.asarray(a, dtype=float) for a in (target, speed, current_limit)]
@@ -268,7 +283,10 @@ class World:
         return out
 
     def hand_state(self, side: str) -> dict[str, list[float]]:
-        """Per motor: position and velocity (strokes, strokes/s), current (A), contact force (N)."""
+        """Per motor (per joint for a joint-servo hand): position and velocity (strokes or range fractions,
+        per s), current (A), contact force (N)."""
+        if side in self.servos:
+            return self.servos[side].state(self.model, self.data)
         rows = self.hands[side].rows
         stroke = self.drives.stroke[rows]
         pos = np.clip(self.data.qpos[self.joint_adr[rows]] / stroke, 0.0, 1.0)

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cdf_fabric.control import ask
-from cdf_fabric.hands import DEFAULT_HAND
+from cdf_fabric.hands import DEFAULT_HAND, hand_spec
 from cdf_fabric.heartbeat import heartbeat_path
 from cdf_fabric.node import NodeIdentity
 from cdf_fabric.pubsub import Subscription
@@ -199,6 +199,7 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
     if sim:
         specs.append(ChildSpec("sim", cdf_argv(*demo_sim.sim_argv(sim, cfg.sim_seed, zc)), ready="running scene",
                                heartbeat=hb("sim"), hang_timeout_s=HANG_TIMEOUT_S["sim"]))
+    hands = demo_sim.scene_hands(sim, cfg.hands) if sim else cfg.hands
     for side in SIDES:
         glove_link, hand_link = os.path.join(tmp, f"glove-{side}"), os.path.join(tmp, f"hand-{side}")
         glove_extra = demo_sim.glove_emulator_args(tmp, side) if sim else []
@@ -207,12 +208,14 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
         specs.append(ChildSpec(f"glove-emu-{side}", cdf_argv("emulate", "glove", "--link", glove_link, "--seed",
                                                              "1" if side == "left" else "2", *glove_extra),
                                ready="ready"))
-        specs.append(ChildSpec(f"hand-emu-{side}", cdf_argv("emulate", "hand", cfg.hands, "--link", hand_link,
-                                                            *hand_extra), ready="ready"))
+        if hand_spec(hands).bus == "ruiyan":     # the simulated Shadow has no bus to emulate: the world is its bus
+            specs.append(ChildSpec(f"hand-emu-{side}", cdf_argv("emulate", "hand", hands, "--link", hand_link,
+                                                                *hand_extra), ready="ready"))
+        port = ["--port", hand_link] if hand_spec(hands).bus == "ruiyan" else []
         specs.append(ChildSpec(f"glove-{side}", cdf_argv("glove", "--side", side, "--port", glove_link,
                                                          "--rate", str(DEMO_GLOVE_HZ), *zc),
                                ready="running", heartbeat=hb("glove", side)))
-        specs.append(ChildSpec(f"hand-{side}", cdf_argv("hand", cfg.hands, "--side", side, "--port", hand_link, *zc),
+        specs.append(ChildSpec(f"hand-{side}", cdf_argv("hand", hands, "--side", side, *port, *zc),
                                ready="running", heartbeat=hb("hand", side)))
     tracker_extra = demo_sim.tracker_args(tmp) if sim else []
     specs.append(ChildSpec("tracker", cdf_argv("tracker", "--source", "emulated", *tracker_extra, *zc),
@@ -237,7 +240,7 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
         if cfg.arms:
             cams += ["--arm-joints", str(DEMO_ARM_JOINTS)]
         task = f"sim {sim}: scripted operator (seed {cfg.sim_seed})" if sim else "demo: reach, grasp, release"
-        specs.append(ChildSpec("recorder", cdf_argv("record", "--out", cfg.record, "--hands", cfg.hands,
+        specs.append(ChildSpec("recorder", cdf_argv("record", "--out", cfg.record, "--hands", hands,
                                                     "--task", task, *cams, *zc),
                                ready="ready", heartbeat=hb("recorder"), stop_timeout_s=STOP_TIMEOUT_S["record"]))
     return specs
@@ -343,7 +346,8 @@ def _summary(cfg, supervisor, watcher, codes, ran, rrd, interrupted, out, sim=No
     restarts = {c.spec.name: c.restarts for c in supervisor.children if c.restarts}
     given_up = supervisor.given_up()
     failed = {name: code for name, code in codes.items() if code not in (0, None)}
-    out.write(f"\n=== cdf demo summary ({ran:.0f} s, {cfg.hands}) ===\n")
+    hands = demo_sim.scene_hands(cfg.sim_scene, cfg.hands) if cfg.sim_scene else cfg.hands
+    out.write(f"\n=== cdf demo summary ({ran:.0f} s, {hands}) ===\n")
     out.write(f"processes: {len(codes)}; exit codes {'all 0' if not failed else failed}; "
               f"restarts {restarts or 'none'}\n")
     for name, reason in given_up.items():
@@ -353,7 +357,7 @@ def _summary(cfg, supervisor, watcher, codes, ran, rrd, interrupted, out, sim=No
     for name in failed:     # what a failed child said last: the reason is usually there
         tail = [ln.rstrip() for ln in list(supervisor.lines.get(name, ()))[-8:] if ln.strip()]
         out.write(f"  last output of {name}:\n" + "".join(f"    {ln}\n" for ln in tail))
-    summary: dict = {"duration_s": ran, "hands": cfg.hands, "exit_codes": codes, "restarts": restarts,
+    summary: dict = {"duration_s": ran, "hands": hands, "exit_codes": codes, "restarts": restarts,
                      "given_up": given_up, "events": list(supervisor.events), "rrd": rrd, "dataset": cfg.record}
     if watcher is not None:
         secs = max(time.monotonic() - watcher.started, 1e-3)

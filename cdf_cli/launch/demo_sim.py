@@ -42,6 +42,14 @@ def start_script(scene: str, seed: int, tmp: str) -> None:
     write_script(script_file(tmp), keyframes(scene, seed), start_ns=time.time_ns() + int(START_DELAY_S * 1e9))
 
 
+def scene_hands(scene: str, asked: str) -> str:
+    """The hand type of the demo's bridges in front of a scene: the scene's own (the Shadow for
+    shadow-gestures), else what --hands asked."""
+    from workcell.scene_hands import SCENE_HANDS
+
+    return SCENE_HANDS.get(scene, asked)
+
+
 def sim_argv(scene: str, seed: int, zc: list[str]) -> list[str]:
     return ["sim", "--scene", scene, "--seed", str(seed), *zc]
 

@@ -1,0 +1,101 @@
+"""The Shadow-class hand in the simulated world: measured by physics, driven by the glove through the bridge.
+
+World-level tests run the MuJoCo model in this process (the coupled distal
+pair, holding, refused commands); the end-to-end test runs every hop as a
+process on a real router: glove emulator -> glove bridge -> `cdf hand shadow`
+-> sim/left/hand/command -> `cdf sim` -> sim/left/hand/state -> the bridge's
+hand/left/state, which must be the physics' measurement, not its own target.
+"""
+
+from __future__ import annotations
+
+import signal
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+
+from cdf_fabric.hands import SHADOW_JOINTS, hand_spec  # noqa: E402
+from cdf_fabric.streams import HAND_COMMAND, HAND_STATE, NODE_STATUS  # noqa: E402
+from workcell.hands import SHADOW  # noqa: E402
+from workcell.world import World  # noqa: E402
+
+from .conftest import wait_for_line  # noqa: E402
+from .helpers.fabric import Collector  # noqa: E402
+from .helpers.glove import start_glove_emulator  # noqa: E402
+
+J = {name: i for i, name in enumerate(SHADOW_JOINTS)}
+LO = np.array([lo for lo, _ in hand_spec("shadow").limits])
+SPAN = np.array([hi - lo for lo, hi in hand_spec("shadow").limits])
+
+
+def fractions(**rad: float) -> list[float]:
+    """A command of joint range fractions: the named joints at these angles, every other one at 0 rad."""
+    q = np.zeros(len(SHADOW_JOINTS))
+    for name, value in rad.items():
+        q[J[name]] = value
+    return ((q - LO) / SPAN).tolist()
+
+
+def measured(world: World, side: str = "left") -> np.ndarray:
+    return LO + np.asarray(world.hand_state(side)["position"]) * SPAN
+
+
+def test_world_rows_are_the_registry_joints():
+    assert [r.joint for r in SHADOW] == list(SHADOW_JOINTS)
+    world = World("shadow-gestures")
+    assert world.model.nu == 2 * 20, "20 actuators per hand: the coupled pairs share one"
+    assert len(world.hand_state("left")["position"]) == 24
+
+
+def test_the_coupled_pair_actuates_the_sum_and_a_free_finger_splits_it():
+    world = World("shadow-gestures")
+    n = len(SHADOW_JOINTS)
+    assert world.command_hand("left", fractions(FFJ3=0.5, FFJ2=0.8, FFJ1=0.2), [1.0] * n, [1.0] * n, [True] * n)
+    world.step(600)                                            # 1.2 s of physics
+    q = measured(world)
+    assert q[J["FFJ3"]] == pytest.approx(0.5, abs=0.03)
+    assert q[J["FFJ1"]] + q[J["FFJ2"]] == pytest.approx(1.0, abs=0.03), "J0 = J1 + J2 follows the summed target"
+    assert abs(q[J["FFJ1"]] - q[J["FFJ2"]]) < 0.05, "one actuator: a free finger cannot bend DIP and PIP apart"
+    assert world.counters.resets == 0
+
+
+def test_a_hand_never_commanded_holds_and_bad_commands_are_refused():
+    world = World("shadow-gestures")
+    start = measured(world, "right")
+    n = len(SHADOW_JOINTS)
+    assert not world.command_hand("right", [float("nan")] * n, [1.0] * n, [1.0] * n, [True] * n)
+    assert not world.command_hand("right", fractions()[:20], [1.0] * 20, [1.0] * 20, [True] * 20)
+    assert world.counters.refused_commands == 2
+    world.step(300)
+    assert np.allclose(measured(world, "right"), start, atol=0.01), "no command: every servo holds where it was"
+
+
+def test_glove_drives_the_simulated_shadow_and_its_state_is_measured(procs, router, tmp_path, zsession):
+    sim = procs.cdf("sim", "--scene", "shadow-gestures", "--connect", router)
+    wait_for_line(sim, "running scene shadow-gestures")
+    _, glove_link = start_glove_emulator(procs, tmp_path, "--pose", "fist", "--noise", "0", "--drift", "0")
+    glove = procs.cdf("glove", "--side", "left", "--port", glove_link, "--connect", router)
+    hand = procs.cdf("hand", "shadow", "--side", "left", "--connect", router)
+    for proc in (glove, hand):
+        wait_for_line(proc, "running")
+    s = zsession(router)
+    states = Collector(s, HAND_STATE.key("left"), HAND_STATE)
+    commands = Collector(s, HAND_COMMAND.key("left"), HAND_COMMAND)
+    ff3, ff2, ff1 = J["FFJ3"], J["FFJ2"], J["FFJ1"]
+
+    def reached(state) -> bool:                               # the fist's index MCP, as the physics measured it
+        target = commands.items[-1][1].target if commands.items else None
+        return (target is not None and target[ff3] > 0.5
+                and abs(state.position[ff3] - target[ff3]) < 0.05
+                and abs(state.position[ff2] + state.position[ff1] - target[ff2] - target[ff1]) < 0.08)
+
+    state = states.wait_for(reached, timeout=40, what="the simulated index finger at the fist's target")
+    assert state.hand == "shadow" and not state.simulated, "a physics measurement, not the bridge's own target"
+    # the world stops: the bridge has nothing measured to publish, and says so
+    sim.send_signal(signal.SIGTERM)
+    sim.wait(20)
+    status = Collector(s, NODE_STATUS.key("left", device="hand"), NODE_STATUS)
+    status.wait_for(lambda st: st.counters.get("no_world_state", 0) > 0 and st.health == "degraded", timeout=20,
+                    what="the hand bridge reporting the lost world")
