@@ -59,11 +59,15 @@ def side_column(side: str) -> rrb.Vertical:
                         rrb.Grid(*_plots(side, SIDE_PLOTS), grid_columns=2), row_shares=[1, 1], name=side)
 
 
-def blueprint(extra_tabs: Sequence[rrb.Container | rrb.View] = ()) -> rrb.Blueprint:
+def blueprint(extra_tabs: Sequence[rrb.Container | rrb.View] = (), sim: bool = False) -> rrb.Blueprint:
     """Default layout: "hands" (both sides + alerts), "currents, servos, tracking", "arms", "cameras",
-    "fabric" (rates, latency, health changes), then `extra_tabs`."""
+    "fabric" (rates, latency, health changes), then `extra_tabs`.  `sim`: the simulated workcell's 3D view
+    stands between the two hands (the monitor sends this layout when a world first shows up)."""
+    columns = [side_column("left"), side_column("right")]
+    if sim:
+        columns.insert(1, rrb.Spatial3DView(origin="world/sim", name="simulated workcell (3D)"))
     hands = rrb.Vertical(
-        rrb.Horizontal(side_column("left"), side_column("right")),
+        rrb.Horizontal(*columns),
         rrb.TextLogView(origin="log/alerts", name="ALERTS: releases, faults, unhealthy nodes"),
         row_shares=[5, 1], name="hands")
     detail = rrb.Horizontal(*[rrb.Grid(*_plots(side, SIDE_DETAIL_PLOTS), grid_columns=1, name=side)

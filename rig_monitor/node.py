@@ -139,6 +139,7 @@ def run_monitor(cfg: MonitorConfig, zenoh_cfg: ZenohConfig) -> int:
     where = _open_sink(cfg)
     queue = BoundedQueue(cfg.queue_size)
     rig_logger = RigLogger(robot_files=cfg.robot_files)
+    rig_logger.on_first_sim_world = lambda: rr.send_blueprint(blueprint(sim=True), make_active=True)
     period_ns = int(1e9 / cfg.max_hz)
     last_taken: dict[str, int] = {}
     seen: Counter[str] = Counter()

@@ -16,6 +16,7 @@ Layout (per side S; one entity per quantity, its unit in the name):
   log/alerts                         releases, hand motor faults, nodes turning unhealthy (WARN / ERROR)
   log/status                         node health changes only (not the 1 Hz status stream)
   cameras/NAME/color    camera images (EncodedImage, 2 Hz), cameras/NAME/depth (DepthImage, 1 Hz); see images.py
+  world/sim/boxes|capsules|cylinders|spheres   the simulated workcell's geoms (sim_scene.py, at the stream budget)
   stats/rate_hz/KEY, stats/latency_ms/KEY, stats/monitor_dropped   per data stream, 1 Hz
 
 Data budget (what keeps a software-rendered browser viewer live): each stream
@@ -39,6 +40,7 @@ from cdf_fabric.joints import FINGERS, GLOVE_JOINTS
 from .arm_links import ArmLinks
 from .images import log_image
 from .robot_pose import glove_like
+from .sim_scene import SimScene
 
 THRESHOLDS_N = (0.1, 0.5, 1.0)
 ROBOT_OFFSET = np.array([0.0, 0.15, 0.0])
@@ -63,6 +65,9 @@ class RigLogger:
         self._motor_faults: dict[str, tuple[int, ...]] = {}
         self._arm_faults: dict[str, str] = {}
         self._rate_t0 = time.monotonic()
+        self.sim_scene = SimScene()
+        self.on_first_sim_world = None       # called once when a simulated world first shows up (layout)
+        self._sim_problem_logged = ""
 
     def _series_names(self, entity: str, names: list[str] | tuple[str, ...]) -> None:
         if entity not in self._names_sent:
@@ -146,6 +151,17 @@ class RigLogger:
             log_image(side, parts[2], msg)
         elif isinstance(msg, m.NodeStatus):
             self._health_change(msg)
+        elif isinstance(msg, m.SimWorld):
+            self._sim_world(msg)
+
+    def _sim_world(self, msg: m.SimWorld) -> None:
+        """The workcell's geoms; the first world also asks for the layout with the scene view."""
+        if self.on_first_sim_world is not None:
+            hook, self.on_first_sim_world = self.on_first_sim_world, None
+            hook()
+        if not self.sim_scene.log(msg) and self.sim_scene.problem != self._sim_problem_logged:
+            self._sim_problem_logged = self.sim_scene.problem
+            rr.log("log/alerts", rr.TextLog(f"sim scene not drawn: {self.sim_scene.problem}", level="WARN"))
 
     def _arm(self, side: str, msg: m.ArmState) -> None:
         """The measured arm as its links (base -> end effector), or one alert saying why it cannot be drawn."""
