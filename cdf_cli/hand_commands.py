@@ -33,8 +33,8 @@ def _emulate_hand(args: argparse.Namespace) -> int:
     motors = hand_spec(args.hand).count(args.sixteen)
     if args.sim and args.side is None:
         raise SystemExit("cdf emulate hand --sim: give --side left|right (the world's hand this emulator fronts)")
-    if args.sim and args.hand != "ry-h2":
-        raise SystemExit("cdf emulate hand --sim: the world has RY-H2 hands only so far")
+    if args.sim and args.sixteen:
+        raise SystemExit("cdf emulate hand --sim: the world's RY-H1 has 15 motors (no 16th)")
     cfg = HandEmulatorProcessConfig(
         link=LinkConfig(link=args.link, baud=args.baud, drop_pct=args.drop_pct, corrupt_pct=args.corrupt_pct,
                         delay_ms=args.delay_ms, seed=args.seed, gap_s=0.0005),

@@ -26,7 +26,7 @@ log = logging.getLogger(__name__)
 mujoco.set_mju_user_warning(lambda text: log.warning("mujoco: %s", text.strip()))
 MODELS = Path(__file__).resolve().parent / "models"
 SCENE_FILES = {"cups": "cups.xml", "film-roll": "film_roll.xml", "shadow-gestures": None, "empty": None}
-HAND_FILES = {"ry-h2": "ry_h2.xml", "shadow": "shadow_hand.xml"}     # one per scene_hands.SIM_HAND_MODELS
+HAND_FILES = {"ry-h2": "ry_h2.xml", "ry-h1": "ry_h1.xml", "shadow": "shadow_hand.xml"}     # one per scene_hands.SIM_HAND_MODELS
 # Neutral mount poses (before the first tracker pose): above the table's near edge, palms facing in.
 HOME = {"left": ((0.40, 0.25, 0.95), (0.7071068, -0.7071068, 0.0, 0.0)),
         "right": ((0.40, -0.25, 0.95), (0.7071068, 0.7071068, 0.0, 0.0))}
@@ -54,7 +54,17 @@ def hand_spec(side: str, hand: str = "ry-h2") -> mujoco.MjSpec:
     spec = mujoco.MjSpec.from_file(str(MODELS / HAND_FILES[hand]))
     if side == "left":
         _mirror_y(spec)
+        if hand == "ry-h1":
+            _swap_pair_motors(spec)
     return spec
+
+
+def _swap_pair_motors(spec: mujoco.MjSpec) -> None:
+    """A left RY-H1 swaps motors 1 and 2 of each finger (Ruiyan): m1 drives the pair tendon m2 drives on the right."""
+    acts = {a.name: a for a in spec.actuators}
+    for finger in range(5):
+        first, second = acts[f"m{3 * finger + 1}"], acts[f"m{3 * finger + 2}"]
+        first.target, second.target = second.target, first.target
 
 
 def scene_spec(scene: str, hand: str | None = None) -> mujoco.MjSpec:

@@ -40,7 +40,16 @@ RY_H2 = (
     SimMotor("m5", 0.085, ("ring_prox", "ring_dist")),
     SimMotor("m6", 0.072, ("pinky_prox", "pinky_dist")),
 )
-SIM_HANDS = {"ry-h2": RY_H2}
+# RY-H1: per finger (thumb..pinky) the two motors of the differential pair (tendons swing/2 + prox and
+# -swing/2 + prox) load the whole finger; the distal motor (PIP, DIP coupled) its two outer links.
+_RY_H1_LEVER = {"thumb": 0.098, "index": 0.092, "middle": 0.098, "ring": 0.092, "pinky": 0.078}
+RY_H1 = tuple(
+    motor
+    for i, f in enumerate(("thumb", "index", "middle", "ring", "pinky"))
+    for motor in (SimMotor(f"m{3 * i + 1}", _RY_H1_LEVER[f], (f"{f}_prox", f"{f}_mid", f"{f}_dist")),
+                  SimMotor(f"m{3 * i + 2}", _RY_H1_LEVER[f], (f"{f}_prox", f"{f}_mid", f"{f}_dist")),
+                  SimMotor(f"m{3 * i + 3}", _RY_H1_LEVER[f] * 0.5, (f"{f}_mid", f"{f}_dist"))))
+SIM_HANDS = {"ry-h2": RY_H2, "ry-h1": RY_H1}
 
 
 @dataclass(frozen=True)

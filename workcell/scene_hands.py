@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-SIM_HAND_MODELS = ("ry-h2", "shadow")               # hand types with a model file in workcell/models
+SIM_HAND_MODELS = ("ry-h2", "ry-h1", "shadow")               # hand types with a model file in workcell/models
 SCENE_HANDS = {"shadow-gestures": "shadow"}         # a scene's hand unless `cdf sim --hand` says otherwise
 
 

@@ -135,8 +135,7 @@ class World:
             self.hands[side] = HandSim(hand, slice(first, len(motors)), links,
                                        (np.array(pos, float), np.array(quat, float)))
         self.drives = Drives(motors, acts, strokes)
-        self.joint_adr = np.array([self.model.jnt_qposadr[self.model.actuator_trnid[a][0]] for a in acts], dtype=int)
-        self.dof_adr = np.array([self.model.jnt_dofadr[self.model.actuator_trnid[a][0]] for a in acts], dtype=int)
+        self.motor_actuators = np.array(acts, dtype=int)   # a motor's position: its actuator's length (joint or tendon)
         self.mocap = {side: self.model.body(f"{side}_mount").mocapid[0] for side in SIDES}
         self.free_bodies = [self.model.body(self.model.jnt_bodyid[j]).name for j in range(self.model.njnt)
                             if self.model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
@@ -289,8 +288,9 @@ class World:
             return self.servos[side].state(self.model, self.data)
         rows = self.hands[side].rows
         stroke = self.drives.stroke[rows]
-        pos = np.clip(self.data.qpos[self.joint_adr[rows]] / stroke, 0.0, 1.0)
-        vel = np.clip(self.data.qvel[self.dof_adr[rows]] / stroke, -100.0, 100.0)
+        acts = self.motor_actuators[rows]
+        pos = np.clip(self.data.actuator_length[acts] / stroke, 0.0, 1.0)
+        vel = np.clip(self.data.actuator_velocity[acts] / stroke, -100.0, 100.0)
         return {"position": pos.tolist(), "velocity": vel.tolist(),
                 "current": np.clip(self.drives.current[rows], -20.0, 20.0).tolist(),
                 "contact": [min(500.0, f) for f in self.contact_forces(side)]}
