@@ -128,7 +128,8 @@ def test_web_viewer_is_connected_live_and_remote(remote_host, tmp_path):
         if monitor is not None:
             monitor.wait(30)
         code = demo.wait(60)
-        assert code == 0, f"cdf demo --web exited {code}"
+        tail = demo.stdout.read()[-4000:] if demo.stdout else ""
+        assert code == 0, f"cdf demo --web exited {code}; its last output:\n{tail}"
 
 
 def _viewer_connected(pid: int, grpc_port: int) -> bool:
