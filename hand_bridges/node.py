@@ -130,6 +130,7 @@ class HandBridge:
         # a hand whose bus is the simulated world (the Shadow): targets to `cdf sim`, measured joints back
         self.world = WorldLink(node, cfg.side, self.model) if hand_spec(cfg.hand).bus == "sim" else None
         self._world_log = RateLimitedLog(log)
+        self._created = time.monotonic()
         n = len(self.model.joints)
         self.measured = np.zeros(n)          # joint space (rad)
         self.motor_position = np.zeros(n)
@@ -142,7 +143,7 @@ class HandBridge:
         self._refreshed: np.ndarray | None = None   # joint target of a sample taken mid-cycle
         self.latency_us: deque[float] = deque(maxlen=LATENCY_WINDOW)
         self._stats_lock = threading.Lock()  # the status thread reads what the loop appends
-        self.started = driver is None
+        self.started = driver is None and self.world is None   # a bus or a world is read before it is driven
         self._bus_log = RateLimitedLog(log)
         if driver is not None:
             driver_counters = driver.counters
@@ -152,7 +153,20 @@ class HandBridge:
                                            **({"late_glove_samples": self.glove.late} if self.glove.late else {})}
 
     def start(self) -> None:
-        """Read every motor once so holding starts where the hand is; latched faults stay unless asked."""
+        """Read every motor once so holding starts where the hand is; latched faults stay unless asked.
+
+        A world hand (the simulated Shadow) starts from its first world reading; until one arrives
+        nothing is commanded (a restarted bridge must not open a bent hand)."""
+        if self.world is not None:
+            reading = self.world.reading()
+            if reading is None:
+                if time.monotonic() - self._created > 1.0:   # a world takes a moment to answer a new bridge
+                    self._no_world()
+                return
+            self.measured = reading.position
+            self.smoother.reset(self.measured)
+            self.started = True
+            return
         if self.driver is None:
             return
         statuses = self._read_all()
@@ -224,6 +238,8 @@ class HandBridge:
             except DeviceError as exc:
                 self._bus_failed(exc)
                 return
+            if not self.started:             # a world hand without its first reading: nothing to drive yet
+                return
         now = time.perf_counter()
         dt, self._last = now - self._last, now
         stamped = self.glove.get(self.cfg.stale_s)
@@ -261,7 +277,9 @@ class HandBridge:
             cycle_target = target
 
             def publish_command() -> None:   # every frame is written: what was sent, while replies come in
-                sent = self._refreshed if self._refreshed is not None else cycle_target
+                # a mid-cycle sample changed only the later groups: publish the joints the written words encode
+                sent = cycle_target if self._refreshed is None else \
+                    self.model.motors_to_joints(self.driver.sent_positions, self.cfg.side)
                 self.pub_command.put(HandCommand(hand=self.cfg.hand, target=sent.tolist(),
                                                  motor=self.driver.sent_positions.tolist(),
                                                  holding=self.holding, src_ns=self._src_ns or time.time_ns()))
@@ -289,10 +307,7 @@ class HandBridge:
             self.pub_command.put(HandCommand(hand=self.cfg.hand, target=target.tolist(), motor=[],
                                              holding=self.holding, src_ns=self._src_ns or time.time_ns()))
             if reading is None:              # nothing measured: no state, no current (haptics then releases)
-                self.node.counters["no_world_state"] += 1
-                self.node.set_health("degraded")
-                self._world_log("%s %s: no state from the simulated world for 0.5 s: is `cdf sim` running "
-                                "with this hand (`--hand %s`)?", self.cfg.hand, self.cfg.side, self.cfg.hand)
+                self._no_world()
                 return
             self.measured, joint_velocity, currents = reading.position, reading.velocity, reading.current
             pressure = [int(min(4095.0, 400.0 * f)) for f in reading.contact]   # 400 counts per N, as the hands
@@ -316,6 +331,12 @@ class HandBridge:
                  for c, m in zip(currents, self.model.motor_ids or range(len(currents)), strict=False)]
         self.pub_current.put(HandCurrent(hand=hand, current=np.clip(currents, -20, 20).tolist(),
                                          force=np.clip(force, -500, 500).tolist(), src_ns=t_reply))
+
+    def _no_world(self) -> None:
+        self.node.counters["no_world_state"] += 1
+        self.node.set_health("degraded")
+        self._world_log("%s %s: no state from the simulated world for 0.5 s: is `cdf sim` running with this "
+                        "hand (`--hand %s`)?", self.cfg.hand, self.cfg.side, self.cfg.hand)
 
     def _track_faults(self, statuses: list[int]) -> None:
         for motor, code in zip(self.model.motor_ids, statuses, strict=True):

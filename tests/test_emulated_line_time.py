@@ -66,3 +66,29 @@ def test_device_reports_its_own_service_time_and_late_replies() -> None:
     summary = service_summary(slow)
     assert summary["service_p50_us"] == pytest.approx(2000.0)
     assert summary["late"] == 1
+
+
+def test_waking_ahead_of_the_sleep_overshoot_never_makes_replies_early_in_the_median() -> None:
+    """Sleeps that overshoot (skewed, as the OS's do) are woken ahead of by their usual minimum, not their mean:
+    the replies end up on time or slightly late in the median, never systematically early."""
+    import numpy as np
+
+    from cdf_fabric.emulation.pty import service_summary
+
+    rng = np.random.default_rng(1)
+    clock = FakeClock()
+
+    def oversleep(seconds: float) -> None:
+        if seconds > 0:
+            clock.t += seconds + 60e-6 + rng.exponential(80e-6)     # at least 60 us late, a long tail
+
+    dev = PtyDevice(LinkConfig(link="/nonexistent", baud=460_800, processing_s=0.0), lambda f, now: b"r" * 13,
+                    lambda b: 13)
+    dev._clock, dev._sleep, dev._master = clock, oversleep, -1
+    for _ in range(400):
+        dev._answer([b"q" * 13] * 6, clock.t)
+        clock.t += 0.001
+    assert 40e-6 < dev._wake_lead_s < 100e-6, "the lead is the overshoot that nearly always happens"
+    summary = service_summary(dev)
+    assert summary["reply_error_p50_us"] >= 0, summary
+    assert summary["reply_error_p50_us"] < 100, "and the median reply is much nearer its time than without it"

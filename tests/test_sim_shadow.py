@@ -99,3 +99,20 @@ def test_glove_drives_the_simulated_shadow_and_its_state_is_measured(procs, rout
     status = Collector(s, NODE_STATUS.key("left", device="hand"), NODE_STATUS)
     status.wait_for(lambda st: st.counters.get("no_world_state", 0) > 0 and st.health == "degraded", timeout=20,
                     what="the hand bridge reporting the lost world")
+
+
+def test_without_a_world_the_bridge_commands_nothing(procs, router, tmp_path, zsession):
+    """A (re)started Shadow bridge reads the world before it drives it: no command until a world answers."""
+    from cdf_fabric.streams import SIM_HAND_COMMAND
+
+    s = zsession(router)
+    sent = Collector(s, SIM_HAND_COMMAND.key("left"), SIM_HAND_COMMAND)
+    status = Collector(s, NODE_STATUS.key("left", device="hand"), NODE_STATUS)
+    _, glove_link = start_glove_emulator(procs, tmp_path, "--pose", "fist", "--noise", "0", "--drift", "0")
+    glove = procs.cdf("glove", "--side", "left", "--port", glove_link, "--connect", router)
+    hand = procs.cdf("hand", "shadow", "--side", "left", "--connect", router)
+    for proc in (glove, hand):
+        wait_for_line(proc, "running")
+    status.wait_for(lambda st: st.counters.get("no_world_state", 0) > 0, timeout=20,
+                    what="the bridge reporting that no world answers")
+    assert sent.items == [], "glove samples came, but nothing may be commanded before the hand is read"

@@ -33,7 +33,7 @@ from .uart import client_baud, reframe
 
 log = logging.getLogger(__name__)
 SERVICE_WINDOW = 20_000      # recent requests kept for the service-time summary
-MAX_WAKE_LEAD_S = 0.0003     # the learned sleep overshoot the device wakes ahead by, at most
+MAX_WAKE_LEAD_S = 0.0003     # the wake-ahead (10th percentile of recent sleep overshoots), at most
 PR_SET_TIMERSLACK = 29
 
 
@@ -96,6 +96,8 @@ class PtyDevice:
         # per reply that waited for its line time: when it was written minus when the line model says it is
         # due (+ late, - early); the sleep's own overshoot is learned and slept ahead of (`_wake_lead_s`)
         self.reply_error_s: deque[float] = deque(maxlen=SERVICE_WINDOW)
+        self._overshoots: deque[float] = deque(maxlen=200)   # recent sleeps' overshoot, for the wake-ahead
+        self._sleeps = 0
         self._wake_lead_s = 0.0
 
     def now(self) -> float:
@@ -234,23 +236,31 @@ class PtyDevice:
 
 
     def _wait_until(self, due: float) -> None:
-        """Sleep until `due` (monotonic), waking ahead by the sleep overshoot learned so far.
+        """Sleep until `due` (monotonic), waking ahead by the sleep overshoot that nearly always happens.
 
         A sleep here overshoots by about 80 us in the median (more on a busy
         machine), which would make every emulated reply late against the line
-        it models; the overshoot is learned (a slow average, capped at
-        MAX_WAKE_LEAD_S) and slept ahead of, so replies are due on time in the
-        median.  `reply_error_s` keeps how far off each one was.
+        it models.  The device keeps the overshoots of its recent sleeps and
+        wakes ahead by their 10th percentile (at most MAX_WAKE_LEAD_S): a
+        reply is then early only when a sleep overshoots less than 9 in 10 of
+        the recent ones, and then by less than that difference; a wait shorter
+        than the lead is slept plainly.  `reply_error_s` keeps how far off
+        each reply was (+ late).
         """
         lead = self._wake_lead_s
-        ahead = due - self._clock() - lead
-        self._sleep(ahead)
+        before = self._clock()
+        ahead = due - before
+        planned = ahead - lead if ahead > lead else ahead
+        self._sleep(planned)
         woke = self._clock()
         self.reply_error_s.append(woke - due)
-        if ahead <= 0:
-            return                                   # no sleep (late work, counted): nothing to learn
-        overshoot = woke - (due - lead)              # the sleep's own overshoot this time
-        self._wake_lead_s += 0.05 * (min(MAX_WAKE_LEAD_S, max(0.0, overshoot)) - lead)
+        if planned <= 0:
+            return                                   # late work (counted): no sleep, nothing to learn
+        self._overshoots.append(min(MAX_WAKE_LEAD_S, max(0.0, woke - before - planned)))
+        self._sleeps += 1
+        if len(self._overshoots) >= 20 and self._sleeps % 10 == 0:
+            ordered = sorted(self._overshoots)      # 200 values, no numpy: its first call imports for ms
+            self._wake_lead_s = ordered[len(ordered) // 10]
 
 
 def fine_timer_slack() -> None:
