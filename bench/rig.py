@@ -47,7 +47,7 @@ class ChildCpu:
         self._name = name
         self._seen: dict[int, tuple[str, psutil.Process, float, float]] = {}
         self.usage: dict[str, tuple[float, float]] = {}       # name -> (cpu seconds, wall seconds)
-        self._last: dict[int, tuple[str, float, float]] = {}  # pid -> (name, cpu seconds, wall seconds)
+        self._last: dict[int, tuple[str, float, float, float]] = {}  # pid -> (name, cpu s, first seen, last seen)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
@@ -67,18 +67,17 @@ class ChildCpu:
                 if p.pid not in self._seen:
                     with contextlib.suppress(psutil.Error):
                         self._seen[p.pid] = (self._name(p.cmdline()) or str(p.pid), p, self._cpu(p), time.monotonic())
-            per_process: dict[int, tuple[str, float, float]] = {}
+            now = time.monotonic()
             for pid, (name, p, cpu0, t0) in list(self._seen.items()):
                 with contextlib.suppress(psutil.Error):
-                    per_process[pid] = (name, self._cpu(p) - cpu0, time.monotonic() - t0)
-            self._last.update(per_process)             # a process that exited keeps its last figure
-            usage: dict[str, tuple[float, float]] = {}
-            counts: dict[str, int] = {}
-            for name, cpu, wall in self._last.values():   # same-named processes (both sides' emulators) add up
-                total, longest = usage.get(name, (0.0, 0.0))
-                usage[name] = (total + cpu, max(longest, wall))
-                counts[name] = counts.get(name, 0) + 1
-            self.usage = {(f"{name} (x{counts[name]})" if counts[name] > 1 else name): v for name, v in usage.items()}
+                    self._last[pid] = (name, self._cpu(p) - cpu0, t0, now)   # an exited process keeps its last
+            groups: dict[str, list[tuple[float, float, float]]] = {}
+            for name, cpu, t0, t1 in self._last.values():
+                groups.setdefault(name, []).append((cpu, t0, t1))
+            # same-named processes (both sides' emulators, a restarted node) add up over the span they covered
+            self.usage = {(f"{name} (x{len(g)})" if len(g) > 1 else name):
+                          (sum(c for c, _, _ in g), max(t1 for _, _, t1 in g) - min(t0 for _, t0, _ in g))
+                          for name, g in groups.items()}
 
     def stop(self) -> dict[str, tuple[float, float]]:
         """Stop sampling; per child name (cpu seconds, wall seconds)."""

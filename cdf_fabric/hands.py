@@ -153,6 +153,7 @@ _SHADOW_SKELETON = (*((f"{f}_{g}", f"{p}{h}", 1.0) for f, p in _SHADOW_FINGERS
 # /state, one row per joint), its state is measured by the physics (`cdf sim`, workcell/shadow_hand.xml).
 SHADOW = register(HandSpec(
     name="shadow", joints=SHADOW_JOINTS, limits=_SHADOW_LIMITS, joint_counts=(24,), bus="sim",
+    force_motors=(23, 5, 9, 13, 18),              # THJ1, FFJ1, MFJ1, RFJ1, LFJ1: the distal rows, as the paper reads
     retarget="shadow.json", skeleton=_SHADOW_SKELETON))
 # No hand at all: the bridge echoes its joint targets as the state, marked `simulated` (not a measurement).
 # The hardware-free hand of tests and of rigs without a world; `shadow` is the one with physics.

@@ -116,7 +116,7 @@ class HandCommand(Message, kw_only=True, tag=2):
     hand: Annotated[Choice(*HAND_TYPES), wire("hand type")]
     target: Annotated[Array(Angle, HAND_LENGTHS), wire("joint targets in the hand's joint order", "rad")]
     motor: Annotated[Array(Int(0, 4095), MOTOR_LENGTHS),
-                     wire("motor position words sent (0..4095); empty for shadow-sim", "count")]
+                     wire("motor position words sent (0..4095); empty for hands without a bus (shadow, shadow-sim)", "count")]
     holding: Annotated[Bool, wire("true while the bridge holds (glove data stale): the target derives from no "
                                   "glove sample and src_ns is the time the command was made, not a latency "
                                   "source")] = False
@@ -351,13 +351,16 @@ class SimHandCommand(Message, kw_only=True, tag=1):
 
     SCHEMA: ClassVar[str] = "sim.hand.command"
     hand: Annotated[Choice(*SIM_HANDS), wire("hand type")]
-    target: Annotated[Array(Stroke, SIM_MOTORS), wire("motor target, fraction of the full stroke (0 open)")]
+    target: Annotated[Array(Stroke, SIM_MOTORS),
+                      wire("motor target, fraction of the full stroke (0 open); Shadow: per joint, fraction of its "
+                           "range (0 = lower limit)")]
     speed: Annotated[Array(Float(0.0, 100.0), same_length_as="target"),
                      wire("commanded motor speed, full strokes per second", "1/s")]
     current_limit: Annotated[Array(Float(0.0, 20.0), same_length_as="target"),
                              wire("commanded current limit per motor", "A")]
     enabled: Annotated[Array(Bool, same_length_as="target"),
-                       wire("false: the motor is faulted or never commanded (holds still, no torque)")]
+                       wire("false: the motor is faulted or never commanded (holds still: no torque; a Shadow "
+                            "joint's servo holds its position)")]
 
 
 class SimHandState(Message, kw_only=True, tag=1):
@@ -365,7 +368,9 @@ class SimHandState(Message, kw_only=True, tag=1):
 
     SCHEMA: ClassVar[str] = "sim.hand.state"
     hand: Annotated[Choice(*SIM_HANDS), wire("hand type")]
-    position: Annotated[Array(Stroke, SIM_MOTORS), wire("motor position, fraction of the full stroke (0 open)")]
+    position: Annotated[Array(Stroke, SIM_MOTORS),
+                        wire("motor position, fraction of the full stroke (0 open); Shadow: per joint, fraction of "
+                             "its range")]
     velocity: Annotated[Array(Float(-100.0, 100.0), same_length_as="position"),
                         wire("motor velocity, full strokes per second", "1/s")]
     current: Annotated[Array(Float(-20.0, 20.0), same_length_as="position"),

@@ -101,7 +101,9 @@ class SerialTransport(HandTransport):
         fd = _fileno(port)
         try:
             if fd is not None:               # a real or pseudo terminal: wait on the descriptor itself
-                if select.select([fd], [], [], max(0.0, timeout_s))[0]:
+                poller = select.poll()       # (not select(): it cannot take a descriptor above 1023)
+                poller.register(fd, select.POLLIN)
+                if poller.poll(max(0.0, timeout_s) * 1000.0):
                     chunk = os.read(fd, 4096)
                     if not chunk:            # readable and empty: the device is gone
                         raise serial.SerialException("device disconnected (read returned nothing)")

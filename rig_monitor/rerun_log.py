@@ -156,10 +156,11 @@ class RigLogger:
 
     def _sim_world(self, msg: m.SimWorld) -> None:
         """The workcell's geoms; the first world also asks for the layout with the scene view."""
-        if self.on_first_sim_world is not None:
-            hook, self.on_first_sim_world = self.on_first_sim_world, None
-            hook()
-        if not self.sim_scene.log(msg) and self.sim_scene.problem != self._sim_problem_logged:
+        if self.sim_scene.log(msg):
+            if self.on_first_sim_world is not None:     # the layout with the scene view, once there is a scene
+                hook, self.on_first_sim_world = self.on_first_sim_world, None
+                hook()
+        elif self.sim_scene.problem != self._sim_problem_logged:
             self._sim_problem_logged = self.sim_scene.problem
             rr.log("log/alerts", rr.TextLog(f"sim scene not drawn: {self.sim_scene.problem}", level="WARN"))
 

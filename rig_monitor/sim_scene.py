@@ -1,7 +1,7 @@
 """The simulated workcell in the live view: every visible geom of the world, posed from sim/both/world.
 
-The monitor compiles the scene's model once (MuJoCo, the `sim` extra; the
-hands are the scene's own, workcell.scene_hands) and, for each world state it
+The monitor compiles the scene's model once (MuJoCo, the `sim` extra; with
+the hand whose joints the world state names, workcell.build.build_for_state) and, for each world state it
 logs, poses it (free bodies and hinges, workcell.build.set_state) and logs
 its geoms under `world/sim` as one batch per shape: boxes (table, palms),
 capsules (fingers), cylinders (cups, the film roll), spheres.  The floor
@@ -27,22 +27,24 @@ class SimScene:
     def __init__(self) -> None:
         self.scene = ""
         self.problem = ""
+        self._key: tuple | None = None
         self._model = None
         self._data = None
 
-    def _load(self, scene: str) -> bool:
-        if scene == self.scene:
+    def _load(self, scene: str, joints) -> bool:
+        key = (scene, tuple(sorted(joints)))       # the hinges say which hand the world runs
+        if key == self._key:
             return self._model is not None
-        self.scene, self._model, self.problem = scene, None, ""
+        self._key, self.scene, self._model, self.problem = key, scene, None, ""
         try:
             import mujoco
 
-            from workcell.build import build
+            from workcell.build import build_for_state
         except ImportError as exc:
             self.problem = f"the sim scene needs MuJoCo (pip install -e '.[sim]'): {exc}"
             return False
         try:
-            self._model = build(scene)
+            self._model = build_for_state(scene, joints)
         except (ValueError, mujoco.FatalError) as exc:
             self.problem = f"scene {scene!r} does not compile here: {exc}"
             return False
@@ -52,7 +54,7 @@ class SimScene:
     def shapes(self, msg: SimWorld) -> dict[str, dict[str, np.ndarray]] | None:
         """The posed geoms of this world state by shape ("box", "capsule", "cylinder", "sphere"), as arrays:
         pos (geom centres, world frame), quat (x y z w), size (MuJoCo's geom sizes), axis (local z), rgba."""
-        if not self._load(msg.scene):
+        if not self._load(msg.scene, msg.joints):
             return None
         import mujoco
 

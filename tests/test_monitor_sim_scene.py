@@ -58,3 +58,11 @@ def test_the_shadow_scene_is_drawn_and_the_layout_is_sent_once(tmp_path):
         rows[chunk.entity_path] = rows.get(chunk.entity_path, 0) + chunk.num_rows
     assert rows.get("/world/sim/capsules", 0) == 4 and rows.get("/world/sim/boxes", 0) == 4, sorted(rows)
     assert layouts == [1], "the layout with the scene view is sent when the first world shows up, once"
+
+
+def test_a_world_running_another_hand_than_its_scene_is_drawn_with_that_hand():
+    """`cdf sim --scene cups --hand shadow`: the world state's hinges say Shadow, and the Shadow is drawn."""
+    world = World("cups", seed=1, hand="shadow")
+    shadow = SimScene().shapes(world_message(world))
+    ry_h2 = SimScene().shapes(world_message(World("cups", seed=1)))
+    assert len(shadow["capsule"]["pos"]) > len(ry_h2["capsule"]["pos"]), "the Shadow has more finger links"

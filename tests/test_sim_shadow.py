@@ -61,15 +61,36 @@ def test_the_coupled_pair_actuates_the_sum_and_a_free_finger_splits_it():
     assert world.counters.resets == 0
 
 
-def test_a_hand_never_commanded_holds_and_bad_commands_are_refused():
+def test_bad_commands_are_refused_and_a_joint_that_loses_its_command_holds_where_it_is():
     world = World("shadow-gestures")
-    start = measured(world, "right")
     n = len(SHADOW_JOINTS)
     assert not world.command_hand("right", [float("nan")] * n, [1.0] * n, [1.0] * n, [True] * n)
     assert not world.command_hand("right", fractions()[:20], [1.0] * 20, [1.0] * 20, [True] * 20)
     assert world.counters.refused_commands == 2
+    assert world.command_hand("right", fractions(MFJ3=1.2, MFJ2=0.6, MFJ1=0.6), [1.0] * n, [1.0] * n, [True] * n)
+    world.step(600)
+    bent = measured(world, "right")
+    assert bent[J["MFJ3"]] == pytest.approx(1.2, abs=0.03)
+    # the same command with MF disabled (a fault, a lost command): MF holds bent, it does not fall open
+    enabled = [not name.startswith("MF") for name in SHADOW_JOINTS]
+    assert world.command_hand("right", fractions(), [1.0] * n, [1.0] * n, enabled)
+    world.step(600)
+    after = measured(world, "right")
+    for name in ("MFJ3", "MFJ2", "MFJ1"):
+        assert after[J[name]] == pytest.approx(bent[J[name]], abs=0.02), name
+    assert after[J["FFJ3"]] == pytest.approx(0.0, abs=0.02), "the enabled joints took the new command"
+    world.reset("test")
     world.step(300)
-    assert np.allclose(measured(world, "right"), start, atol=0.01), "no command: every servo holds where it was"
+    assert np.allclose(measured(world, "right"), measured(World("shadow-gestures"), "right"), atol=0.02), \
+        "after a reset every servo holds the start pose"
+
+
+def test_the_model_file_has_the_registry_joint_ranges():
+    """One joint table: the registry's limits (what the bridge scales by) are the model's ranges."""
+    world = World("shadow-gestures")
+    for i, name in enumerate(SHADOW_JOINTS):
+        lo, hi = world.model.jnt_range[world.model.joint(f"left_{name}").id]
+        assert (lo, hi) == pytest.approx(hand_spec("shadow").limits[i], abs=1e-3), name
 
 
 def test_glove_drives_the_simulated_shadow_and_its_state_is_measured(procs, router, tmp_path, zsession):

@@ -19,7 +19,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from .scene_hands import scene_hand
+from .scene_hands import SIM_HAND_MODELS, scene_hand
 
 log = logging.getLogger(__name__)
 # MuJoCo's own warnings go to our log, not to stdout and a MUJOCO_LOG.TXT in the working directory.
@@ -100,6 +100,19 @@ def build(scene: str, hand: str | None = None) -> mujoco.MjModel:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return scene_spec(scene, hand).compile()
+
+
+def build_for_state(scene: str, joints) -> mujoco.MjModel:
+    """The scene's model with the hand a world state shows: the one whose hinge joints are all in the state's
+    `joints` (a world run with `cdf sim --hand` other than the scene's own); the scene's own hand first."""
+    names = set(joints)
+    own = scene_hand(scene)
+    for hand in (own, *(h for h in SIM_HAND_MODELS if h != own)):
+        model = build(scene, hand)
+        hinges = {model.joint(j).name for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE}
+        if hinges and hinges <= names:
+            return model
+    return build(scene)
 
 
 def set_state(model: mujoco.MjModel, data: mujoco.MjData, bodies, poses, joints) -> None:

@@ -11,9 +11,9 @@ bounds the velocity, and this model's servos have fixed force ranges (the
 model file).
 
 State, per joint: position and velocity (fractions of the range, per s),
-current (the driving actuator's force through the 65 mA per N map of
-hands.py, over the joint's lever) and the normal contact force on the
-joint's link.
+current (the driving actuator's load beyond the joint's own spring and
+damper, over the joint's lever, through the 65 mA per N map of hands.py)
+and the normal contact force on the joint's link.
 """
 
 from __future__ import annotations
@@ -75,7 +75,10 @@ class JointServos:
         """Per joint: position, velocity (range fractions, per s), current (A), contact force (N)."""
         pos = np.clip((data.qpos[self.qadr] - self.lo) / self.span, 0.0, 1.0)
         vel = np.clip(data.qvel[self.dadr] / self.span, -100.0, 100.0)
-        current = np.clip(data.actuator_force[self.row_actuator] / self.lever * AMP_PER_NEWTON, -20.0, 20.0)
+        # the servo's load beyond the joint's own spring and damper (qfrc_passive), so a free finger reads
+        # about 0 and a finger pressing on something reads its push: what haptics turns into force
+        load = data.actuator_force[self.row_actuator] + data.qfrc_passive[self.dadr]
+        current = np.clip(load / self.lever * AMP_PER_NEWTON, -20.0, 20.0)
         contact = [0.0] * self.size
         f6 = np.zeros(6)
         rows_on: dict[int, list[int]] = {}
@@ -87,6 +90,6 @@ class JointServos:
                 rows = rows_on.get(int(model.geom_bodyid[geom]), ())
                 if rows:
                     mujoco.mj_contactForce(model, data, c, f6)
-                for i in rows:                       # every joint that moves the touched link feels it
+                for i in rows:                       # every row whose link is the touched body
                     contact[i] = min(500.0, contact[i] + abs(float(f6[0])))
         return {"position": pos.tolist(), "velocity": vel.tolist(), "current": current.tolist(), "contact": contact}

@@ -22,7 +22,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import av  # noqa: E402
 import mujoco  # noqa: E402
 
-from .build import build, set_state  # noqa: E402
+from .build import build, build_for_state, set_state  # noqa: E402
 
 
 def episode_world(dataset: Path, episode: int) -> tuple[str, Path]:
@@ -36,10 +36,10 @@ def episode_world(dataset: Path, episode: int) -> tuple[str, Path]:
 
 def render(scene: str, states: Path, camera: str, width: int, height: int, out: Path) -> int:
     """Render every state of `states` from `camera` into `out`; returns the frame count."""
-    model = build(scene)
+    rows = [json.loads(line) for line in states.read_text().splitlines() if line.strip()]
+    model = build_for_state(scene, rows[0]["joints"]) if rows else build(scene)   # the hand the world ran
     data = mujoco.MjData(model)
     renderer = mujoco.Renderer(model, height, width)
-    rows = [json.loads(line) for line in states.read_text().splitlines() if line.strip()]
     frames, last_pts = 0, -1
     with av.open(str(out), "w", format="mp4") as container:
         stream = container.add_stream("libx264", rate=30)

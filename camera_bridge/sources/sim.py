@@ -47,13 +47,14 @@ class SimCamera(CameraSource):
         self._t0: float | None = None
         self._last_index = -1
         self._connect()
+        msg = None
         if scene is None:
             msg = self._wait_world(10.0)
             if msg is None:
                 self.close()
                 raise DeviceError("no simulated world on sim/both/world: start `cdf sim` first (or give the scene)")
             scene = msg.scene
-        self._load(scene)
+        self._load(scene, msg.joints if msg is not None and msg.scene == scene else None)
 
     def _connect(self) -> None:
         from cdf_fabric.pubsub import Latest, Subscription
@@ -69,13 +70,14 @@ class SimCamera(CameraSource):
         got = self._latest.get(STALE_S) if self._sub is not None else None
         return None if got is None else got.msg
 
-    def _load(self, scene: str) -> None:
+    def _load(self, scene: str, joints=None) -> None:
+        """Compile the scene; with a world state's joints, with the hand that world runs (workcell.build)."""
         import mujoco
 
-        from workcell.build import build
+        from workcell.build import build, build_for_state
 
         self._mujoco = mujoco
-        self._model = build(scene)
+        self._model = build(scene) if joints is None else build_for_state(scene, joints)
         self._data = mujoco.MjData(self._model)
         if mujoco.mj_name2id(self._model, mujoco.mjtObj.mjOBJ_CAMERA, self.camera) < 0:
             raise DeviceError(f"scene {scene} has no camera {self.camera!r} (head, left_wrist, right_wrist)")

@@ -196,10 +196,10 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
                                heartbeat=hb("monitor"), hang_timeout_s=HANG_TIMEOUT_S["monitor"],
                                stop_timeout_s=STOP_TIMEOUT_S["monitor"]))
     sim = cfg.sim_scene
-    if sim:
-        specs.append(ChildSpec("sim", cdf_argv(*demo_sim.sim_argv(sim, cfg.sim_seed, zc)), ready="running scene",
-                               heartbeat=hb("sim"), hang_timeout_s=HANG_TIMEOUT_S["sim"]))
     hands = demo_sim.scene_hands(sim, cfg.hands) if sim else cfg.hands
+    if sim:
+        specs.append(ChildSpec("sim", cdf_argv(*demo_sim.sim_argv(sim, cfg.sim_seed, zc, hands)), ready="running scene",
+                               heartbeat=hb("sim"), hang_timeout_s=HANG_TIMEOUT_S["sim"]))
     for side in SIDES:
         glove_link, hand_link = os.path.join(tmp, f"glove-{side}"), os.path.join(tmp, f"hand-{side}")
         glove_extra = demo_sim.glove_emulator_args(tmp, side) if sim else []

@@ -50,8 +50,11 @@ def scene_hands(scene: str, asked: str) -> str:
     return SCENE_HANDS.get(scene, asked)
 
 
-def sim_argv(scene: str, seed: int, zc: list[str]) -> list[str]:
-    return ["sim", "--scene", scene, "--seed", str(seed), *zc]
+def sim_argv(scene: str, seed: int, zc: list[str], hand: str | None = None) -> list[str]:
+    """`cdf sim` for the demo; `hand`: the bridges' hand type, so world and bridges agree."""
+    from workcell.scene_hands import SIM_HAND_MODELS
+
+    return ["sim", "--scene", scene, "--seed", str(seed), *(["--hand", hand] if hand in SIM_HAND_MODELS else []), *zc]
 
 
 def glove_emulator_args(tmp: str, side: str) -> list[str]:

@@ -10,7 +10,8 @@
   ASSUMED (not published here; documented in docs/sim.md, change here only):
   - frame as the RY-H2 model: origin at the wrist mount, fingers along +x, palm
     (grasping side) facing -z, thumb on +y (right hand). Positive angles flex
-    towards the palm; J4 and WRJ2 positive towards the thumb side.
+    towards the palm; WRJ2, FFJ4 and MFJ4 positive towards the thumb side,
+    RFJ4 and LFJ4 positive away from it (spreading the hand, as on the real hand).
   - wrist: WRJ2 (deviation, axis z) 0.020 m from the mount, WRJ1 (flexion,
     axis y) 0.010 m further; palm 0.095 long x 0.084 wide x 0.022 thick, 0.30 kg.
   - long fingers at the palm's far edge, 0.022 m apart (FF +0.033 .. LF -0.033);
