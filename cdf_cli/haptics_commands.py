@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from cdf_fabric.hands import AMPS_PER_NEWTON
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
 
 from .commands import Commands
@@ -39,7 +40,8 @@ def register(sub: Commands) -> None:
     p.add_argument("--thresholds", type=float, nargs=3, default=[0.1, 0.5, 1.0], metavar=("W1", "W2", "FF"),
                    help="force thresholds in N: waveform 1, waveform 2, cable force (default 0.1 0.5 1.0)")
     p.add_argument("--hysteresis", type=float, default=0.15, help="fraction below a threshold to leave it (0.15)")
-    p.add_argument("--amps-per-newton", type=float, default=0.065, help="current per newton (default 0.065)")
+    p.add_argument("--amps-per-newton", type=float, default=AMPS_PER_NEWTON,
+                   help=f"current per newton (default {AMPS_PER_NEWTON}, the paper's 65 mA per N)")
     p.add_argument("--filter-ms", type=float, default=8.0, help="force low-pass time constant (default 8 ms)")
     p.add_argument("--force-cap", type=float, default=10.0, help="release above this force, N (default 10)")
     p.add_argument("--stale-ms", type=float, default=100.0, help="release when hand data is older (default 100)")

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from .joints import FINGERS
 
 DEG = math.pi / 180.0
+AMPS_PER_NEWTON = 0.065     # the paper's calibration: 1 N of fingertip force = 65 mA of motor current
 
 
 @dataclass(frozen=True)

@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cdf_fabric.errors import DeviceError
-from cdf_fabric.hands import hand_spec
+from cdf_fabric.hands import AMPS_PER_NEWTON, hand_spec
 from cdf_fabric.lag import MAX_QUEUE_S
 from cdf_fabric.messages import GloveJoints, HandCommand, HandCurrent, HandState
 from cdf_fabric.node import Node, NodeIdentity, config_hash
@@ -51,7 +51,7 @@ from .driver import DriverConfig, HandDriver, status_codes
 from .models import HandModel, hand_model
 from .readings import MotorReadings
 from .retarget import load_retargeter
-from .ruiyan import FAULT_STATUSES, STATUS_TEXT, Status
+from .ruiyan import FAULT_STATUSES, PRESSURE_COUNTS_PER_N, STATUS_TEXT, Status
 from .smoothing import SmoothingConfig, TargetSmoother
 from .transport import HandTransport, SerialConfig, SerialTransport
 from .world_link import WorldLink
@@ -102,7 +102,7 @@ class HandBridgeConfig:
     current_limit: int = 1000
     hold_current_limit: int = 300
     current_unit_a: float = 0.001
-    newton_per_amp: float = 1.0 / 0.065
+    newton_per_amp: float = 1.0 / AMPS_PER_NEWTON
     velocity_unit: float = 10.0
     reply_hold_s: float = 0.1
     sixteen_motors: bool = False
@@ -310,7 +310,7 @@ class HandBridge:
                 self._no_world()
                 return
             self.measured, joint_velocity, currents = reading.position, reading.velocity, reading.current
-            pressure = [int(min(4095.0, 400.0 * f)) for f in reading.contact]   # 400 counts per N, as the hands
+            pressure = [int(min(4095.0, PRESSURE_COUNTS_PER_N * f)) for f in reading.contact]
             self.node.set_health("ok")
         else:
             self.measured = target

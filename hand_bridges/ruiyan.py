@@ -23,6 +23,9 @@ FRAME_LEN = 13
 DATA_LEN = 8
 REPLY_ID_OFFSET = 0x100
 POSITION_MAX = 4095
+# Fingertip pressure (reply bits 52-63): counts per newton. Not published by Ruiyan; our assumption, used by the
+# emulators and by bridges that turn a contact force into a pressure reading (the simulated Shadow).
+PRESSURE_COUNTS_PER_N = 400.0
 
 
 class Instr(IntEnum):

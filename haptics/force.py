@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cdf_fabric.hands import hand_spec
+from cdf_fabric.hands import AMPS_PER_NEWTON, hand_spec
 
 
 def finger_motor_index(hand: str) -> tuple[int, ...] | None:
@@ -30,7 +30,7 @@ def finger_motor_index(hand: str) -> tuple[int, ...] | None:
 
 @dataclass(frozen=True)
 class ForceConfig:
-    amps_per_newton: float = 0.065
+    amps_per_newton: float = AMPS_PER_NEWTON
     per_motor_amps_per_newton: dict[str, dict[int, float]] = field(default_factory=dict)  # hand -> index -> A/N
     baseline_a: float = 0.0
     tau_s: float = 0.008

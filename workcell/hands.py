@@ -20,7 +20,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-AMP_PER_NEWTON = 0.065      # the paper: 1 N = 65 mA
+from cdf_fabric.hands import AMPS_PER_NEWTON
+
+AMP_PER_NEWTON = AMPS_PER_NEWTON      # the paper: 1 N = 65 mA
 
 
 @dataclass(frozen=True)

@@ -25,6 +25,7 @@ import struct
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from cdf_fabric.hands import AMPS_PER_NEWTON
 from cdf_fabric.joints import FINGERS
 
 from ..ruiyan import (
@@ -32,6 +33,7 @@ from ..ruiyan import (
     FRAME_LEN,
     HEADER,
     POSITION_MAX,
+    PRESSURE_COUNTS_PER_N,
     Instr,
     Reply,
     Status,
@@ -71,7 +73,7 @@ class HandEmulatorConfig:
     push_ma_per_count: float = 0.1      # contact current per count of commanded push (1 N = 650 counts)
     free_current_ma: float = 5.0
     current_unit_a: float = 0.001
-    newton_per_amp: float = 1.0 / 0.065
+    newton_per_amp: float = 1.0 / AMPS_PER_NEWTON
     faults: dict[int, tuple[int, float]] = field(default_factory=dict)  # motor -> (status code, after s)
     on_contact: Callable[[int, bool], None] | None = None    # called at contact onset / end (motor, touching)
     silent_motors: tuple[int, ...] = ()
@@ -158,7 +160,7 @@ class EmulatedHand:
 
     def reply(self, motor: int, instr: int) -> bytes:
         s = self.motors[motor]
-        pressure = int(min(4095, 400.0 * self.force_n(motor)))
+        pressure = int(min(4095, PRESSURE_COUNTS_PER_N * self.force_n(motor)))
         return reply_frame(Reply(motor=motor, instr=instr, status=s.status, position=int(round(s.position)),
                                  velocity=int(max(-2048, min(2047, s.velocity / 10.0))),
                                  current=int(max(-2048, min(2047, round(s.current)))), pressure=pressure))
