@@ -18,6 +18,7 @@ CUP_HALF_H = 0.045
 CUP_R = 0.036
 LIFT_M = 0.03          # an object counts as lifted 3 cm above its resting height
 ROLL_R = 0.045
+ROLL_HALF_LENGTH = 0.07     # film_roll.xml: the cylinder's half length
 TARGET_CENTER = (0.55, 0.20)
 TARGET_HALF = 0.08
 # nominal start xy per object, and the seeded jitter (m) around it
