@@ -55,9 +55,20 @@ class SideState:
 
 
 def sane(sample: TrackerSample) -> bool:
-    q = np.asarray(sample.quat, dtype=float)
-    return (np.all(np.isfinite(sample.position)) and np.all(np.isfinite(q)) and np.linalg.norm(q) > 1e-6
-            and np.all(np.abs(sample.position) < 100.0))
+    """Finite position within 100 m and a finite, non-zero quaternion (plain floats: 7 values a sample)."""
+    try:
+        p = [float(v) for v in sample.position]
+        q = [float(v) for v in sample.quat]
+    except (TypeError, ValueError):
+        return False
+    if len(p) != 3 or len(q) != 4 or not all(math.isfinite(v) for v in (*p, *q)):
+        return False
+    return sum(v * v for v in q) > 1e-12 and all(abs(v) < 100.0 for v in p)
+
+
+def _bounded(values, limit: float) -> list[float]:
+    """Each value within +-limit, NaN as 0 (nan_to_num + clip, on 3 plain floats)."""
+    return [0.0 if math.isnan(v) else max(-limit, min(limit, v)) for v in (float(x) for x in values)]
 
 
 class TrackerPublisher:
@@ -137,11 +148,9 @@ class TrackerPublisher:
         m = state.last_matrix if state.last_matrix is not None else np.eye(4)
         cal = self.calibration.get(side)
         frame = cal.frame if cal is not None else "tracker_world"
-        lin = np.clip(np.nan_to_num(state.lin_vel), -50.0, 50.0)
-        ang = np.clip(np.nan_to_num(state.ang_vel), -100.0, 100.0)
-        self.pubs[side].put(TrackerPose(position=np.clip(m[:3, 3], -100, 100).tolist(),
-                                        quat=matrix_to_quat(m[:3, :3]).tolist(), lin_vel=lin.tolist(),
-                                        ang_vel=ang.tolist(), frame=frame, valid=state.valid,
+        self.pubs[side].put(TrackerPose(position=_bounded(m[:3, 3], 100.0),
+                                        quat=matrix_to_quat(m[:3, :3]).tolist(), lin_vel=_bounded(state.lin_vel, 50.0),
+                                        ang_vel=_bounded(state.ang_vel, 100.0), frame=frame, valid=state.valid,
                                         serial=self.cfg.serials[side], src_ns=t_ns))
 
 

@@ -36,9 +36,9 @@ def matrix_to_quat(r: np.ndarray) -> np.ndarray:
     else:
         s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2
         q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s, (m[1, 0] - m[0, 1]) / s]
-    q = np.asarray(q)
-    q /= np.linalg.norm(q)
-    return -q if q[3] < 0 else q
+    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    sign = -1.0 if q[3] < 0 else 1.0
+    return np.array([sign * v / n for v in q])
 
 
 def homogeneous(r: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -63,10 +63,16 @@ def project_to_so3(m: np.ndarray) -> np.ndarray:
 
 def rotation_angle(r: np.ndarray) -> float:
     """Angle (rad) of a rotation matrix."""
-    return math.acos(max(-1.0, min(1.0, (np.trace(r) - 1.0) / 2.0)))
+    return math.acos(max(-1.0, min(1.0, (float(r[0, 0] + r[1, 1] + r[2, 2]) - 1.0) / 2.0)))   # np.trace: 5x slower
 
 
 def axis_angle_matrix(axis: np.ndarray, angle: float) -> np.ndarray:
-    axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
-    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
+    """Rotation of `angle` (rad) about `axis` (Rodrigues), built from plain floats: one array per call."""
+    x, y, z = (float(v) for v in axis)
+    n = math.sqrt(x * x + y * y + z * z)
+    x, y, z = x / n, y / n, z / n
+    c, s = math.cos(angle), math.sin(angle)
+    t = 1.0 - c
+    return np.array([[c + t * x * x, t * x * y - s * z, t * x * z + s * y],
+                     [t * x * y + s * z, c + t * y * y, t * y * z - s * x],
+                     [t * x * z - s * y, t * y * z + s * x, c + t * z * z]])
