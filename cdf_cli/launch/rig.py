@@ -51,7 +51,10 @@ READY = {"router": "listening", "emulate-glove": "ready", "emulate-hand": "ready
 # draw, so on a saturated machine its loop may get no CPU for seconds; that is starvation, not a hang.
 # Its stop (the last rows written, rerun and Zenoh closed) is as slow, for the same reason.
 # cdf sim is CPU-bound (physics): on a saturated machine it is starved, not hung, for seconds at a time.
-HANG_TIMEOUT_S = {"monitor": 15.0, "sim": 10.0}
+# The monitor's 30 s: twice a demo on a saturated 2-core machine (tests running beside it) saw its niced
+# loop go 15 s without a beat and be killed, losing the recording; it drives nothing, so a real hang may
+# take that long to be caught.
+HANG_TIMEOUT_S = {"monitor": 30.0, "sim": 10.0}
 # The recorder's stop writes the episode still queued (its videos drained from the encoders first).
 STOP_TIMEOUT_S = {"monitor": 15.0, "record": 60.0}
 # The fabric identity (device name) of each kind that runs a node; emulators are not on the fabric.
