@@ -63,7 +63,8 @@ def sane(sample: TrackerSample) -> bool:
         return False
     if len(p) != 3 or len(q) != 4 or not all(math.isfinite(v) for v in (*p, *q)):
         return False
-    return sum(v * v for v in q) > 1e-12 and all(abs(v) < 100.0 for v in p)
+    norm2 = sum(v * v for v in q)          # finite values can still overflow it: such a quaternion is garbage
+    return math.isfinite(norm2) and norm2 > 1e-12 and all(abs(v) < 100.0 for v in p)
 
 
 def _bounded(values, limit: float) -> list[float]:

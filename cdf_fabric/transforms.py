@@ -63,13 +63,16 @@ def project_to_so3(m: np.ndarray) -> np.ndarray:
 
 def rotation_angle(r: np.ndarray) -> float:
     """Angle (rad) of a rotation matrix."""
-    return math.acos(max(-1.0, min(1.0, (float(r[0, 0] + r[1, 1] + r[2, 2]) - 1.0) / 2.0)))   # np.trace: 5x slower
+    m = np.asarray(r, dtype=float)
+    return math.acos(max(-1.0, min(1.0, (float(m[0, 0] + m[1, 1] + m[2, 2]) - 1.0) / 2.0)))   # np.trace: 5x slower
 
 
 def axis_angle_matrix(axis: np.ndarray, angle: float) -> np.ndarray:
     """Rotation of `angle` (rad) about `axis` (Rodrigues), built from plain floats: one array per call."""
     x, y, z = (float(v) for v in axis)
     n = math.sqrt(x * x + y * y + z * z)
+    if not n > 0.0:
+        raise ValueError(f"rotation axis {axis!r} has no direction")
     x, y, z = x / n, y / n, z / n
     c, s = math.cos(angle), math.sin(angle)
     t = 1.0 - c

@@ -131,6 +131,7 @@ class HandBridge:
         self.world = WorldLink(node, cfg.side, self.model) if hand_spec(cfg.hand).bus == "sim" else None
         self._world_log = RateLimitedLog(log)
         self._created = time.monotonic()
+        self._world_resets = 0
         n = len(self.model.joints)
         self.measured = np.zeros(n)          # joint space (rad)
         self.motor_position = np.zeros(n)
@@ -165,6 +166,8 @@ class HandBridge:
                 return
             self.measured = reading.position
             self.smoother.reset(self.measured)
+            self._world_resets = reading.resets
+            self._last = time.perf_counter()     # the smoother's first step is one cycle, not the wait
             self.started = True
             return
         if self.driver is None:
@@ -179,6 +182,7 @@ class HandBridge:
             self.node.counters["faults_cleared_at_start"] += len(latched)
             statuses = self._read_all()
         self.started = True
+        self._last = time.perf_counter()         # the smoother's first step is one cycle, not the start-up
         self._track_faults(statuses)
         if self.faulted:
             log.error("%s %s: motors %s keep their latched faults and are not driven; check the hand, then "
@@ -301,14 +305,16 @@ class HandBridge:
             joint_velocity = self.model.motors_to_joints(velocity, self.cfg.side)   # the maps are linear
             self.node.set_health("degraded" if self.faulted or Status.NO_REPLY in statuses else "ok")
         elif self.world is not None:
+            reading = self.world.reading()   # read before driving: a lost or restarted world is not commanded
+            if reading is None or reading.resets != self._world_resets:
+                if reading is None:          # nothing measured: no state, no current (haptics then releases)
+                    self._no_world()
+                self.started = False         # start() re-reads the hand and re-seeds the smoother from it
+                return
             self.world.command(target)
-            reading = self.world.reading()
             t_reply = time.time_ns()
             self.pub_command.put(HandCommand(hand=self.cfg.hand, target=target.tolist(), motor=[],
                                              holding=self.holding, src_ns=self._src_ns or time.time_ns()))
-            if reading is None:              # nothing measured: no state, no current (haptics then releases)
-                self._no_world()
-                return
             self.measured, joint_velocity, currents = reading.position, reading.velocity, reading.current
             pressure = [int(min(4095.0, PRESSURE_COUNTS_PER_N * f)) for f in reading.contact]
             self.node.set_health("ok")

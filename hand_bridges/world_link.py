@@ -35,6 +35,7 @@ class WorldReading:
     velocity: np.ndarray       # rad/s
     current: list[float]       # A, per joint's driving actuator
     contact: list[float]       # N on each joint's link
+    resets: int                # the world's resets so far (a reset puts the hand back at the start)
 
 
 class WorldLink:
@@ -63,4 +64,4 @@ class WorldLink:
         msg = got.msg
         return WorldReading(position=self.lo + np.asarray(msg.position) * self.span,
                             velocity=np.asarray(msg.velocity) * self.span,
-                            current=list(msg.current), contact=list(msg.contact))
+                            current=list(msg.current), contact=list(msg.contact), resets=msg.resets)

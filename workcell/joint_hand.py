@@ -75,9 +75,9 @@ class JointServos:
         """Per joint: position, velocity (range fractions, per s), current (A), contact force (N)."""
         pos = np.clip((data.qpos[self.qadr] - self.lo) / self.span, 0.0, 1.0)
         vel = np.clip(data.qvel[self.dadr] / self.span, -100.0, 100.0)
-        # the servo's load beyond the joint's own spring and damper (qfrc_passive), so a free finger reads
-        # about 0 and a finger pressing on something reads its push: what haptics turns into force
-        load = data.actuator_force[self.row_actuator] + data.qfrc_passive[self.dadr]
+        # the servo's load beyond the joint's own spring and damper (not qfrc_passive: it holds the gravity
+        # compensation too), so a free finger reads about 0 and a finger pressing on something its push
+        load = data.actuator_force[self.row_actuator] + data.qfrc_spring[self.dadr] + data.qfrc_damper[self.dadr]
         current = np.clip(load / self.lever * AMP_PER_NEWTON, -20.0, 20.0)
         contact = [0.0] * self.size
         f6 = np.zeros(6)

@@ -91,6 +91,9 @@ class SimRunner:
             if cmd is not None and self._applied.get(f"cmd/{side}") != cmd.msg.seq:
                 self._applied[f"cmd/{side}"] = cmd.msg.seq
                 m = cmd.msg
+                if m.hand != self.world.hands[side].hand:      # another hand type's rows: never applied
+                    self.world.counters.refused_commands += 1
+                    continue
                 self.world.command_hand(side, m.target, m.speed, m.current_limit, m.enabled)
 
     def cycle(self) -> None:

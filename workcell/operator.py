@@ -96,7 +96,8 @@ def film_roll_keyframes(seed: int) -> list[dict]:
         return {"left": [cx + axis[0] * reach, cy + axis[1] * reach, z],
                 "right": [cx - axis[0] * reach, cy - axis[1] * reach, z]}
 
-    tx, ty = TARGET_CENTER[0] - ROLL_BEHIND, TARGET_CENTER[1]   # the roll ends between the palm centres
+    # measured: the roll settles at the mounts' centre, so that centre goes on the target centre
+    tx, ty = TARGET_CENTER[0] - ROLL_BEHIND * fwd[0], TARGET_CENTER[1] - ROLL_BEHIND * fwd[1]
     steps = [  # (t, both mounts)
         (0.0, {side: list(HOME[side][0]) for side in ("left", "right")}),
         (2.0, mounts(rx, ry, rz + 0.10, ROLL_CLEAR)),

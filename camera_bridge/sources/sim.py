@@ -47,9 +47,8 @@ class SimCamera(CameraSource):
         self._t0: float | None = None
         self._last_index = -1
         self._connect()
-        msg = None
+        msg = self._wait_world(10.0 if scene is None else 2.0)   # a world state names the hand it runs
         if scene is None:
-            msg = self._wait_world(10.0)
             if msg is None:
                 self.close()
                 raise DeviceError("no simulated world on sim/both/world: start `cdf sim` first (or give the scene)")
