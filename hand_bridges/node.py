@@ -365,7 +365,10 @@ class HandBridge:
                 "glove_to_command_p99_us": float(np.percentile(arr, 99)), "glove_to_command_n": float(len(arr))}
 
     def shutdown(self) -> None:
-        """Hold where the hand is with a low current limit (no motion on exit)."""
+        """Hold where the hand is with a low current limit (no motion on exit); a world hand is let go
+        (its joints hold where they are, commanded by nobody)."""
+        if self.world is not None and self.started:
+            self.world.release(self.measured)
         if self.driver is None:
             return
         n = len(self.model.joints)

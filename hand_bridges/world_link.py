@@ -56,6 +56,13 @@ class WorldLink:
         fraction = np.minimum(np.maximum((target - self.lo) / self.span, 0.0), 1.0)
         self.pub.put(SimHandCommand(hand=self.model.name, target=fraction.tolist(), **self._fixed))
 
+    def release(self, position: np.ndarray) -> None:
+        """The bridge stops: every joint told nothing (`enabled` false), so the world holds it where it is."""
+        fraction = np.minimum(np.maximum((position - self.lo) / self.span, 0.0), 1.0)
+        n = len(self.lo)
+        self.pub.put(SimHandCommand(hand=self.model.name, target=fraction.tolist(), speed=[SPEED] * n,
+                                    current_limit=[CURRENT_LIMIT_A] * n, enabled=[False] * n))
+
     def reading(self) -> WorldReading | None:
         """The newest world state of this hand, or None (none within STALE_S, or another hand's)."""
         got = self.state.get(STALE_S)

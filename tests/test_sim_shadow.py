@@ -93,7 +93,8 @@ def test_the_model_file_has_the_registry_joint_ranges():
         assert (lo, hi) == pytest.approx(hand_spec("shadow").limits[i], abs=1e-3), name
 
 
-def test_glove_drives_the_simulated_shadow_and_its_state_is_measured(procs, router, tmp_path, zsession):
+def _shadow_rig(procs, router, tmp_path, zsession):
+    """cdf sim (shadow-gestures) + a fist-holding glove emulator + glove bridge + `cdf hand shadow`, left side."""
     sim = procs.cdf("sim", "--scene", "shadow-gestures", "--connect", router)
     wait_for_line(sim, "running scene shadow-gestures")
     _, glove_link = start_glove_emulator(procs, tmp_path, "--pose", "fist", "--noise", "0", "--drift", "0")
@@ -102,17 +103,25 @@ def test_glove_drives_the_simulated_shadow_and_its_state_is_measured(procs, rout
     for proc in (glove, hand):
         wait_for_line(proc, "running")
     s = zsession(router)
-    states = Collector(s, HAND_STATE.key("left"), HAND_STATE)
-    commands = Collector(s, HAND_COMMAND.key("left"), HAND_COMMAND)
-    ff3, ff2, ff1 = J["FFJ3"], J["FFJ2"], J["FFJ1"]
+    return sim, hand, s, Collector(s, HAND_STATE.key("left"), HAND_STATE), \
+        Collector(s, HAND_COMMAND.key("left"), HAND_COMMAND)
 
-    def reached(state) -> bool:                               # the fist's index MCP, as the physics measured it
+
+FF3, FF2, FF1 = J["FFJ3"], J["FFJ2"], J["FFJ1"]
+
+
+def _at_fist(commands):
+    def reached(state) -> bool:                # the fist's index MCP, as the physics measured it
         target = commands.items[-1][1].target if commands.items else None
-        return (target is not None and target[ff3] > 0.5
-                and abs(state.position[ff3] - target[ff3]) < 0.05
-                and abs(state.position[ff2] + state.position[ff1] - target[ff2] - target[ff1]) < 0.08)
+        return (target is not None and target[FF3] > 0.5
+                and abs(state.position[FF3] - target[FF3]) < 0.05
+                and abs(state.position[FF2] + state.position[FF1] - target[FF2] - target[FF1]) < 0.08)
+    return reached
 
-    state = states.wait_for(reached, timeout=40, what="the simulated index finger at the fist's target")
+
+def test_glove_drives_the_simulated_shadow_and_its_state_is_measured(procs, router, tmp_path, zsession):
+    sim, _, s, states, commands = _shadow_rig(procs, router, tmp_path, zsession)
+    state = states.wait_for(_at_fist(commands), timeout=40, what="the simulated index finger at the fist's target")
     assert state.hand == "shadow" and not state.simulated, "a physics measurement, not the bridge's own target"
     # the world stops: the bridge has nothing measured to publish, and says so
     sim.send_signal(signal.SIGTERM)
@@ -120,6 +129,19 @@ def test_glove_drives_the_simulated_shadow_and_its_state_is_measured(procs, rout
     status = Collector(s, NODE_STATUS.key("left", device="hand"), NODE_STATUS)
     status.wait_for(lambda st: st.counters.get("no_world_state", 0) > 0 and st.health == "degraded", timeout=20,
                     what="the hand bridge reporting the lost world")
+
+
+def test_a_stopping_bridge_lets_the_simulated_hand_go_where_it_is(procs, router, tmp_path, zsession):
+    from cdf_fabric.streams import SIM_HAND_COMMAND
+
+    _, hand, s, states, commands = _shadow_rig(procs, router, tmp_path, zsession)
+    states.wait_for(_at_fist(commands), timeout=40, what="the simulated index finger at the fist's target")
+    sent = Collector(s, SIM_HAND_COMMAND.key("left"), SIM_HAND_COMMAND)
+    sent.wait(1, timeout=10)
+    hand.send_signal(signal.SIGTERM)
+    hand.wait(20)
+    last = sent.wait_for(lambda cmd: not any(cmd.enabled), timeout=10, what="the bridge's release on exit")
+    assert last.target[FF3] > 0.5, "released where the finger was, not opened"
 
 
 def test_without_a_world_the_bridge_commands_nothing(procs, router, tmp_path, zsession):
