@@ -142,6 +142,7 @@ class HandBridge:
         self._src_ns = 0                     # src_ns of the glove sample the target derives from (0: none)
         self._used: object | None = None     # the glove sample used last cycle, to tell fresh from reused
         self._refreshed: np.ndarray | None = None   # joint target of a sample taken mid-cycle
+        self._cycle_target: np.ndarray | None = None   # the joint target a bus cycle started with
         self.latency_us: deque[float] = deque(maxlen=LATENCY_WINDOW)
         self._stats_lock = threading.Lock()  # the status thread reads what the loop appends
         self.started = driver is None and self.world is None   # a bus or a world is read before it is driven
@@ -278,19 +279,10 @@ class HandBridge:
             limit = np.full(len(words), self.cfg.hold_current_limit if self.holding else self.cfg.current_limit)
             t_send = time.time_ns()
             self._refreshed = None
-            cycle_target = target
-
-            def publish_command() -> None:   # every frame is written: what was sent, while replies come in
-                # a mid-cycle sample changed only the later groups: publish the joints the written words encode
-                sent = cycle_target if self._refreshed is None else \
-                    self.model.motors_to_joints(self.driver.sent_positions, self.cfg.side)
-                self.pub_command.put(HandCommand(hand=self.cfg.hand, target=sent.tolist(),
-                                                 motor=self.driver.sent_positions.tolist(),
-                                                 holding=self.holding, src_ns=self._src_ns or time.time_ns()))
-
+            self._cycle_target = target
             try:
                 replies = self.driver.cycle(words, self.cfg.velocity, limit, drive, refresh=self._refresh,
-                                            on_sent=publish_command)
+                                            on_sent=self._publish_sent)
                 t_reply = time.time_ns()
             except DeviceError as exc:
                 self._bus_failed(exc)
@@ -313,8 +305,7 @@ class HandBridge:
                 return
             self.world.command(target)
             t_reply = time.time_ns()
-            self.pub_command.put(HandCommand(hand=self.cfg.hand, target=target.tolist(), motor=[],
-                                             holding=self.holding, src_ns=self._src_ns or time.time_ns()))
+            self._put_command(target, [])
             self.measured, joint_velocity, currents = reading.position, reading.velocity, reading.current
             pressure = [int(min(4095.0, PRESSURE_COUNTS_PER_N * f)) for f in reading.contact]
             self.node.set_health("ok")
@@ -327,8 +318,7 @@ class HandBridge:
         src = self._src_ns or time.time_ns()
         hand = self.cfg.hand
         if self.driver is None and self.world is None:   # a bus or the world published it already
-            self.pub_command.put(HandCommand(hand=hand, target=target.tolist(), motor=[], holding=self.holding,
-                                             src_ns=src))
+            self._put_command(target, [], src)
         self.pub_state.put(HandState(hand=hand, position=np.clip(self.measured, -np.pi, np.pi).tolist(),
                                      velocity=np.clip(joint_velocity, -100, 100).tolist(), status=statuses,
                                      pressure=pressure, simulated=self.driver is None and self.world is None,
@@ -337,6 +327,19 @@ class HandBridge:
                  for c, m in zip(currents, self.model.motor_ids or range(len(currents)), strict=False)]
         self.pub_current.put(HandCurrent(hand=hand, current=np.clip(currents, -20, 20).tolist(),
                                          force=np.clip(force, -500, 500).tolist(), src_ns=t_reply))
+
+    def _put_command(self, target: np.ndarray, motor: list[int], src_ns: int | None = None) -> None:
+        """hand/{side}/command: the joint targets (and motor words) this cycle sent; src_ns: the glove
+        sample's, else now (a hold)."""
+        self.pub_command.put(HandCommand(hand=self.cfg.hand, target=target.tolist(), motor=motor,
+                                         holding=self.holding, src_ns=src_ns or self._src_ns or time.time_ns()))
+
+    def _publish_sent(self) -> None:
+        """The driver's `on_sent`: every frame is written, replies still on the line.  After a mid-cycle
+        sample only the later groups changed: publish the joints the written words encode."""
+        words = self.driver.sent_positions
+        target = self._cycle_target if self._refreshed is None else self.model.motors_to_joints(words, self.cfg.side)
+        self._put_command(target, words.tolist())
 
     def _no_world(self) -> None:
         self.node.counters["no_world_state"] += 1

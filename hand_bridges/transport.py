@@ -59,12 +59,18 @@ class SerialTransport(HandTransport):
         self.cfg = cfg
         self.scanner = FrameScanner()
         self._port: serial.SerialBase | None = None
+        self._fd: int | None = None           # the port's descriptor, None for URL handlers (loop://)
+        self._poller = None                   # select.poll on it
         self.port_errors = 0
 
     def open(self) -> None:
         try:
             self._port = serial.serial_for_url(self.cfg.port, baudrate=self.cfg.baud, timeout=0, write_timeout=0.1,
                                                exclusive=True)
+            self._fd = _fileno(self._port)
+            if self._fd is not None:         # poll, not select(): select cannot take a descriptor above 1023
+                self._poller = select.poll()
+                self._poller.register(self._fd, select.POLLIN)
         except (serial.SerialException, OSError, ValueError) as exc:
             raise DeviceError(f"cannot open hand port {self.cfg.port}: {exc}. Is the RS485 adapter plugged in, "
                               "the path right, and the port readable by this user (dialout group)?") from exc
@@ -77,6 +83,13 @@ class SerialTransport(HandTransport):
             except (serial.SerialException, OSError):
                 pass
             self._port = None
+            self._fd = self._poller = None
+
+    def _failed(self, exc: Exception) -> DeviceError:
+        """A port error: counted, the port closed (reopened on the next cycle), the error to raise."""
+        self.port_errors += 1
+        self.close()
+        return DeviceError(f"hand port {self.cfg.port} failed: {exc}")
 
     def _require(self) -> serial.SerialBase:
         if self._port is None:
@@ -92,28 +105,21 @@ class SerialTransport(HandTransport):
                 self.scanner.buffer.clear()
             port.write(b"".join(frame(cid, data) for cid, data in frames))
         except (serial.SerialException, OSError) as exc:
-            self.port_errors += 1
-            self.close()
-            raise DeviceError(f"hand port {self.cfg.port} failed: {exc}") from exc
+            raise self._failed(exc) from exc
 
     def receive(self, timeout_s: float) -> list[tuple[int, bytes]]:
         port = self._require()
-        fd = _fileno(port)
-        try:
-            if fd is not None:               # a real or pseudo terminal: wait on the descriptor itself
-                poller = select.poll()       # (not select(): it cannot take a descriptor above 1023)
-                poller.register(fd, select.POLLIN)
-                if poller.poll(max(0.0, timeout_s) * 1000.0):
-                    chunk = os.read(fd, 4096)
-                    if not chunk:            # readable and empty: the device is gone
-                        raise serial.SerialException("device disconnected (read returned nothing)")
-                    return self.scanner.feed(chunk)
-                return []
+        if self._poller is None:
+            return self._receive_polled(port, timeout_s)
+        try:                                 # a real or pseudo terminal: wait on the descriptor itself
+            if self._poller.poll(max(0.0, timeout_s) * 1000.0):
+                chunk = os.read(self._fd, 4096)
+                if not chunk:                # readable and empty: the device is gone
+                    raise serial.SerialException("device disconnected (read returned nothing)")
+                return self.scanner.feed(chunk)
+            return []
         except (serial.SerialException, OSError) as exc:
-            self.port_errors += 1
-            self.close()
-            raise DeviceError(f"hand port {self.cfg.port} failed: {exc}") from exc
-        return self._receive_polled(port, timeout_s)
+            raise self._failed(exc) from exc
 
     def _receive_polled(self, port: serial.SerialBase, timeout_s: float) -> list[tuple[int, bytes]]:
         """receive() for ports without a descriptor (pyserial URL handlers such as loop://)."""
@@ -135,9 +141,7 @@ class SerialTransport(HandTransport):
                     out += self.scanner.feed(first)
                     return out
         except (serial.SerialException, OSError) as exc:
-            self.port_errors += 1
-            self.close()
-            raise DeviceError(f"hand port {self.cfg.port} failed: {exc}") from exc
+            raise self._failed(exc) from exc
 
     def counters(self) -> dict[str, int]:
         return {"skipped_bytes": self.scanner.skipped, "bad_checksums": self.scanner.bad_checksums,

@@ -49,19 +49,21 @@ class WorldLink:
         self.state = Latest()
         node.subscribe(SIM_HAND_STATE.key(side), self.state, spec=SIM_HAND_STATE, single_producer=True)
         n = len(model.joints)
-        self._fixed = {"speed": [SPEED] * n, "current_limit": [CURRENT_LIMIT_A] * n, "enabled": [True] * n}
+        self._fixed = {"speed": [SPEED] * n, "current_limit": [CURRENT_LIMIT_A] * n}
+        self._all = {True: [True] * n, False: [False] * n}
 
     def command(self, target: np.ndarray) -> None:
         """Send one cycle's joint targets (rad, already clipped to the joint ranges)."""
-        fraction = np.minimum(np.maximum((target - self.lo) / self.span, 0.0), 1.0)
-        self.pub.put(SimHandCommand(hand=self.model.name, target=fraction.tolist(), **self._fixed))
+        self._send(target, enabled=True)
 
     def release(self, position: np.ndarray) -> None:
         """The bridge stops: every joint told nothing (`enabled` false), so the world holds it where it is."""
-        fraction = np.minimum(np.maximum((position - self.lo) / self.span, 0.0), 1.0)
-        n = len(self.lo)
-        self.pub.put(SimHandCommand(hand=self.model.name, target=fraction.tolist(), speed=[SPEED] * n,
-                                    current_limit=[CURRENT_LIMIT_A] * n, enabled=[False] * n))
+        self._send(position, enabled=False)
+
+    def _send(self, joints: np.ndarray, enabled: bool) -> None:
+        fraction = np.minimum(np.maximum((joints - self.lo) / self.span, 0.0), 1.0)
+        self.pub.put(SimHandCommand(hand=self.model.name, target=fraction.tolist(), enabled=self._all[enabled],
+                                    **self._fixed))
 
     def reading(self) -> WorldReading | None:
         """The newest world state of this hand, or None (none within STALE_S, or another hand's)."""
