@@ -34,7 +34,7 @@ from cdf_fabric.session import ZenohConfig, open_session
 from cdf_fabric.streams import GLOVE_JOINTS, NODE_STATUS
 from hand_bridges.models import RY_H2
 from hand_bridges.retarget import load_retargeter
-from hand_bridges.ruiyan import FrameScanner, control_payload, frame
+from hand_bridges.ruiyan import FRAME_LEN, FrameScanner, control_payload, frame
 
 
 def run_bridge(rig: Rig, tmp: str, hand: str, seconds: float) -> dict[str, float]:
@@ -79,7 +79,7 @@ def run_exchange_ceiling(rig: Rig, tmp: str, hand: str, seconds: float) -> dict[
     rate = cycles / (time.perf_counter() - t0)
     transport.close()
     rig.stop(emu)
-    line = 1.0 / (2 * n * 13 * 10.0 / 460_800)
+    line = 1.0 / (2 * n * FRAME_LEN * 10.0 / DriverConfig().baud)   # requests + replies, 10 bits a byte
     return {"ceiling": rate, "line": line, "timeouts": driver.counters["reply_timeouts"], "cycles": cycles}
 
 

@@ -30,6 +30,7 @@ class SimScene:
         self._key: tuple | None = None
         self._model = None
         self._data = None
+        self._by_kind: dict[str, list[int]] = {}    # the model's visible geoms by shape (fixed per model)
 
     def _load(self, scene: str, joints) -> bool:
         key = (scene, tuple(sorted(joints)))       # the hinges say which hand the world runs
@@ -49,6 +50,14 @@ class SimScene:
             self.problem = f"scene {scene!r} does not compile here: {exc}"
             return False
         self._data = mujoco.MjData(self._model)
+        T = mujoco.mjtGeom
+        kinds = {int(T.mjGEOM_BOX): "box", int(T.mjGEOM_CAPSULE): "capsule", int(T.mjGEOM_CYLINDER): "cylinder",
+                 int(T.mjGEOM_SPHERE): "sphere"}
+        model, self._by_kind = self._model, {}
+        for g in range(model.ngeom):
+            kind = kinds.get(int(model.geom_type[g]))
+            if kind and model.geom_group[g] < VISIBLE_GROUPS and model.geom_rgba[g][3] > 0:
+                self._by_kind.setdefault(kind, []).append(g)
         return True
 
     def shapes(self, msg: SimWorld) -> dict[str, dict[str, np.ndarray]] | None:
@@ -56,22 +65,12 @@ class SimScene:
         pos (geom centres, world frame), quat (x y z w), size (MuJoCo's geom sizes), axis (local z), rgba."""
         if not self._load(msg.scene, msg.joints):
             return None
-        import mujoco
-
         from workcell.build import set_state
 
         model, data = self._model, self._data
         set_state(model, data, msg.bodies, msg.poses, msg.joints)
-        T = mujoco.mjtGeom
-        kinds = {int(T.mjGEOM_BOX): "box", int(T.mjGEOM_CAPSULE): "capsule", int(T.mjGEOM_CYLINDER): "cylinder",
-                 int(T.mjGEOM_SPHERE): "sphere"}
-        by_kind: dict[str, list[int]] = {}
-        for g in range(model.ngeom):
-            kind = kinds.get(int(model.geom_type[g]))
-            if kind and model.geom_group[g] < VISIBLE_GROUPS and model.geom_rgba[g][3] > 0:
-                by_kind.setdefault(kind, []).append(g)
         out = {}
-        for kind, geoms in by_kind.items():
+        for kind, geoms in self._by_kind.items():
             xmat = data.geom_xmat[geoms].reshape(-1, 3, 3)
             out[kind] = {"pos": data.geom_xpos[geoms].copy(), "quat": np.array([_quat_xyzw(m) for m in xmat]),
                          "size": model.geom_size[geoms].copy(), "axis": xmat[:, :, 2].copy(),

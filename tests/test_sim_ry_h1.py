@@ -18,7 +18,7 @@ from workcell.world import World  # noqa: E402
 
 from .conftest import wait_for_line  # noqa: E402
 from .helpers.fabric import Collector  # noqa: E402
-from .helpers.glove import start_glove_emulator  # noqa: E402
+from .helpers.glove import start_bridge, start_glove_emulator  # noqa: E402
 
 INDEX_SWING, INDEX_PROX, INDEX_DISTAL = 3, 4, 5
 
@@ -56,10 +56,8 @@ def test_glove_drives_the_simulated_ry_h1_over_its_bus(procs, router, tmp_path, 
                          "--connect", router)
     wait_for_line(hand_emu, "ready")
     _, glove_link = start_glove_emulator(procs, tmp_path, "--pose", "fist", "--noise", "0", "--drift", "0")
-    glove = procs.cdf("glove", "--side", "left", "--port", glove_link, "--connect", router)
-    hand = procs.cdf("hand", "ry-h1", "--side", "left", "--port", hand_link, "--connect", router)
-    for proc in (glove, hand):
-        wait_for_line(proc, "running")
+    start_bridge(procs, router, glove_link)
+    wait_for_line(procs.cdf("hand", "ry-h1", "--side", "left", "--port", hand_link, "--connect", router), "running")
     s = zsession(router)
     states = Collector(s, HAND_STATE.key("left"), HAND_STATE)
     commands = Collector(s, HAND_COMMAND.key("left"), HAND_COMMAND)

@@ -23,7 +23,7 @@ from workcell.world import World  # noqa: E402
 
 from .conftest import wait_for_line  # noqa: E402
 from .helpers.fabric import Collector  # noqa: E402
-from .helpers.glove import start_glove_emulator  # noqa: E402
+from .helpers.glove import start_bridge, start_glove_emulator  # noqa: E402
 
 J = {name: i for i, name in enumerate(SHADOW_JOINTS)}
 LO = np.array([lo for lo, _ in hand_spec("shadow").limits])
@@ -98,10 +98,9 @@ def _shadow_rig(procs, router, tmp_path, zsession):
     sim = procs.cdf("sim", "--scene", "shadow-gestures", "--connect", router)
     wait_for_line(sim, "running scene shadow-gestures")
     _, glove_link = start_glove_emulator(procs, tmp_path, "--pose", "fist", "--noise", "0", "--drift", "0")
-    glove = procs.cdf("glove", "--side", "left", "--port", glove_link, "--connect", router)
+    start_bridge(procs, router, glove_link)
     hand = procs.cdf("hand", "shadow", "--side", "left", "--connect", router)
-    for proc in (glove, hand):
-        wait_for_line(proc, "running")
+    wait_for_line(hand, "running")
     s = zsession(router)
     return sim, hand, s, Collector(s, HAND_STATE.key("left"), HAND_STATE), \
         Collector(s, HAND_COMMAND.key("left"), HAND_COMMAND)
@@ -152,10 +151,8 @@ def test_without_a_world_the_bridge_commands_nothing(procs, router, tmp_path, zs
     sent = Collector(s, SIM_HAND_COMMAND.key("left"), SIM_HAND_COMMAND)
     status = Collector(s, NODE_STATUS.key("left", device="hand"), NODE_STATUS)
     _, glove_link = start_glove_emulator(procs, tmp_path, "--pose", "fist", "--noise", "0", "--drift", "0")
-    glove = procs.cdf("glove", "--side", "left", "--port", glove_link, "--connect", router)
-    hand = procs.cdf("hand", "shadow", "--side", "left", "--connect", router)
-    for proc in (glove, hand):
-        wait_for_line(proc, "running")
+    start_bridge(procs, router, glove_link)
+    wait_for_line(procs.cdf("hand", "shadow", "--side", "left", "--connect", router), "running")
     status.wait_for(lambda st: st.counters.get("no_world_state", 0) > 0, timeout=20,
                     what="the bridge reporting that no world answers")
     assert sent.items == [], "glove samples came, but nothing may be commanded before the hand is read"

@@ -20,10 +20,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from cdf_fabric.hands import AMPS_PER_NEWTON
-
-AMP_PER_NEWTON = AMPS_PER_NEWTON      # the paper: 1 N = 65 mA
-
 
 @dataclass(frozen=True)
 class SimMotor:

@@ -21,7 +21,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from .hands import AMP_PER_NEWTON, SimJoint
+from cdf_fabric.hands import AMPS_PER_NEWTON
+
+from .hands import SimJoint
 
 
 class JointServos:
@@ -78,7 +80,7 @@ class JointServos:
         # the servo's load beyond the joint's own spring and damper (not qfrc_passive: it holds the gravity
         # compensation too), so a free finger reads about 0 and a finger pressing on something its push
         load = data.actuator_force[self.row_actuator] + data.qfrc_spring[self.dadr] + data.qfrc_damper[self.dadr]
-        current = np.clip(load / self.lever * AMP_PER_NEWTON, -20.0, 20.0)
+        current = np.clip(load / self.lever * AMPS_PER_NEWTON, -20.0, 20.0)
         contact = [0.0] * self.size
         f6 = np.zeros(6)
         rows_on: dict[int, list[int]] = {}

@@ -26,8 +26,10 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from cdf_fabric.hands import AMPS_PER_NEWTON
+
 from .build import HOME, build
-from .hands import AMP_PER_NEWTON, JOINT_HANDS, SIM_HANDS, SimMotor
+from .hands import JOINT_HANDS, SIM_HANDS, SimMotor
 from .joint_hand import JointServos
 from .scene_hands import scene_hand
 from .scenes import DETECTORS, place_objects
@@ -79,13 +81,13 @@ class Drives:
         self.setpoint[arrived] = goal[arrived]
         self.rate[arrived] = 0.0
         data.ctrl[self.actuators] = self.setpoint * self.stroke
-        limit = np.where(self.enabled, self.current_limit / AMP_PER_NEWTON * self.lever, HOLD_NM)
+        limit = np.where(self.enabled, self.current_limit / AMPS_PER_NEWTON * self.lever, HOLD_NM)
         model.actuator_forcerange[self.actuators, 0] = -limit
         model.actuator_forcerange[self.actuators, 1] = limit
 
     def measure(self, data: mujoco.MjData, alpha: float) -> None:
         """Filter the current from the actuator torque (65 mA per N at the fingertip); 0 without a command."""
-        amps = np.where(self.enabled, data.actuator_force[self.actuators] / self.lever * AMP_PER_NEWTON, 0.0)
+        amps = np.where(self.enabled, data.actuator_force[self.actuators] / self.lever * AMPS_PER_NEWTON, 0.0)
         self.current += alpha * (amps - self.current)
 
 

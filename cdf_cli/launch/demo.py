@@ -174,6 +174,11 @@ class Watcher:
         self.session.close()
 
 
+def _bridge_hands(cfg: DemoConfig) -> str:
+    """The hand type of the demo's bridges: --hands, or the sim scene's own hand (the Shadow in shadow-gestures)."""
+    return demo_sim.scene_hands(cfg.sim_scene, cfg.hands) if cfg.sim_scene else cfg.hands
+
+
 def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, rrd: str | None) -> list[ChildSpec]:
     ns = ["--namespace", cfg.zenoh.namespace] if cfg.zenoh.namespace else []
     zc = ["--connect", connect, *ns]
@@ -196,7 +201,8 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
                                heartbeat=hb("monitor"), hang_timeout_s=HANG_TIMEOUT_S["monitor"],
                                stop_timeout_s=STOP_TIMEOUT_S["monitor"]))
     sim = cfg.sim_scene
-    hands = demo_sim.scene_hands(sim, cfg.hands) if sim else cfg.hands
+    hands = _bridge_hands(cfg)
+    on_bus = hand_spec(hands).bus == "ruiyan"   # the simulated Shadow has no bus to emulate: the world is its bus
     if sim:
         specs.append(ChildSpec("sim", cdf_argv(*demo_sim.sim_argv(sim, cfg.sim_seed, zc, hands)), ready="running scene",
                                heartbeat=hb("sim"), hang_timeout_s=HANG_TIMEOUT_S["sim"]))
@@ -208,10 +214,10 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
         specs.append(ChildSpec(f"glove-emu-{side}", cdf_argv("emulate", "glove", "--link", glove_link, "--seed",
                                                              "1" if side == "left" else "2", *glove_extra),
                                ready="ready"))
-        if hand_spec(hands).bus == "ruiyan":     # the simulated Shadow has no bus to emulate: the world is its bus
+        if on_bus:
             specs.append(ChildSpec(f"hand-emu-{side}", cdf_argv("emulate", "hand", hands, "--link", hand_link,
                                                                 *hand_extra), ready="ready"))
-        port = ["--port", hand_link] if hand_spec(hands).bus == "ruiyan" else []
+        port = ["--port", hand_link] if on_bus else []
         specs.append(ChildSpec(f"glove-{side}", cdf_argv("glove", "--side", side, "--port", glove_link,
                                                          "--rate", str(DEMO_GLOVE_HZ), *zc),
                                ready="running", heartbeat=hb("glove", side)))
@@ -346,7 +352,7 @@ def _summary(cfg, supervisor, watcher, codes, ran, rrd, interrupted, out, sim=No
     restarts = {c.spec.name: c.restarts for c in supervisor.children if c.restarts}
     given_up = supervisor.given_up()
     failed = {name: code for name, code in codes.items() if code not in (0, None)}
-    hands = demo_sim.scene_hands(cfg.sim_scene, cfg.hands) if cfg.sim_scene else cfg.hands
+    hands = _bridge_hands(cfg)
     out.write(f"\n=== cdf demo summary ({ran:.0f} s, {hands}) ===\n")
     out.write(f"processes: {len(codes)}; exit codes {'all 0' if not failed else failed}; "
               f"restarts {restarts or 'none'}\n")

@@ -234,7 +234,6 @@ class PtyDevice:
         except OSError as exc:
             log.debug("reply not written: %s", exc)
 
-
     def _wait_until(self, due: float) -> None:
         """Sleep until `due` (monotonic), waking ahead by the sleep overshoot that nearly always happens.
 
