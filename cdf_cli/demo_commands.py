@@ -19,7 +19,7 @@ def _demo(args: argparse.Namespace) -> int:
     cfg = DemoConfig(duration_s=args.duration, hands=args.hands, web=args.web, web_port=args.port,
                      grpc_port=args.grpc_port, web_host=args.web_host, save=args.save,
                      record=args.record, summary_path=args.summary, zenoh=zcfg, cameras=args.cameras == "on",
-                     camera_size=args.camera_size, arms=False if args.sim else _arms(args.arms),
+                     camera_size=args.camera_size, arms=_arms(args.arms),
                      sim_scene=args.sim, sim_seed=args.seed)
     return run_demo(cfg)
 
@@ -68,7 +68,8 @@ def register(sub: Commands) -> None:
                    help="emulated camera size (default 320x240)")
     p.add_argument("--arms", choices=("auto", "on", "off"), default="auto",
                    help="both arms on the emulated backend, following the emulated wrists with the clutch "
-                        "engaged (default auto: on when the `arm` extra is installed)")
+                        "engaged; with --sim the simulated hands ride them (default auto: on when the `arm` extra "
+                        "is installed)")
     p.add_argument("--sim", default=None, metavar="SCENE", choices=SIM_SCENES,
                    help="in front of a simulated workcell (`cdf sim --scene SCENE`, hand emulators --sim) with the "
                         "scripted operator; without --duration: one run of the script (docs/sim.md)")

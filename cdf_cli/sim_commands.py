@@ -12,9 +12,17 @@ from .commands import Commands
 
 
 def _sim(args: argparse.Namespace) -> int:
+    from cdf_fabric.robots import DEFAULT_ROBOT, ConfigError, load_robot
     from workcell.node import SimConfig, run_sim
 
-    return run_sim(SimConfig(scene=args.scene, seed=args.seed, hand=args.hand), zenoh_config_from_args(args))
+    robot = args.robot or (str(DEFAULT_ROBOT) if args.arms else None)
+    if robot:
+        try:
+            load_robot(robot)
+        except ConfigError as exc:
+            raise SystemExit(f"cdf sim: {exc}") from None
+    return run_sim(SimConfig(scene=args.scene, seed=args.seed, hand=args.hand, robot=robot),
+                   zenoh_config_from_args(args))
 
 
 def register(sub: Commands) -> None:
@@ -23,5 +31,9 @@ def register(sub: Commands) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the objects' start poses (default 0)")
     p.add_argument("--hand", choices=SIM_HAND_MODELS, default=None,
                    help="the hand on both wrists (default: the scene's: shadow for shadow-gestures, else ry-h2)")
+    p.add_argument("--arms", action="store_true",
+                   help="the hands ride the shipped robot's arms, set from arm/{side}/state (`cdf arm`), instead of "
+                        "following the tracker poses")
+    p.add_argument("--robot", default=None, metavar="ROBOT_FILE", help="like --arms, on this robot file's arms")
     add_zenoh_args(p)
     p.set_defaults(func=_sim)

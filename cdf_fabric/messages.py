@@ -389,7 +389,8 @@ class SimWorld(Message, kw_only=True, tag=1):
     bodies: Annotated[Array(Str), wire("free bodies, in the order of poses")]
     poses: Annotated[Array(Float(-100.0, 100.0)),
                      wire("7 values per body: x, y, z (m), qw, qx, qy, qz, world frame")]
-    joints: Annotated[Map(Float(-100.0, 100.0)), wire("hinge joint -> angle", "rad")]
+    joints: Annotated[Map(Float(-100.0, 100.0)),
+                      wire("hinge joint -> angle (rad), slide joint (the robot's lift) -> position (m)")]
     rtf: Annotated[Float(0.0, 1000.0), wire("real-time factor over the last second (sim s per wall s)")]
     resets: Annotated[Int(0), wire("world resets since start")]
     success: Annotated[Map(Bool), wire("task detector -> achieved now (e.g. cup_stacked, cup_lifted)")]

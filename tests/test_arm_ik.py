@@ -87,7 +87,7 @@ def test_through_singularity_velocity_and_acceleration_bounded(robot, ik):
     q, v = home.copy(), np.zeros(home.size)
     p0, r0 = ik.forward(q)
     far = p0 + np.array([1.5, 0.0, 0.0])
-    path = [far] * 150 + [p0] * 150
+    path = [far] * 150 + [p0] * 300       # 3 s back: the stretched arm is far from the folded home
     for target in path:
         q_next, v_next = ik.step(q, v, target, r0, DT)
         assert np.all(np.abs(v_next) <= ik.vmax + 1e-9)
@@ -121,7 +121,7 @@ def test_kinematic_arm_respects_limits(robot):
 @pytest.mark.parametrize("edit, message", [
     (lambda t: t.replace('model = "agibot_like.xml"', 'model = "missing.xml"'), "missing.xml"),
     (lambda t: t.replace('ee_site = "left_ee"', 'ee_site = "nowhere"'), "ee_site"),
-    (lambda t: t.replace("home = [0.0, 0.15,", "home = [9.0, 0.15,", 1), "outside its range"),
+    (lambda t: t.replace("home = [0.25, 0.139,", "home = [9.0, 0.139,", 1), "outside its range"),
     (lambda t: t.replace("max_velocity = [2.0, 2.0, 2.5, 2.5, 3.0, 3.0, 3.0]", "max_velocity = [2.0]", 1),
      "max_velocity"),
     (lambda t: t.replace('commanded_by = "left"', 'commanded_by = "middle"'), "commanded_by"),

@@ -8,6 +8,16 @@ tracker moves the mount and the weld drags the hand after it, so a target
 inside the table presses the hand on the table instead of teleporting it
 through.  The left hand is the right-hand file mirrored in y, so both come
 from one model file.
+
+With a robot (`cdf sim --arms` / `--robot FILE`, a robot file of docs/arms.md)
+the robot's MJCF stands at ROBOT_BASE, its base's front face at the table's
+front edge, and each mount rides its arm's end-effector site through a fixed
+hand adapter (`arm_adapter`: the mount's pose in the flange frame at the robot
+file's home joints; the shipped robot's home puts its flanges at HOME, so the
+adapter is the hand's rotation on the flange and under a millimetre of offset).  The arm is
+position-controlled and stiff: the world sets its joints from the arm driver's
+measured state (workcell/world.py); its links are drawn and rendered but do not
+collide (contype 0 in the robot file), the hands on them do.
 """
 
 from __future__ import annotations
@@ -30,6 +40,12 @@ HAND_FILES = {"ry-h2": "ry_h2.xml", "ry-h1": "ry_h1.xml", "shadow": "shadow_hand
 # Neutral mount poses (before the first tracker pose): above the table's near edge, palms facing in.
 HOME = {"left": ((0.40, 0.25, 0.95), (0.7071068, -0.7071068, 0.0, 0.0)),
         "right": ((0.40, -0.25, 0.95), (0.7071068, 0.7071068, 0.0, 0.0))}
+# The robot base in the world (ASSUMED): 0.15 m behind the table's front edge (x 0.30), so the base's
+# 0.18 m half depth ends at the edge and both hands reach the whole task area.
+ROBOT_BASE = (0.15, 0.0, 0.0)
+# With the robot, the head camera (D455) sits just in front of its head (ASSUMED; the workcell's own head camera
+# would look at the back of it), still looking at the table centre.
+ROBOT_HEAD_CAMERA = {"pos": (0.26, 0.0, 1.30), "xyaxes": (0, -1, 0, 0.851, 0, 0.526)}
 # D405 wrist camera (fovy 58, ASSUMED mount): under the wrist on the palm side (0.035 m below the palm's
 # centre plane), looking along the fingers and 20 deg towards the palm side: it sees the fingers and a grasped object.
 WRIST_CAMERA = {"pos": (0.0, 0.0, -0.035), "xyaxes": (0, -1, 0, 0.342, 0, 0.94), "fovy": 58.0}
@@ -67,8 +83,9 @@ def _swap_pair_motors(spec: mujoco.MjSpec) -> None:
         first.target, second.target = second.target, first.target
 
 
-def scene_spec(scene: str, hand: str | None = None) -> mujoco.MjSpec:
-    """The whole world of a scene as an (uncompiled) MjSpec, with `scene_hand(scene, hand)` on both wrists."""
+def scene_spec(scene: str, hand: str | None = None, robot=None) -> mujoco.MjSpec:
+    """The whole world of a scene as an (uncompiled) MjSpec, with `scene_hand(scene, hand)` on both wrists
+    and, with `robot` (a cdf_fabric.robots.RobotSpec), the robot's arms under them."""
     hand = scene_hand(scene, hand)
     if scene not in SCENE_FILES:
         raise ValueError(f"unknown scene {scene!r}; known: {sorted(SCENE_FILES)}")
@@ -78,6 +95,8 @@ def scene_spec(scene: str, hand: str | None = None) -> mujoco.MjSpec:
         with warnings.catch_warnings():      # object names stay unprefixed (cup_a, roll): they are unique
             warnings.simplefilter("ignore")
             spec.attach(mujoco.MjSpec.from_file(str(MODELS / objects)), prefix="", frame=spec.worldbody.add_frame())
+    if robot is not None:
+        _attach_robot(spec, robot)
     for side in ("left", "right"):
         pos, quat = HOME[side]
         mount = spec.worldbody.add_body(name=f"{side}_mount", mocap=True, pos=pos, quat=quat)
@@ -95,28 +114,83 @@ def scene_spec(scene: str, hand: str | None = None) -> mujoco.MjSpec:
     return spec
 
 
-def build(scene: str, hand: str | None = None) -> mujoco.MjModel:
-    """Compile a scene (with `scene_hand(scene, hand)` on both wrists)."""
+def _attach_robot(spec: mujoco.MjSpec, robot) -> None:
+    """The robot's bodies at the world origin, without its actuators (the world sets its joints)."""
+    child = mujoco.MjSpec.from_file(str(robot.model_path))
+    for actuator in list(child.actuators):
+        child.delete(actuator)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return scene_spec(scene, hand).compile()
+        spec.attach(child, prefix="", frame=spec.worldbody.add_frame(pos=list(ROBOT_BASE)))
+    head = spec.camera("head")
+    head.pos = list(ROBOT_HEAD_CAMERA["pos"])
+    head.alt.type = mujoco.mjtOrientation.mjORIENTATION_XYAXES
+    head.alt.xyaxes = list(ROBOT_HEAD_CAMERA["xyaxes"])
+
+
+def build(scene: str, hand: str | None = None, robot=None) -> mujoco.MjModel:
+    """Compile a scene (with `scene_hand(scene, hand)` on both wrists, and `robot`'s arms if given)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return scene_spec(scene, hand, robot).compile()
+
+
+def moving_joints(model: mujoco.MjModel) -> list[int]:
+    """The joints a world state carries by name: hinges (fingers, arms) and slides (the robot's lift)."""
+    kinds = {int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)}
+    return [j for j in range(model.njnt) if int(model.jnt_type[j]) in kinds]
+
+
+def robot_for_state(joints):
+    """The shipped robot whose arm joints a world state names (a world run with `cdf sim --robot`), or None."""
+    from cdf_fabric.robots import ROBOTS_DIR, ConfigError, load_robot
+
+    names = set(joints)
+    for path in sorted(ROBOTS_DIR.glob("*.toml")):
+        try:
+            robot = load_robot(path)
+        except ConfigError:
+            continue
+        if all(set(arm.joints) <= names for arm in robot.arms.values()):
+            return robot
+    return None
 
 
 def build_for_state(scene: str, joints) -> mujoco.MjModel:
-    """The scene's model with the hand a world state shows: the one whose hinge joints are all in the state's
-    `joints` (a world run with `cdf sim --hand` other than the scene's own); the scene's own hand first."""
+    """The scene's model as a world state shows it: the hand whose hinge joints are all in the state's
+    `joints` (a world run with `cdf sim --hand` other than the scene's own; the scene's own hand first),
+    on the robot whose arm joints are there too (`cdf sim --robot`)."""
     names = set(joints)
+    robot = robot_for_state(names)
     own = scene_hand(scene)
     for hand in (own, *(h for h in SIM_HAND_MODELS if h != own)):
-        model = build(scene, hand)
-        hinges = {model.joint(j).name for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE}
-        if hinges and hinges <= names:
+        model = build(scene, hand, robot)
+        named = {model.joint(j).name for j in moving_joints(model)}
+        if named and named <= names:
             return model
-    return build(scene)
+    return build(scene, robot=robot)
+
+
+def arm_adapter(model: mujoco.MjModel, robot, side: str) -> tuple[np.ndarray, np.ndarray]:
+    """The fixed hand adapter of one side: mount pose in the end-effector site's frame (position, 3x3),
+    chosen so that at the robot file's home joints (lift at home) the mount is at HOME."""
+    data = mujoco.MjData(model)
+    arm = robot.arm(side)
+    for name, value in zip(arm.joints, arm.home, strict=True):
+        data.qpos[model.joint(name).qposadr[0]] = value
+    if robot.lift is not None:
+        data.qpos[model.joint(robot.lift.joint).qposadr[0]] = robot.lift.home
+    mujoco.mj_kinematics(model, data)
+    site = model.site(arm.ee_site).id
+    ee_p, ee_r = data.site_xpos[site].copy(), data.site_xmat[site].reshape(3, 3).copy()
+    pos, quat = HOME[side]
+    home_r = np.zeros(9)
+    mujoco.mju_quat2Mat(home_r, np.array(quat, float))
+    return ee_r.T @ (np.array(pos) - ee_p), ee_r.T @ home_r.reshape(3, 3)
 
 
 def set_state(model: mujoco.MjModel, data: mujoco.MjData, bodies, poses, joints) -> None:
-    """Pose a model from a world state (free body poses, 7 per body; hinge angles by name) for rendering."""
+    """Pose a model from a world state (free body poses, 7 per body; joint values by name) for rendering."""
     for i, body in enumerate(bodies):
         bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body)
         if bid < 0 or model.body_jntnum[bid] < 1:

@@ -2,7 +2,12 @@
 
 Inputs: tracker/{side}/pose (valid poses move the wrist mounts; the world
 frame is the frame the poses are expressed in) and sim/{side}/hand/command
-(the hand emulators' motor commands).  Outputs: sim/{side}/hand/state at
+(the hand emulators' motor commands).  With `--arms` / `--robot FILE` the
+wrists ride the robot's arms instead and the world is their driver
+(workcell/arms.py): it follows arm/{side}/command and lift/both/command from
+the arm teleop nodes (`cdf arm --backend zenoh`) and publishes
+arm/{side}/state and lift/both/state; the tracker poses reach the world only
+through the arm teleop's IK.  Outputs: sim/{side}/hand/state at
 the loop rate, sim/both/world at `world_hz` (what renderers and the recorder
 need), sim/both/event at start and at every reset.
 
@@ -24,9 +29,11 @@ from dataclasses import dataclass
 from cdf_fabric.messages import SimEvent, SimHandState, SimWorld
 from cdf_fabric.node import Node, NodeIdentity, config_hash
 from cdf_fabric.pubsub import Latest
+from cdf_fabric.robots import load_robot
 from cdf_fabric.session import ZenohConfig
 from cdf_fabric.streams import SIDES, SIM_EVENT, SIM_HAND_COMMAND, SIM_HAND_STATE, SIM_WORLD, TRACKER_POSE
 
+from .arms import SimArms
 from .world import World
 
 log = logging.getLogger(__name__)
@@ -42,6 +49,7 @@ class SimConfig:
     max_lag_s: float = 0.25
     pose_max_age_s: float = 0.2   # an older tracker pose is not applied (the mount holds)
     hand: str | None = None       # the hand on both wrists (None: the scene's, workcell.build.SCENE_HANDS)
+    robot: str | None = None      # robot file: the hands ride its arms (None: mounts follow the tracker poses)
 
 
 class SimRunner:
@@ -50,13 +58,16 @@ class SimRunner:
     def __init__(self, cfg: SimConfig, node: Node):
         self.cfg = cfg
         self.node = node
-        self.world = World(cfg.scene, cfg.seed, cfg.hand)
+        self.robot = load_robot(cfg.robot) if cfg.robot else None
+        self.world = World(cfg.scene, cfg.seed, cfg.hand, self.robot)
         self.dt = float(self.world.model.opt.timestep)
         self.poses = {side: Latest() for side in SIDES}
         self.commands = {side: Latest() for side in SIDES}
+        self.arms = SimArms(node, self.world, self.robot) if self.robot is not None else None
         self._applied: dict[str, int] = {}
         for side in SIDES:
-            node.subscribe(TRACKER_POSE.key(side), self.poses[side], spec=TRACKER_POSE)
+            if self.arms is None:         # with arms, only the arm teleop's IK turns wrist poses into motion
+                node.subscribe(TRACKER_POSE.key(side), self.poses[side], spec=TRACKER_POSE)
             node.subscribe(SIM_HAND_COMMAND.key(side), self.commands[side], spec=SIM_HAND_COMMAND,
                            single_producer=True)
         self.state_pubs = {side: node.publisher(SIM_HAND_STATE, side) for side in SIDES}
@@ -73,6 +84,7 @@ class SimRunner:
         node.extra_counters = lambda: {"resets": self.world.counters.resets, "lag_drops": self.lag_drops,
                                        "refused_commands": self.world.counters.refused_commands,
                                        "clamped_poses": self.world.counters.clamped_poses,
+                                       "wrong_robot": self.arms.wrong_robot if self.arms else 0,
                                        "physics_steps": self.world.counters.steps}
         node.extra_stats = lambda: {"rtf": round(self.rtf, 4), "step_ms": self._median_step_ms()}
         self.event_pub.put(SimEvent(event="start", reason=f"scene {cfg.scene} seed {cfg.seed}", sim_time=0.0))
@@ -106,12 +118,16 @@ class SimRunner:
             behind = self.dt
         steps = min(self.cfg.max_steps, int(behind / self.dt))
         if steps:
+            if self.arms is not None:
+                self.arms.step(steps * self.dt)      # the arms move in simulated time, like everything else
             start = time.perf_counter()
             self.world.step(steps)
             self.step_ms.append((time.perf_counter() - start) * 1e3 / steps)
             self.sim_elapsed += steps * self.dt
         self._rtf(wall)
         self._publish(wall)
+        if self.arms is not None:
+            self.arms.publish(wall)
 
     def _rtf(self, wall: float) -> None:
         self.window.append((wall, self.sim_elapsed))
@@ -142,7 +158,8 @@ def run_sim(cfg: SimConfig, zenoh_cfg: ZenohConfig) -> int:
     with Node(NodeIdentity("sim", "both"), zenoh_cfg, config_digest=config_hash(cfg.__dict__)) as node:
         runner = SimRunner(cfg, node)
         m = runner.world.model
-        print(f"cdf sim: running scene {cfg.scene} (seed {cfg.seed}, hand {runner.world.hands['left'].hand}, "
+        arms = f", arms of {runner.robot.name}" if runner.robot else ""
+        print(f"cdf sim: running scene {cfg.scene} (seed {cfg.seed}, hand {runner.world.hands['left'].hand}{arms}, "
               f"physics {1 / runner.dt:.0f} Hz, "
               f"{m.nbody} bodies, {m.nu} actuators, objects at {runner.world.placed})", flush=True)
         node.run_loop(cfg.loop_hz, runner.cycle)

@@ -11,6 +11,12 @@ current filter, so it rises when a finger presses on something.
 A motor never commanded (or faulted) holds its position the way the real
 lead-screw drive does (it is not backdrivable) and draws no current.
 
+Arms (a world built with a robot): each arm is stiff and position-controlled,
+as the real one is: its joints (and the lift) are set from the arm driver's
+measured state before every physics step (`set_arm`, `set_lift`), and the
+hand mount rides the end-effector site through the hand adapter
+(build.arm_adapter), still approached at bounded speed.
+
 Guard: a non-finite state or a body faster than MAX_SPEED resets the world
 to the scene's start (a logged event, counted in `resets`); a non-finite or
 out-of-range command is refused (counted), never applied.  Wrist targets
@@ -28,7 +34,7 @@ import numpy as np
 
 from cdf_fabric.hands import AMPS_PER_NEWTON
 
-from .build import HOME, build
+from .build import HOME, arm_adapter, build, moving_joints
 from .hands import JOINT_HANDS, SIM_HANDS, SimMotor
 from .joint_hand import JointServos
 from .scene_hands import scene_hand
@@ -101,6 +107,19 @@ class HandSim:
 
 
 @dataclass
+class ArmSim:
+    """One arm of the robot in the world: where its joints live and the hand adapter on its flange."""
+    qadr: np.ndarray
+    dofadr: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    site: int
+    adapter_pos: np.ndarray
+    adapter_rot: np.ndarray
+    joints: np.ndarray                # the driver's latest measured joints (home until the first state)
+
+
+@dataclass
 class Counters:
     steps: int = 0
     resets: int = 0
@@ -109,13 +128,15 @@ class Counters:
 
 
 class World:
-    """A scene's world: `command_hand`, `set_wrist`, `step`, `hand_state`, `snapshot`."""
+    """A scene's world: `command_hand`, `set_wrist` (or `set_arm` / `set_lift` with a robot), `step`,
+    `hand_state`, `snapshot`."""
 
-    def __init__(self, scene: str, seed: int = 0, hand: str | None = None):
+    def __init__(self, scene: str, seed: int = 0, hand: str | None = None, robot=None):
         self.scene = scene
         self.seed = seed
+        self.robot = robot
         hand = scene_hand(scene, hand)
-        self.model = build(scene, hand)
+        self.model = build(scene, hand, robot)
         self.data = mujoco.MjData(self.model)
         self.counters = Counters()
         self.events: list[tuple[float, str]] = []
@@ -141,10 +162,24 @@ class World:
         self.mocap = {side: self.model.body(f"{side}_mount").mocapid[0] for side in SIDES}
         self.free_bodies = [self.model.body(self.model.jnt_bodyid[j]).name for j in range(self.model.njnt)
                             if self.model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
-        self.hinges = [(self.model.joint(j).name, self.model.jnt_qposadr[j]) for j in range(self.model.njnt)
-                       if self.model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
+        self.named_joints = [(self.model.joint(j).name, self.model.jnt_qposadr[j]) for j in moving_joints(self.model)]
+        self.arms = {side: self._arm(side) for side in robot.arms} if robot is not None else {}
+        self.lift: tuple[int, int, float, float] | None = None       # qpos adr, dof adr, lower, upper
+        self.lift_value = 0.0
+        if robot is not None and robot.lift is not None:
+            j = self.model.joint(robot.lift.joint)
+            self.lift = (int(j.qposadr[0]), int(j.dofadr[0]), robot.lift.lower, robot.lift.upper)
+            self.lift_value = robot.lift.home
         self.placed: dict[str, tuple] = {}
         self._start()
+
+    def _arm(self, side: str) -> ArmSim:
+        arm = self.robot.arm(side)
+        joints = [self.model.joint(name) for name in arm.joints]
+        pos, rot = arm_adapter(self.model, self.robot, side)
+        return ArmSim(np.array([int(j.qposadr[0]) for j in joints]), np.array([int(j.dofadr[0]) for j in joints]),
+                      np.array(arm.lower), np.array(arm.upper), self.model.site(arm.ee_site).id, pos, rot,
+                      np.array(arm.home, float))
 
     # state -------------------------------------------------------------
     def _start(self) -> None:
@@ -157,6 +192,7 @@ class World:
             self.data.mocap_quat[self.mocap[side]] = quat
             h.mount_settled = False
         self.drives.clear()
+        self._pose_arms()
         mujoco.mj_forward(self.model, self.data)
         for servos in self.servos.values():
             servos.reset(self.data)
@@ -231,8 +267,50 @@ class World:
         self.hands[side].mount_settled = False
         return True
 
+    def set_arm(self, side: str, joints) -> bool:
+        """The arm driver's measured joints of one side (robot file order); refused if malformed, clipped to range."""
+        arm = self.arms.get(side)
+        q = np.asarray(joints, dtype=float)
+        if arm is None or q.shape != arm.joints.shape or not np.all(np.isfinite(q)):
+            self.counters.refused_commands += 1
+            return False
+        arm.joints = np.clip(q, arm.lower, arm.upper)
+        return True
+
+    def set_lift(self, position: float) -> bool:
+        """The lift's measured height (m); refused if there is no lift or it is not finite."""
+        if self.lift is None or not math.isfinite(position):
+            self.counters.refused_commands += 1
+            return False
+        self.lift_value = min(max(float(position), self.lift[2]), self.lift[3])
+        return True
+
     # stepping ----------------------------------------------------------
+    def _pose_arms(self) -> None:
+        """Stiff arms: joints where the driver measured them, at rest within the step."""
+        d = self.data
+        for arm in self.arms.values():
+            d.qpos[arm.qadr] = arm.joints
+            d.qvel[arm.dofadr] = 0.0
+        if self.lift is not None:
+            d.qpos[self.lift[0]] = self.lift_value
+            d.qvel[self.lift[1]] = 0.0
+
+    def _arm_mount_targets(self) -> None:
+        """Each hand mount's target: its arm's end-effector site through the hand adapter (last step's kinematics)."""
+        quat = np.zeros(4)
+        for side, arm in self.arms.items():
+            site_rot = self.data.site_xmat[arm.site].reshape(3, 3)
+            pos = self.data.site_xpos[arm.site] + site_rot @ arm.adapter_pos
+            mujoco.mju_mat2Quat(quat, (site_rot @ arm.adapter_rot).ravel())
+            h = self.hands[side]
+            if not (np.array_equal(pos, h.mount_target[0]) and np.array_equal(quat, h.mount_target[1])):
+                h.mount_target = (pos, quat.copy())
+                h.mount_settled = False
+
     def _mounts(self, dt: float) -> None:
+        if self.arms:
+            self._arm_mount_targets()
         for side, h in self.hands.items():
             i = self.mocap[side]
             goal_p, goal_q = h.mount_target
@@ -259,8 +337,10 @@ class World:
         alpha = dt / (CURRENT_TAU_S + dt)
         for _ in range(n):
             self.drives.step(self.model, self.data, dt)
+            self._pose_arms()
             self._mounts(dt)
             mujoco.mj_step(self.model, self.data)
+            self._pose_arms()           # the integrator let a stiff arm sag for one step: back where it was measured
             self.counters.steps += 1
             why = self.unstable()
             if why:
@@ -301,10 +381,11 @@ class World:
         return DETECTORS[self.scene](self.model, self.data)
 
     def snapshot(self) -> tuple[list[float], dict[str, float]]:
-        """Free body poses (7 per body of `free_bodies`: x y z qw qx qy qz) and hinge angles: what a renderer needs."""
+        """Free body poses (7 per body of `free_bodies`: x y z qw qx qy qz) and every hinge and slide joint's
+        value (fingers, arms, lift): what a renderer needs."""
         poses: list[float] = []
         for name in self.free_bodies:
             b = self.data.body(name)
             poses.extend(float(v) for v in (*b.xpos, *b.xquat))
-        joints = {name: float(self.data.qpos[adr]) for name, adr in self.hinges}
+        joints = {name: float(self.data.qpos[adr]) for name, adr in self.named_joints}
         return poses, joints

@@ -62,9 +62,12 @@ class DemoConfig:
 # The whole rig on one machine: uncapped, the glove loops run back to back at the line rate and two
 # gloves with their emulators take most of a 2-core machine, starving the rest of the rig.
 DEMO_GLOVE_HZ = 250
+SIM_POSE_TIMEOUT_MS = 500  # the sim demo's arm nodes: a stale pose releases the clutch after this (real rigs: 100)
 DEMO_ARM_JOINTS = 7      # the shipped robot file (cdf_fabric/robot_models/agibot-like.toml): 7 per arm + the lift
 # the paper's cameras: a RealSense D455 on the head, a D405 on each wrist (emulated here)
 DEMO_CAMERAS = ("head", "left_wrist", "right_wrist")
+# what the demo's watcher decodes (everything else is only counted)
+WATCHED_KEYS = ("haptics/*/command", "haptics/*/release", "hand/*/command", "teleop/*/clutch/state", "*/*/status")
 
 
 def _client_endpoint(listen: str) -> str:
@@ -117,14 +120,22 @@ class Watcher:
         self.latency_ms: dict[str, LatencySamples] = defaultdict(LatencySamples)
         self.last_src: dict[str, int] = {}
         self.holding: Counter[str] = Counter()     # hand commands sent while holding, per side
+        self.clutch_releases: list[str] = []       # arm clutches let go by the arm itself (stale pose, fault, ...)
         self.lock = threading.Lock()
         self.started = time.monotonic()
-        self.sub = Subscription(self.session, "**", self._on)
+        # every key is counted raw; only what the live view and the summary read is decoded (decoding
+        # all of a sim rig's traffic cost the demo process about 10 % of a core)
+        self.counter = self.session.declare_subscriber("**", self._count)
+        self.subs = [Subscription(self.session, key, self._on) for key in WATCHED_KEYS]
 
-    def _on(self, msg, key: str, recv_ns: int) -> None:
+    def _count(self, sample) -> None:
+        key = str(sample.key_expr)
         with self.lock:
             self.counts[key] += 1
             self.window[key] += 1
+
+    def _on(self, msg, key: str, recv_ns: int) -> None:
+        with self.lock:
             schema = msg.SCHEMA
             side = key.split("/")[1]
             # latency only from fresh samples: not a hold / release, not a repeat of the last sample's time
@@ -141,6 +152,9 @@ class Watcher:
             elif schema == "haptics.release":
                 self.releases.append(f"{side}: {msg.reason} ({msg.detail})")
                 self.release_count += 1
+            elif schema == "teleop.clutch":
+                if not msg.engaged and msg.reason not in ("start", "operator", "shutdown"):
+                    self.clutch_releases.append(f"{side}: {msg.reason}")
             elif schema == "hand.command":
                 if msg.holding:
                     self.holding[side] += 1
@@ -170,7 +184,9 @@ class Watcher:
         out.flush()
 
     def close(self) -> None:
-        self.sub.close()
+        for sub in self.subs:
+            sub.close()
+        self.counter.undeclare()
         self.session.close()
 
 
@@ -204,7 +220,7 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
     hands = _bridge_hands(cfg)
     on_bus = hand_spec(hands).bus == "ruiyan"   # the simulated Shadow has no bus to emulate: the world is its bus
     if sim:
-        specs.append(ChildSpec("sim", cdf_argv(*demo_sim.sim_argv(sim, cfg.sim_seed, zc, hands)), ready="running scene",
+        specs.append(ChildSpec("sim", cdf_argv(*demo_sim.sim_argv(sim, cfg.sim_seed, zc, hands, cfg.arms)), ready="running scene",
                                heartbeat=hb("sim"), hang_timeout_s=HANG_TIMEOUT_S["sim"]))
     for side in SIDES:
         glove_link, hand_link = os.path.join(tmp, f"glove-{side}"), os.path.join(tmp, f"hand-{side}")
@@ -230,8 +246,12 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
                            heartbeat=hb("haptics")))
     if cfg.arms:
         # the emulated tracker's poses are in its own frame: no tracker calibration exists on a demo rig
+        # in front of a world, the world drives the arms (cdf sim --arms), and a simulated arm can hurt no one:
+        # the whole sim rig on one machine stalls a pose for over 100 ms now and then, so it may wait longer
+        arm_extra = ["--backend", "zenoh", "--pose-timeout-ms", str(SIM_POSE_TIMEOUT_MS)] if sim else \
+            ["--backend", "emulated"]
         for side in SIDES:
-            specs.append(ChildSpec(f"arm-{side}", cdf_argv("arm", "--side", side, "--backend", "emulated",
+            specs.append(ChildSpec(f"arm-{side}", cdf_argv("arm", "--side", side, *arm_extra,
                                                            "--allow-uncalibrated", *zc),
                                    ready="running", heartbeat=hb("arm_teleop", side)))
     if cfg.cameras:
@@ -380,8 +400,11 @@ def _summary(cfg, supervisor, watcher, codes, ran, rrd, interrupted, out, sim=No
         out.write(f"  release events: {watcher.release_count or 'none'}"
                   f"{' (newest: ' + '; '.join(watcher.releases) + ')' if watcher.releases else ''}\n")
         out.write(f"  hand commands while holding (not in the latency): {dict(watcher.holding) or 'none'}\n")
+        if watcher.clutch_releases:
+            out.write(f"  arm clutch let go by the arm: {'; '.join(watcher.clutch_releases)}\n")
         summary.update(rates=rates, levels_seen={s: sorted(v) for s, v in watcher.level_seen.items()},
                        releases=list(watcher.releases), release_count=watcher.release_count,
+                       arm_clutch_releases=list(watcher.clutch_releases),
                        holding_commands=dict(watcher.holding),
                        latency_ms={k: [float(np.median(v.reservoir)), float(np.percentile(v.reservoir, 99))]
                                    for k, v in watcher.latency_ms.items()})

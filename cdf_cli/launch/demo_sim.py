@@ -50,11 +50,13 @@ def scene_hands(scene: str, asked: str) -> str:
     return SCENE_HANDS.get(scene, asked)
 
 
-def sim_argv(scene: str, seed: int, zc: list[str], hand: str | None = None) -> list[str]:
-    """`cdf sim` for the demo; `hand`: the bridges' hand type, so world and bridges agree."""
+def sim_argv(scene: str, seed: int, zc: list[str], hand: str | None = None, arms: bool = False) -> list[str]:
+    """`cdf sim` for the demo; `hand`: the bridges' hand type, so world and bridges agree; `arms`: the hands
+    ride the demo's emulated arms (the shipped robot the `cdf arm` nodes drive)."""
     from workcell.scene_hands import SIM_HAND_MODELS
 
-    return ["sim", "--scene", scene, "--seed", str(seed), *(["--hand", hand] if hand in SIM_HAND_MODELS else []), *zc]
+    return ["sim", "--scene", scene, "--seed", str(seed), *(["--hand", hand] if hand in SIM_HAND_MODELS else []),
+            *(["--arms"] if arms else []), *zc]
 
 
 def glove_emulator_args(tmp: str, side: str) -> list[str]:

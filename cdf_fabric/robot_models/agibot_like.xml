@@ -3,7 +3,7 @@
   AgiBot class the CDF-Glove paper drives. Written for this project; AgiBot's exact
   numbers are not public, so every dimension below is ASSUMED (see robots/README.md):
   shoulder width 0.40 m, upper arm 0.30 m, forearm 0.28 m, wrist-to-flange 0.08 m,
-  shoulders 0.35 m above the lift carriage, carriage 0.75 m above the base at lift 0,
+  shoulders 0.35 m above the lift carriage, carriage 0.65 m above the base at lift 0,
   lift travel 0..0.45 m. Frames: base x forward, y left, z up (robot_base).
   Arm chain per side (shoulder-elbow-wrist): shoulder pitch (y), roll (x), yaw (z),
   elbow (y), wrist yaw (z), pitch (y), roll (x). With all joints at 0 the arm hangs
@@ -19,8 +19,8 @@
   <worldbody>
     <body name="base">
       <geom type="box" size="0.18 0.22 0.05" pos="0 0 0.05" rgba="0.25 0.25 0.28 1"/>
-      <geom type="cylinder" fromto="0 0 0.1 0 0 0.75" size="0.05" rgba="0.4 0.4 0.45 1"/>
-      <body name="carriage" pos="0 0 0.75">
+      <geom type="cylinder" fromto="0 0 0.1 0 0 0.65" size="0.05" rgba="0.4 0.4 0.45 1"/>
+      <body name="carriage" pos="0 0 0.65">
         <joint name="lift" type="slide" axis="0 0 1" range="0 0.45" damping="50"/>
         <geom type="box" size="0.10 0.17 0.20" pos="0 0 0.20" rgba="0.85 0.85 0.9 1"/>
         <geom type="sphere" size="0.09" pos="0 0 0.50" rgba="0.9 0.9 0.95 1"/>
