@@ -1,6 +1,6 @@
 """The web viewer with the full rig: time to first data and how far behind it is after a minute.
 
-    python bench/viewer.py [--seconds 60] [--repeats 1] [--cameras on|off]
+    python bench/viewer.py [--seconds 60] [--repeats 1] [--cameras on|off] [--flush-s 0.2,0.5]
 
 Starts `cdf demo --web` (the whole emulated rig, cameras on) and opens the
 printed URL in headless Chromium (Debian's, through Playwright:
@@ -11,12 +11,15 @@ now minus the newest wall-clock time the viewer itself holds (its
 `viewer_state()`), so it is what the operator sees, not what the socket got.
 The figure that counts is the lag after --seconds of data (target <= 2 s);
 printed with the median and max of the last half of the checkpoints.
+`--flush-s A,B,...` runs each rerun batching tick (RERUN_FLUSH_TICK_SECS for
+the monitor) in interleaved blocks, --repeats times: A, B, A, B, ...
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -31,11 +34,12 @@ sys.path.insert(0, str(REPO / "bench"))
 from rig import free_port  # noqa: E402
 
 
-def run_once(seconds: float, cameras: str, tmp: Path, n: int) -> dict:
+def run_once(seconds: float, cameras: str, tmp: Path, n: int, flush_s: str | None = None) -> dict:
     ep = f"tcp/127.0.0.1:{free_port()}"
+    env = dict(os.environ, **({"RERUN_FLUSH_TICK_SECS": flush_s} if flush_s else {}))
     demo = subprocess.Popen([sys.executable, "-m", "cdf_cli", "demo", "--web", "--listen", ep, "--port", str(free_port()),
                              "--grpc-port", str(free_port()), "--web-host", "127.0.0.1", "--cameras", cameras],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=REPO)
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=REPO, env=env)
     try:
         url, t_demo = None, time.monotonic()
         for line in demo.stdout:
@@ -76,10 +80,13 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--cameras", choices=("on", "off"), default="on")
+    ap.add_argument("--flush-s", default=None, help="comma-separated batching ticks to compare (default: the monitor's)")
     args = ap.parse_args()
+    ticks = args.flush_s.split(",") if args.flush_s else [None]
     with tempfile.TemporaryDirectory(prefix="cdf-bench-viewer-") as tmpdir:
-        for n in range(args.repeats):
-            r = run_once(args.seconds, args.cameras, Path(tmpdir), n)
+        for n, tick in enumerate([t for _ in range(args.repeats) for t in ticks]):
+            print(f"--- run {n + 1}: flush tick {tick or 'monitor default'} s", flush=True)
+            r = run_once(args.seconds, args.cameras, Path(tmpdir), n, tick)
             cps = r["checkpoints"]
             lags = [c["lag_s"] for c in cps if c.get("lag_s") is not None]
             tail = lags[len(lags) // 2:] or [float("nan")]

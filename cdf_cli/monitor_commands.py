@@ -16,7 +16,7 @@ def _monitor(args: argparse.Namespace) -> int:
     mode = "spawn" if args.spawn else "web" if args.web else "save"
     cfg = MonitorConfig(mode=mode, save_path=args.save or "rig.rrd", web_port=args.port, grpc_port=args.grpc_port,
                         web_host=args.web_host,
-                        duration_s=args.duration, max_hz=args.max_hz, nice=args.nice,
+                        duration_s=args.duration, max_hz=args.max_hz, nice=args.nice, flush_tick_s=args.flush_s,
                         robot_files=tuple(args.robot))
     return run_monitor(cfg, zenoh_config_from_args(args))
 
@@ -35,6 +35,9 @@ def register(sub: Commands) -> None:
     p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds")
     p.add_argument("--max-hz", type=float, default=10.0,
                    help="log each stream at most this often (default 10: the viewer's data budget)")
+    p.add_argument("--flush-s", type=float, default=None, metavar="S",
+                   help="rerun batching tick: rows reach the viewer in one chunk per entity every S s "
+                        "(default 0.5 with --web, where fewer larger chunks keep a browser viewer live; else 0.2)")
     p.add_argument("--robot", action="append", default=[], metavar="ROBOT_FILE",
                    help="robot file (TOML beside its MJCF) of an arm to draw that is not shipped; repeatable "
                         "(the shipped robots are always known)")

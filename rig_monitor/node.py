@@ -48,6 +48,10 @@ class MonitorConfig:
     web_host: str | None = None     # address printed in the viewer URL (default: this machine's name)
     server_memory_limit: str = "128MiB"   # history the data server keeps for viewers that join late
     stop_timeout_s: float = 2.0     # a slow viewer may delay the stop this long, then its backlog is dropped
+    # rerun batches rows into one chunk per entity per tick: a browser viewer ingests a bounded number of
+    # chunks per drawn frame, so on a software-rendered page fewer, larger chunks are what keeps it live.
+    # None: rerun's default (0.2 s); web mode uses WEB_FLUSH_TICK_S.
+    flush_tick_s: float | None = None
     duration_s: float | None = None
     queue_size: int = 5000
     max_hz: float = 10.0
@@ -79,7 +83,16 @@ class BoundedQueue:
         return out
 
 
+WEB_FLUSH_TICK_S = 0.5
+
+
 def _open_sink(cfg: MonitorConfig) -> str:
+    # read by the recording stream rr.init creates; an explicit --flush-s wins over the environment, the
+    # environment (RERUN_FLUSH_TICK_SECS, rerun's own variable) over the web default
+    if cfg.flush_tick_s is not None:
+        os.environ["RERUN_FLUSH_TICK_SECS"] = str(cfg.flush_tick_s)
+    elif cfg.mode == "web":
+        os.environ.setdefault("RERUN_FLUSH_TICK_SECS", str(WEB_FLUSH_TICK_S))
     rr.init("cdf_rig", spawn=False)
     bp = blueprint()
     if cfg.mode == "save":

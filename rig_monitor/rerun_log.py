@@ -17,12 +17,16 @@ Layout (per side S; one entity per quantity, its unit in the name):
   log/status                         node health changes only (not the 1 Hz status stream)
   cameras/NAME/color    camera images (EncodedImage, 2 Hz), cameras/NAME/depth (DepthImage, 1 Hz); see images.py
   world/sim/boxes|capsules|cylinders|spheres   the simulated workcell's geoms (sim_scene.py, at the stream budget)
-  stats/rate_hz/KEY, stats/latency_ms/KEY, stats/monitor_dropped   per data stream, 1 Hz
+  stats/rate_hz, stats/latency_ms     one series per data stream (named by its key), 1 Hz
+  stats/monitor_dropped               samples the monitor dropped (count)
 
 Data budget (what keeps a software-rendered browser viewer live): each stream
 is logged at most `max_hz` (10) times a second by the caller, 3D skeletons at
 `skeleton_hz` (10) as one entity per hand, stats once a second, status only
-on change: about 24 entities and 300 rows/s for the bimanual rig.
+on change: about 24 entities and 300 rows/s for the bimanual rig.  The per
+stream stats are one entity per quantity with a series per key (not an entity
+per key): a viewer ingests a bounded number of chunks per drawn frame, and 80
+stats entities were most of them.
 """
 
 from __future__ import annotations
@@ -61,6 +65,7 @@ class RigLogger:
         self.logged = 0
         self.latency_ms: dict[str, float] = {}
         self._names_sent: set[str] = set()
+        self._stat_keys: dict[str, list[str]] = {}      # stats entity -> its series' keys, in index order
         self._health: dict[str, str] = {}
         self._motor_faults: dict[str, tuple[int, ...]] = {}
         self._arm_faults: dict[str, str] = {}
@@ -199,16 +204,24 @@ class RigLogger:
         if not ok or not first:
             rr.log("log/alerts", rr.TextLog(text, level="INFO" if ok else "WARN"))
 
+    def _stat_series(self, entity: str, values: dict[str, float]) -> None:
+        """One row of a per-key stat: series in the order keys first appeared (a series keeps its index);
+        a key silent this second is NaN (a gap in its line), and new keys re-send the names."""
+        order = self._stat_keys.setdefault(entity, [])
+        new = [key for key in values if key not in order]
+        if new:
+            order.extend(sorted(new))
+            rr.log(entity, rr.SeriesLines(names=list(order)), static=True)
+        if order:
+            rr.log(entity, rr.Scalars([values.get(key, float("nan")) for key in order]))
+
     def log_stats(self, dropped_by_monitor: int, counts: dict[str, int]) -> None:
         """Per data stream rate (Hz, every sample counted) over the last window, and the newest latency."""
         now = time.monotonic()
         window = max(1e-3, now - self._rate_t0)
         rr.set_time(TIMELINE, timestamp=time.time())
-        for key, n in counts.items():
-            if key.endswith("/status"):
-                continue             # 1 Hz by construction; doctor reports it
-            rr.log(f"stats/rate_hz/{key}", rr.Scalars([n / window]))
-            if key in self.latency_ms:
-                rr.log(f"stats/latency_ms/{key}", rr.Scalars([self.latency_ms[key]]))
+        rates = {key: n / window for key, n in counts.items() if not key.endswith("/status")}  # status: 1 Hz by design
+        self._stat_series("stats/rate_hz", rates)
+        self._stat_series("stats/latency_ms", {key: ms for key, ms in self.latency_ms.items() if key in rates})
         rr.log("stats/monitor_dropped", rr.Scalars([float(dropped_by_monitor)]))
         self._rate_t0 = now

@@ -26,16 +26,20 @@ def test_monitor_rrd_has_every_stream_at_consistent_rates(procs, router, tmp_pat
     assert monitor.returncode == 0, err
     rows: Counter[str] = Counter()
     static: set[str] = set()
+    series: dict[str, list[str]] = {}
     for chunk in RrdReader(rrd).stream().collect().stream():
         if chunk.is_static:
             static.add(chunk.entity_path)
+            names = chunk.to_record_batch().to_pydict().get("SeriesLines:names")
+            if names:
+                series[chunk.entity_path] = names[-1]
         else:
             rows[chunk.entity_path] += chunk.num_rows
     expected = ["/left/glove/joints_rad", "/left/hand/position_rad/command", "/left/hand/position_rad/measured",
                 "/left/hand/current_A", "/left/hand/force_N", "/left/haptics/level", "/left/haptics/ff_mode",
                 "/left/haptics/tension_N", "/left/tracker/valid", "/world/left/operator", "/world/left/robot",
                 "/world/left/wrist", "/world/right/wrist", "/log/status",
-                "/stats/rate_hz/glove/left/joints", "/stats/latency_ms/hand/left/current"]
+                "/stats/rate_hz", "/stats/latency_ms"]
     missing = [e for e in expected if rows[e] == 0]
     assert not missing, f"missing entities: {missing}; have {sorted(rows)}"
     assert "/left/glove/joints_rad" in static, "series names are logged once, statically"
@@ -44,7 +48,8 @@ def test_monitor_rrd_has_every_stream_at_consistent_rates(procs, router, tmp_pat
     for entity in ("/left/glove/joints_rad", "/left/hand/position_rad/command", "/world/left/wrist"):
         assert 0 < rows[entity] <= 215, f"{entity}: {rows[entity]} rows"
     assert 0 < rows["/world/left/operator"] <= 50, "3D skeletons at 10 Hz, one entity per hand"
-    assert 0 < rows["/stats/rate_hz/glove/left/joints"] <= 5
-    assert not [e for e in rows if e.startswith("/stats/rate_hz/") and e.endswith("/status")], "status is not plotted"
+    assert 0 < rows["/stats/rate_hz"] <= 5, "stats once a second, one entity for every stream's rate"
+    assert "glove/left/joints" in series["/stats/rate_hz"] and "hand/left/current" in series["/stats/latency_ms"]
+    assert not [k for k in series["/stats/rate_hz"] if k.endswith("/status")], "status is not plotted"
     assert rows["/log/status"] <= 8, "status lines only on a health change, not one per node per second"
     assert "dropped by the monitor 0" in out
