@@ -67,9 +67,9 @@ def register(sub: Commands) -> None:
     p.add_argument("--camera-size", type=_size, default=(320, 240), metavar="WxH",
                    help="emulated camera size (default 320x240)")
     p.add_argument("--arms", choices=("auto", "on", "off"), default="auto",
-                   help="both arms on the emulated backend, following the emulated wrists with the clutch "
-                        "engaged; with --sim the simulated hands ride them (default auto: on when the `arm` extra "
-                        "is installed)")
+                   help="both arms following the emulated wrists with the clutch engaged: on the emulated "
+                        "backend, or with --sim on the world's arms (cdf sim --arms, the hands ride them); "
+                        "default auto: on when the `arm` extra is installed")
     p.add_argument("--sim", default=None, metavar="SCENE", choices=SIM_SCENES,
                    help="in front of a simulated workcell (`cdf sim --scene SCENE`, hand emulators --sim) with the "
                         "scripted operator; without --duration: one run of the script (docs/sim.md)")

@@ -13,6 +13,9 @@ from .commands import Commands
 def _monitor(args: argparse.Namespace) -> int:
     from rig_monitor.node import MonitorConfig, run_monitor
 
+    if args.flush_s is not None and not args.flush_s > 0:
+        raise SystemExit("cdf monitor: --flush-s must be > 0 (seconds between rerun's batches)")
+
     mode = "spawn" if args.spawn else "web" if args.web else "save"
     cfg = MonitorConfig(mode=mode, save_path=args.save or "rig.rrd", web_port=args.port, grpc_port=args.grpc_port,
                         web_host=args.web_host,

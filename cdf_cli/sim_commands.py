@@ -32,8 +32,9 @@ def register(sub: Commands) -> None:
     p.add_argument("--hand", choices=SIM_HAND_MODELS, default=None,
                    help="the hand on both wrists (default: the scene's: shadow for shadow-gestures, else ry-h2)")
     p.add_argument("--arms", action="store_true",
-                   help="the hands ride the shipped robot's arms, set from arm/{side}/state (`cdf arm`), instead of "
-                        "following the tracker poses")
+                   help="the hands ride the shipped robot's arms and this world is their driver: it follows "
+                        "arm/{side}/command and lift/both/command (`cdf arm --backend zenoh`) and publishes "
+                        "arm/{side}/state; the tracker poses then move the hands only through the arm teleop")
     p.add_argument("--robot", default=None, metavar="ROBOT_FILE", help="like --arms, on this robot file's arms")
     add_zenoh_args(p)
     p.set_defaults(func=_sim)

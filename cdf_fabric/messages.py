@@ -268,6 +268,7 @@ class RecorderEvent(Message, kw_only=True, tag=1):
 # ---- arms (arm teleop node <-> arm driver), clutch, lift ------------------
 CLUTCH_REASONS = ("start", "operator", "stale_pose", "invalid_pose", "uncalibrated", "no_arm_state",
                   "shutdown", "arm_fault")
+CLUTCH_ASKED = ("start", "operator", "shutdown")    # a release nobody has to explain; the others: the arm let go
 ARM_JOINTS_MAX = 16
 JointAngle = Float(-TWO_PI, TWO_PI)
 
@@ -394,6 +395,7 @@ class SimWorld(Message, kw_only=True, tag=1):
     rtf: Annotated[Float(0.0, 1000.0), wire("real-time factor over the last second (sim s per wall s)")]
     resets: Annotated[Int(0), wire("world resets since start")]
     success: Annotated[Map(Bool), wire("task detector -> achieved now (e.g. cup_stacked, cup_lifted)")]
+    robot: Annotated[Str, wire("the robot whose arms the hands ride (cdf sim --arms); empty: tracker-driven mounts")] = ""
 
     def __post_init__(self) -> None:
         super().__post_init__()

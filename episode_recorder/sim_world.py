@@ -55,7 +55,7 @@ class SimEpisode:
         if msg.seq != self._seq:
             self._seq = msg.seq
             self.rows.append({"slot": slot, "sim_time": msg.sim_time, "bodies": msg.bodies, "poses": msg.poses,
-                              "joints": msg.joints})
+                              "joints": msg.joints, "robot": msg.robot})
 
     def end(self, start_ns: int) -> dict | None:
         """The episode's `sim` metadata (None without a world); writes the world states file."""

@@ -70,7 +70,7 @@ class RigLogger:
         self._motor_faults: dict[str, tuple[int, ...]] = {}
         self._arm_faults: dict[str, str] = {}
         self._rate_t0 = time.monotonic()
-        self.sim_scene = SimScene()
+        self.sim_scene = SimScene(robot_files)
         self.on_first_sim_world = None       # called once when a simulated world first shows up (layout)
         self._sim_problem_logged = ""
 
@@ -204,16 +204,17 @@ class RigLogger:
         if not ok or not first:
             rr.log("log/alerts", rr.TextLog(text, level="INFO" if ok else "WARN"))
 
-    def _stat_series(self, entity: str, values: dict[str, float]) -> None:
+    def _stat_series(self, entity: str, values: dict[str, float], silent: float = float("nan")) -> None:
         """One row of a per-key stat: series in the order keys first appeared (a series keeps its index);
-        a key silent this second is NaN (a gap in its line), and new keys re-send the names."""
+        a key silent this second reads `silent` (0 for a rate; NaN, a gap, for a latency), and new keys
+        re-send the names."""
         order = self._stat_keys.setdefault(entity, [])
         new = [key for key in values if key not in order]
         if new:
             order.extend(sorted(new))
             rr.log(entity, rr.SeriesLines(names=list(order)), static=True)
         if order:
-            rr.log(entity, rr.Scalars([values.get(key, float("nan")) for key in order]))
+            rr.log(entity, rr.Scalars([values.get(key, silent) for key in order]))
 
     def log_stats(self, dropped_by_monitor: int, counts: dict[str, int]) -> None:
         """Per data stream rate (Hz, every sample counted) over the last window, and the newest latency."""
@@ -221,7 +222,7 @@ class RigLogger:
         window = max(1e-3, now - self._rate_t0)
         rr.set_time(TIMELINE, timestamp=time.time())
         rates = {key: n / window for key, n in counts.items() if not key.endswith("/status")}  # status: 1 Hz by design
-        self._stat_series("stats/rate_hz", rates)
+        self._stat_series("stats/rate_hz", rates, silent=0.0)
         self._stat_series("stats/latency_ms", {key: ms for key, ms in self.latency_ms.items() if key in rates})
         rr.log("stats/monitor_dropped", rr.Scalars([float(dropped_by_monitor)]))
         self._rate_t0 = now

@@ -24,7 +24,8 @@ VISIBLE_GROUPS = 3              # MuJoCo's default visible geom groups are 0..2
 class SimScene:
     """One scene's model, posed and logged from world states."""
 
-    def __init__(self) -> None:
+    def __init__(self, robot_files: tuple[str, ...] = ()) -> None:
+        self.robot_files = robot_files      # robot files of a world run with `cdf sim --robot` (the monitor's --robot)
         self.scene = ""
         self.problem = ""
         self._key: tuple | None = None
@@ -32,8 +33,8 @@ class SimScene:
         self._data = None
         self._by_kind: dict[str, list[int]] = {}    # the model's visible geoms by shape (fixed per model)
 
-    def _load(self, scene: str, joints) -> bool:
-        key = (scene, tuple(sorted(joints)))       # the hinges say which hand the world runs
+    def _load(self, scene: str, joints, robot: str = "") -> bool:
+        key = (scene, robot, tuple(sorted(joints)))     # the joints say which hand the world runs
         if key == self._key:
             return self._model is not None
         self._key, self.scene, self._model, self.problem = key, scene, None, ""
@@ -45,7 +46,7 @@ class SimScene:
             self.problem = f"the sim scene needs MuJoCo (pip install -e '.[sim]'): {exc}"
             return False
         try:
-            self._model = build_for_state(scene, joints)
+            self._model = build_for_state(scene, joints, robot, self.robot_files)
         except (ValueError, mujoco.FatalError) as exc:
             self.problem = f"scene {scene!r} does not compile here: {exc}"
             return False
@@ -63,7 +64,7 @@ class SimScene:
     def shapes(self, msg: SimWorld) -> dict[str, dict[str, np.ndarray]] | None:
         """The posed geoms of this world state by shape ("box", "capsule", "cylinder", "sphere"), as arrays:
         pos (geom centres, world frame), quat (x y z w), size (MuJoCo's geom sizes), axis (local z), rgba."""
-        if not self._load(msg.scene, msg.joints):
+        if not self._load(msg.scene, msg.joints, msg.robot):
             return None
         from workcell.build import set_state
 

@@ -26,6 +26,7 @@ from cdf_fabric.pubsub import Publisher  # noqa: E402
 from cdf_fabric.robots import DEFAULT_ROBOT, load_robot  # noqa: E402
 from cdf_fabric.streams import ARM_STATE, NODE_STATUS, SIM_WORLD, TRACKER_POSE  # noqa: E402
 from workcell.build import HOME, ROBOT_BASE, arm_adapter, build, build_for_state, set_state  # noqa: E402
+from workcell.scene_hands import SIM_HAND_MODELS  # noqa: E402
 from workcell.world import World  # noqa: E402
 
 from .conftest import REPO, wait_for_line  # noqa: E402
@@ -53,7 +54,16 @@ def test_at_home_the_hands_are_at_the_home_mounts():
     world = World("cups", seed=1, robot=ROBOT)
     world.step(300)
     for side in ("left", "right"):
-        assert np.allclose(world.data.body(f"{side}_hand").xpos, HOME[side][0], atol=2e-3), side
+        hand = world.data.body(f"{side}_hand")
+        assert np.allclose(hand.xpos, HOME[side][0], atol=2e-3), side
+        assert abs(np.dot(hand.xquat, HOME[side][1])) > 0.9999, f"{side}: the palm faces as at the home mount"
+
+
+@pytest.mark.parametrize("hand", SIM_HAND_MODELS)
+def test_every_simulated_hand_rides_the_arms(hand):
+    world = World("empty", hand=hand, robot=ROBOT)     # names of hand and robot bodies must not clash
+    world.step(20)
+    assert world.unstable() == ""
 
 
 def test_the_home_posture_puts_the_flanges_at_the_home_mounts():
@@ -80,9 +90,45 @@ def test_the_hand_follows_the_arm_the_driver_measured():
     home_pos, home_rot = robot_alone_ee(ROBOT.arm("left").home, ROBOT.lift.home)
     home_in_flange = home_rot.T @ (np.array(HOME["left"][0]) - home_pos)
     assert np.allclose(hand_in_flange, home_in_flange, atol=3e-3), (hand_in_flange, home_in_flange)
+    hand_rot = np.zeros(9)
+    mujoco.mju_quat2Mat(hand_rot, world.data.body("left_hand").xquat)
+    home_rot = np.zeros(9)
+    mujoco.mju_quat2Mat(home_rot, np.array(HOME["left"][1]))
+    # the hand turns with the flange: its orientation in the flange frame is the one it has at home
+    assert np.allclose(ee_rot.T @ hand_rot.reshape(3, 3), home_pos_rot(home_rot), atol=5e-3)
     raised = np.array(HOME["right"][0]) + [0.0, 0.0, 0.2 - ROBOT.lift.home]
     assert np.allclose(world.data.body("right_hand").xpos, raised, atol=2e-3), "the other arm held, the lift raised it"
     assert world.unstable() == "" and world.counters.resets == 0
+
+
+def home_pos_rot(home_rot: np.ndarray) -> np.ndarray:
+    """The hand's home orientation in the home flange frame (robot file alone)."""
+    _, flange_rot = robot_alone_ee(ROBOT.arm("left").home, ROBOT.lift.home)
+    return flange_rot.T @ home_rot.reshape(3, 3)
+
+
+def test_a_reset_keeps_the_arm_and_puts_the_hand_on_its_flange():
+    world = World("cups", seed=1, robot=ROBOT)
+    joints = np.array(ROBOT.arm("left").home) + OFF_HOME
+    world.set_arm("left", joints)
+    world.step(600)
+    on_arm = world.data.body("left_hand").xpos.copy()
+    world.reset("test")
+    assert np.allclose(world.data.body("left_hand").xpos, on_arm, atol=3e-3), "no trip back to the home mount"
+    assert np.array_equal(world.arms["left"].joints, joints), "the arm stays where its driver holds it"
+    world.step(100)
+    assert np.allclose(world.data.body("left_hand").xpos, on_arm, atol=3e-3)
+    assert world.unstable() == ""
+
+
+def test_mount_targets_from_the_flange_stay_in_the_workspace_box():
+    world = World("empty", robot=ROBOT)
+    low = np.array(ROBOT.arm("left").home)
+    low[3] = -0.3                      # the elbow nearly straight: the arm hangs, the flange 0.3 m below the table top
+    world.set_arm("left", low)
+    world.step(400)
+    assert world.counters.clamped_poses >= 1
+    assert world.data.mocap_pos[world.mocap["left"]][2] >= 0.70 - 1e-9
 
 
 def test_malformed_arm_joints_are_refused_and_never_applied():
@@ -105,7 +151,7 @@ def test_a_world_state_renders_the_arms_where_they_were():
     world.step(200)
     poses, named = world.snapshot()
     assert named["lift"] == pytest.approx(0.3) and named["left_elbow"] == pytest.approx(joints[3])
-    model = build_for_state("cups", named)          # as a renderer rebuilds it from a recording
+    model = build_for_state("cups", named, ROBOT.name)    # as a renderer rebuilds it from a recording
     data = mujoco.MjData(model)
     set_state(model, data, world.free_bodies, poses, named)
     site = model.site(ROBOT.arm("left").ee_site).id
@@ -117,15 +163,16 @@ def test_a_world_state_renders_the_arms_where_they_were():
 class Wrist:
     """Wrist poses at 100 Hz (a tracker), until stopped."""
 
-    def __init__(self, session, position):
-        self.pub = Publisher(session, TRACKER_POSE, TRACKER_POSE.key("left"))
+    def __init__(self, session, position, side: str = "left"):
+        self.pub = Publisher(session, TRACKER_POSE, TRACKER_POSE.key(side))
+        self.side = side
         self.position = np.array(position, float)
         self.running = True
         self.thread = threading.Thread(target=self._run, daemon=True)
         self.thread.start()
 
     def _run(self):
-        quat = list(HOME["left"][1][1:]) + [HOME["left"][1][0]]       # xyzw
+        quat = list(HOME[self.side][1][1:]) + [HOME[self.side][1][0]]       # xyzw
         while self.running:
             self.pub.put(TrackerPose(position=self.position.tolist(), quat=quat, lin_vel=[0.0] * 3,
                                      ang_vel=[0.0] * 3, frame="robot_base", valid=True, serial="TEST"))
@@ -154,6 +201,7 @@ def test_the_wrist_moves_the_simulated_hand_through_the_arm(procs, router, zsess
     stray = Publisher(session, TRACKER_POSE, TRACKER_POSE.key("right"))
     stray.put(TrackerPose(position=[0.9, -0.5, 1.4], quat=[0.0, 0.0, 0.0, 1.0], lin_vel=[0.0] * 3, ang_vel=[0.0] * 3,
                           frame="robot_base", valid=True, serial="STRAY"))
+    stray.close()
     wrist = Wrist(session, home)
     try:
         out = subprocess.run([sys.executable, "-m", "cdf_cli", "clutch", "left", "on", "--connect", router],
@@ -184,9 +232,18 @@ def test_the_wrist_moves_the_simulated_hand_through_the_arm(procs, router, zsess
     other = procs.cdf("arm", "--side", "right", "--robot", str(tmp_path / "lab.toml"), "--backend", "zenoh",
                       "--allow-uncalibrated", "--connect", router)
     wait_for_line(other, "running", timeout=60)
-    status = Collector(session, NODE_STATUS.key("both", device="sim"), NODE_STATUS)
-    status.wait_for(lambda st: st.counters.get("wrong_robot", 0) >= 1, 15, "the other robot's commands counted")
-    later = time.monotonic()
-    after = wait_until(lambda: worlds.since(later), 5, "a world state after the count")
-    right = np.array(after[-1].pose("right_hand")[:3])
-    assert np.linalg.norm(right - np.array(HOME["right"][0])) < 3e-3, "another robot's command moved the arm"
+    right_wrist = Wrist(session, HOME["right"][0], side="right")
+    try:
+        out = subprocess.run([sys.executable, "-m", "cdf_cli", "clutch", "right", "on", "--connect", router],
+                             capture_output=True, text=True, timeout=30, cwd=REPO)
+        assert out.returncode == 0 and "engaged" in out.stdout, out.stdout + out.stderr
+        right_wrist.position = np.array(HOME["right"][0]) + [0.10, 0.05, -0.05]     # it commands a real motion
+        status = Collector(session, NODE_STATUS.key("both", device="sim"), NODE_STATUS)
+        status.wait_for(lambda st: st.counters.get("command_wrong_robot", 0) >= 50, 15,
+                        "the other robot's commands counted")
+        later = time.monotonic()
+        after = wait_until(lambda: worlds.since(later), 5, "a world state after the count")
+        right = np.array(after[-1].pose("right_hand")[:3])
+        assert np.linalg.norm(right - np.array(HOME["right"][0])) < 3e-3, "another robot's command moved the arm"
+    finally:
+        right_wrist.stop()

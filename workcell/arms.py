@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from arm_teleop.emulator.kinematic import KinematicJoints
+from arm_teleop.emulator.kinematic import STATE_HZ, arm_joints, command_fits, lift_joints
 from cdf_fabric.messages import ArmCommand, ArmState, LiftState
 from cdf_fabric.node import Node
 from cdf_fabric.pubsub import Latest
@@ -26,36 +26,30 @@ from cdf_fabric.transforms import matrix_to_quat
 from .build import ROBOT_BASE
 from .world import World
 
-STATE_HZ = 100.0          # as the emulated driver
-LIFT_ACCEL_PER_VEL = 5.0  # lift acceleration limit = 5 x its velocity limit (as the emulated driver)
-
 
 class SimArms:
     """Every arm of the world's robot (and its lift) behind the arm command/state keys."""
 
     def __init__(self, node: Node, world: World, robot: RobotSpec):
         self.node, self.world, self.robot = node, world, robot
-        self.joints = {side: KinematicJoints(arm.home, arm.lower, arm.upper, arm.max_velocity, arm.max_acceleration)
-                       for side, arm in robot.arms.items()}
+        self.joints = {side: arm_joints(arm) for side, arm in robot.arms.items()}
         self.commands = {side: Latest() for side in robot.arms}
         self.state_pubs = {side: node.publisher(ARM_STATE, side) for side in robot.arms}
         for side in robot.arms:
             node.subscribe(ARM_COMMAND.key(side), lambda m, k, t, s=side: self._on_command(s, m, k, t),
                            spec=ARM_COMMAND, single_producer=True)
         lift = robot.lift
-        self.lift = (KinematicJoints([lift.home], [lift.lower], [lift.upper], [lift.max_velocity],
-                                     [lift.max_velocity * LIFT_ACCEL_PER_VEL]) if lift else None)
+        self.lift = lift_joints(lift) if lift else None
         self.lift_cmd = Latest()
         self.lift_pub = node.publisher(LIFT_STATE, "both") if lift else None
-        if lift:
-            node.subscribe(LIFT_COMMAND.key("both"), self.lift_cmd, spec=LIFT_COMMAND)
-        self.wrong_robot = 0
+        if lift:      # one writer: the arm teleop of the robot file's commanded_by side
+            node.subscribe(LIFT_COMMAND.key("both"), self.lift_cmd, spec=LIFT_COMMAND, single_producer=True)
         self.last_src: dict[str, int] = {}
         self.next_state = 0.0
 
     def _on_command(self, side: str, msg: ArmCommand, key: str, recv_ns: int) -> None:
-        if msg.robot != self.robot.name or len(msg.joints) != len(self.robot.arm(side).joints):
-            self.wrong_robot += 1          # another robot's joints are never applied
+        if not command_fits(self.robot, side, msg):
+            self.node.counters["command_wrong_robot"] += 1      # another robot's joints are never applied
             return
         self.commands[side](msg, key, recv_ns)
 

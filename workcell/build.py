@@ -40,11 +40,12 @@ HAND_FILES = {"ry-h2": "ry_h2.xml", "ry-h1": "ry_h1.xml", "shadow": "shadow_hand
 # Neutral mount poses (before the first tracker pose): above the table's near edge, palms facing in.
 HOME = {"left": ((0.40, 0.25, 0.95), (0.7071068, -0.7071068, 0.0, 0.0)),
         "right": ((0.40, -0.25, 0.95), (0.7071068, 0.7071068, 0.0, 0.0))}
-# The robot base in the world (ASSUMED): 0.15 m behind the table's front edge (x 0.30), so the base's
-# 0.18 m half depth ends at the edge and both hands reach the whole task area.
+# The robot base in the world (ASSUMED): 0.15 m behind the table's front edge (x 0.30), so both hands
+# reach the whole task area; its base box (0.18 m half depth, no contacts) reaches 3 cm under the table.
 ROBOT_BASE = (0.15, 0.0, 0.0)
 # With the robot, the head camera (D455) sits just in front of its head (ASSUMED; the workcell's own head camera
 # would look at the back of it), still looking at the table centre.
+MAX_ADAPTER_M = 0.05     # a hand adapter longer than this means the robot's home is not at the home mounts
 ROBOT_HEAD_CAMERA = {"pos": (0.26, 0.0, 1.30), "xyaxes": (0, -1, 0, 0.851, 0, 0.526)}
 # D405 wrist camera (fovy 58, ASSUMED mount): under the wrist on the palm side (0.035 m below the palm's
 # centre plane), looking along the fingers and 20 deg towards the palm side: it sees the fingers and a grasped object.
@@ -119,6 +120,8 @@ def _attach_robot(spec: mujoco.MjSpec, robot) -> None:
     child = mujoco.MjSpec.from_file(str(robot.model_path))
     for actuator in list(child.actuators):
         child.delete(actuator)
+    for geom in child.geoms:          # the world sets the arm's joints: its links must push on nothing
+        geom.contype, geom.conaffinity = 0, 0
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         spec.attach(child, prefix="", frame=spec.worldbody.add_frame(pos=list(ROBOT_BASE)))
@@ -141,34 +144,34 @@ def moving_joints(model: mujoco.MjModel) -> list[int]:
     return [j for j in range(model.njnt) if int(model.jnt_type[j]) in kinds]
 
 
-def robot_for_state(joints):
-    """The shipped robot whose arm joints a world state names (a world run with `cdf sim --robot`), or None."""
-    from cdf_fabric.robots import ROBOTS_DIR, ConfigError, load_robot
+def robot_named(name: str, robot_files=()):
+    """The robot a world state names (its `robot`), from `robot_files` or the shipped ones; None for ''.
 
-    names = set(joints)
-    for path in sorted(ROBOTS_DIR.glob("*.toml")):
-        try:
-            robot = load_robot(path)
-        except ConfigError:
-            continue
-        if all(set(arm.joints) <= names for arm in robot.arms.values()):
-            return robot
-    return None
+    Raises ValueError when no known robot file has that name (a world run with `cdf sim --robot FILE`
+    is drawn with that FILE given again)."""
+    if not name:
+        return None
+    from cdf_fabric.robots import find_robot_file, load_robot
+
+    path = find_robot_file(name, tuple(robot_files))
+    if path is None:
+        raise ValueError(f"the world runs robot {name!r}: not a shipped robot; pass its robot file")
+    return load_robot(path)
 
 
-def build_for_state(scene: str, joints) -> mujoco.MjModel:
+def build_for_state(scene: str, joints, robot: str = "", robot_files=()) -> mujoco.MjModel:
     """The scene's model as a world state shows it: the hand whose hinge joints are all in the state's
     `joints` (a world run with `cdf sim --hand` other than the scene's own; the scene's own hand first),
-    on the robot whose arm joints are there too (`cdf sim --robot`)."""
+    on the robot the state names (`cdf sim --arms`, its `robot`; see robot_named)."""
     names = set(joints)
-    robot = robot_for_state(names)
+    spec = robot_named(robot, robot_files)
     own = scene_hand(scene)
     for hand in (own, *(h for h in SIM_HAND_MODELS if h != own)):
-        model = build(scene, hand, robot)
+        model = build(scene, hand, spec)
         named = {model.joint(j).name for j in moving_joints(model)}
         if named and named <= names:
             return model
-    return build(scene, robot=robot)
+    return build(scene, robot=spec)
 
 
 def arm_adapter(model: mujoco.MjModel, robot, side: str) -> tuple[np.ndarray, np.ndarray]:
@@ -186,7 +189,12 @@ def arm_adapter(model: mujoco.MjModel, robot, side: str) -> tuple[np.ndarray, np
     pos, quat = HOME[side]
     home_r = np.zeros(9)
     mujoco.mju_quat2Mat(home_r, np.array(quat, float))
-    return ee_r.T @ (np.array(pos) - ee_p), ee_r.T @ home_r.reshape(3, 3)
+    offset = ee_r.T @ (np.array(pos) - ee_p)
+    if np.linalg.norm(offset) > MAX_ADAPTER_M:
+        raise ValueError(f"robot {robot.name}: at its home joints the {side} flange is {np.linalg.norm(offset):.3f} m "
+                         f"from the home mount {pos} (at most {MAX_ADAPTER_M} m): give the robot file a home posture "
+                         "that holds the hands there (docs/sim.md, Arms)")
+    return offset, ee_r.T @ home_r.reshape(3, 3)
 
 
 def set_state(model: mujoco.MjModel, data: mujoco.MjData, bodies, poses, joints) -> None:

@@ -65,7 +65,7 @@ class SimJoint:
 
 
 def _shadow_rows() -> tuple[SimJoint, ...]:
-    rows = [SimJoint("WRJ2", "A_WRJ2", 0.190, "wrist"), SimJoint("WRJ1", "A_WRJ1", 0.180, "palm")]
+    rows = [SimJoint("WRJ2", "A_WRJ2", 0.190, "carpals"), SimJoint("WRJ1", "A_WRJ1", 0.180, "palm")]
     for f, name in (("FF", "ff"), ("MF", "mf"), ("RF", "rf"), ("LF", "lf")):
         length = (0.040, 0.022, 0.024) if f == "LF" else (0.045, 0.025, 0.026)
         if f == "LF":

@@ -84,7 +84,6 @@ class SimRunner:
         node.extra_counters = lambda: {"resets": self.world.counters.resets, "lag_drops": self.lag_drops,
                                        "refused_commands": self.world.counters.refused_commands,
                                        "clamped_poses": self.world.counters.clamped_poses,
-                                       "wrong_robot": self.arms.wrong_robot if self.arms else 0,
                                        "physics_steps": self.world.counters.steps}
         node.extra_stats = lambda: {"rtf": round(self.rtf, 4), "step_ms": self._median_step_ms()}
         self.event_pub.put(SimEvent(event="start", reason=f"scene {cfg.scene} seed {cfg.seed}", sim_time=0.0))
@@ -150,7 +149,8 @@ class SimRunner:
             poses, joints = w.snapshot()
             self.world_pub.put(SimWorld(scene=w.scene, sim_time=float(w.data.time), bodies=w.free_bodies,
                                         poses=poses, joints=joints,
-                                        rtf=min(1000.0, self.rtf), resets=w.counters.resets, success=w.success()))
+                                        rtf=min(1000.0, self.rtf), resets=w.counters.resets, success=w.success(),
+                                        robot=self.robot.name if self.robot else ""))
 
 
 def run_sim(cfg: SimConfig, zenoh_cfg: ZenohConfig) -> int:

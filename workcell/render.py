@@ -37,7 +37,8 @@ def episode_world(dataset: Path, episode: int) -> tuple[str, Path]:
 def render(scene: str, states: Path, camera: str, width: int, height: int, out: Path) -> int:
     """Render every state of `states` from `camera` into `out`; returns the frame count."""
     rows = [json.loads(line) for line in states.read_text().splitlines() if line.strip()]
-    model = build_for_state(scene, rows[0]["joints"]) if rows else build(scene)   # the hand the world ran
+    # the hand and the robot the world ran
+    model = build_for_state(scene, rows[0]["joints"], rows[0].get("robot", "")) if rows else build(scene)
     data = mujoco.MjData(model)
     renderer = mujoco.Renderer(model, height, width)
     frames, last_pts = 0, -1

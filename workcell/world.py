@@ -12,10 +12,12 @@ A motor never commanded (or faulted) holds its position the way the real
 lead-screw drive does (it is not backdrivable) and draws no current.
 
 Arms (a world built with a robot): each arm is stiff and position-controlled,
-as the real one is: its joints (and the lift) are set from the arm driver's
-measured state before every physics step (`set_arm`, `set_lift`), and the
-hand mount rides the end-effector site through the hand adapter
-(build.arm_adapter), still approached at bounded speed.
+as the real one is: its joints (and the lift) are set around every physics
+step (`set_arm`, `set_lift`, from workcell/arms.py), and the hand mount rides
+the end-effector site through the hand adapter (build.arm_adapter), clamped
+into the same workspace box and approached at the same bounded speed as a
+tracker target.  A reset keeps the arms where they are and puts the hands on
+their flanges (not back at home).
 
 Guard: a non-finite state or a body faster than MAX_SPEED resets the world
 to the scene's start (a logged event, counted in `resets`); a non-finite or
@@ -104,6 +106,7 @@ class HandSim:
     link_bodies: list[set[int]]
     mount_target: tuple[np.ndarray, np.ndarray] = field(default_factory=lambda: (np.zeros(3), np.zeros(4)))
     mount_settled: bool = False
+    flange_seen: np.ndarray = field(default_factory=lambda: np.zeros(3))   # with arms: the last flange mount seen
 
 
 @dataclass
@@ -192,7 +195,8 @@ class World:
             self.data.mocap_quat[self.mocap[side]] = quat
             h.mount_settled = False
         self.drives.clear()
-        self._pose_arms()
+        if self.arms:
+            self._hands_on_flanges()
         mujoco.mj_forward(self.model, self.data)
         for servos in self.servos.values():
             servos.reset(self.data)
@@ -259,7 +263,7 @@ class World:
                 or np.linalg.norm(q) < 1e-6:
             self.counters.refused_commands += 1
             return False
-        clamped = np.array([np.clip(v, lo, hi) for v, (lo, hi) in zip(p, WORKSPACE, strict=True)])
+        clamped = self._clamped(p)
         if not np.allclose(clamped, p):
             self.counters.clamped_poses += 1
         wxyz = np.array([q[3], q[0], q[1], q[2]]) / np.linalg.norm(q)
@@ -296,17 +300,48 @@ class World:
             d.qpos[self.lift[0]] = self.lift_value
             d.qvel[self.lift[1]] = 0.0
 
-    def _arm_mount_targets(self) -> None:
-        """Each hand mount's target: its arm's end-effector site through the hand adapter (last step's kinematics)."""
+    def _flange_mount(self, arm: ArmSim) -> tuple[np.ndarray, np.ndarray]:
+        """The hand mount pose (position, wxyz) on an arm's flange, from the data's current kinematics."""
+        site_rot = self.data.site_xmat[arm.site].reshape(3, 3)
         quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, (site_rot @ arm.adapter_rot).ravel())
+        return self.data.site_xpos[arm.site] + site_rot @ arm.adapter_pos, quat
+
+    def _hands_on_flanges(self) -> None:
+        """At a (re)start the hands sit where the arms hold them: mounts and hand bodies on the flanges
+        (the arms keep the driver's joints across a reset; the hands do not travel back from home)."""
+        self._pose_arms()
+        mujoco.mj_kinematics(self.model, self.data)
         for side, arm in self.arms.items():
-            site_rot = self.data.site_xmat[arm.site].reshape(3, 3)
-            pos = self.data.site_xpos[arm.site] + site_rot @ arm.adapter_pos
-            mujoco.mju_mat2Quat(quat, (site_rot @ arm.adapter_rot).ravel())
+            pos, quat = self._flange_mount(arm)
+            pos = self._clamped(pos)
+            self.data.mocap_pos[self.mocap[side]] = pos
+            self.data.mocap_quat[self.mocap[side]] = quat
+            root = self.model.body(f"{side}_hand")
+            adr = self.model.jnt_qposadr[root.jntadr[0]]
+            self.data.qpos[adr:adr + 3] = pos
+            self.data.qpos[adr + 3:adr + 7] = quat
+            self.hands[side].mount_target = (pos, quat)
+            self.hands[side].mount_settled = True
+
+    @staticmethod
+    def _clamped(pos: np.ndarray) -> np.ndarray:
+        return np.array([min(max(float(v), lo), hi) for v, (lo, hi) in zip(pos, WORKSPACE, strict=True)])
+
+    def _arm_mount_targets(self) -> None:
+        """Each hand mount's target: its arm's flange through the hand adapter (last step's kinematics),
+        clamped into WORKSPACE like a tracker target (an arm may reach below the table top)."""
+        for side, arm in self.arms.items():
+            pos, quat = self._flange_mount(arm)
             h = self.hands[side]
-            if not (np.array_equal(pos, h.mount_target[0]) and np.array_equal(quat, h.mount_target[1])):
-                h.mount_target = (pos, quat.copy())
-                h.mount_settled = False
+            if np.array_equal(pos, h.flange_seen) and np.array_equal(quat, h.mount_target[1]):
+                continue
+            h.flange_seen = pos
+            clamped = self._clamped(pos)
+            if not np.allclose(clamped, pos):
+                self.counters.clamped_poses += 1
+            h.mount_target = (clamped, quat)
+            h.mount_settled = False
 
     def _mounts(self, dt: float) -> None:
         if self.arms:

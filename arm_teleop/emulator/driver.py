@@ -22,11 +22,11 @@ from cdf_fabric.session import ZenohConfig
 from cdf_fabric.streams import ARM_COMMAND, ARM_STATE, LIFT_COMMAND, LIFT_STATE
 from cdf_fabric.transforms import matrix_to_quat
 
-from .kinematic import ForwardKinematics, KinematicJoints
+from .kinematic import STATE_HZ, ForwardKinematics, arm_joints, command_fits, lift_joints
 
 log = logging.getLogger(__name__)
 STEP_HZ = 200.0
-STATE_EVERY = 2            # state at 100 Hz
+STATE_EVERY = round(STEP_HZ / STATE_HZ)
 
 
 class EmulatedArm:
@@ -35,15 +35,13 @@ class EmulatedArm:
     def __init__(self, node: Node, robot: RobotSpec, side: str, drive_lift: bool):
         self.node, self.robot, self.side = node, robot, side
         self.arm = robot.arm(side)
-        self.joints = KinematicJoints(self.arm.home, self.arm.lower, self.arm.upper,
-                                      self.arm.max_velocity, self.arm.max_acceleration)
+        self.joints = arm_joints(self.arm)
         lift = robot.lift
         self.fk = ForwardKinematics(str(robot.model_path), self.arm.joints, self.arm.ee_site,
                                     {lift.joint: lift.home} if lift else {})
         self.commands = Latest()
         self.lift_cmd = Latest()
-        self.lift = (KinematicJoints([lift.home], [lift.lower], [lift.upper], [lift.max_velocity],
-                                     [lift.max_velocity * 5]) if drive_lift and lift else None)
+        self.lift = lift_joints(lift) if drive_lift and lift else None
         self.state_pub = node.publisher(ARM_STATE, side)
         self.lift_pub = node.publisher(LIFT_STATE, side) if self.lift else None
         node.subscribe(ARM_COMMAND.key(side), self._on_command, spec=ARM_COMMAND)
@@ -53,7 +51,7 @@ class EmulatedArm:
         self.last_seq: int | None = None
 
     def _on_command(self, msg: ArmCommand, key: str, recv_ns: int) -> None:
-        if len(msg.joints) != len(self.arm.joints) or msg.robot != self.robot.name:
+        if not command_fits(self.robot, self.side, msg):
             self.node.counters["command_wrong_robot"] += 1
             return
         self.commands(msg, key, recv_ns)

@@ -10,6 +10,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+STATE_HZ = 100.0              # an emulated arm (and lift) publishes its measured state this often
+LIFT_ACCEL_PER_VEL = 5.0      # an emulated lift accelerates at most 5 x its velocity limit per second
+
 
 class KinematicJoints:
     """Joints that move towards targets with bounded velocity and acceleration (braking in time)."""
@@ -52,3 +55,19 @@ class ForwardKinematics:
         self.data.qpos[self.qadr] = q
         mujoco.mj_kinematics(self.model, self.data)
         return self.data.site_xpos[self.site].copy(), self.data.site_xmat[self.site].reshape(3, 3).copy()
+
+
+def arm_joints(arm) -> KinematicJoints:
+    """An emulated arm at its home, within a robot file arm's limits (cdf_fabric.robots.ArmSpec)."""
+    return KinematicJoints(arm.home, arm.lower, arm.upper, arm.max_velocity, arm.max_acceleration)
+
+
+def lift_joints(lift) -> KinematicJoints:
+    """An emulated lift at its home height (cdf_fabric.robots.LiftSpec)."""
+    return KinematicJoints([lift.home], [lift.lower], [lift.upper], [lift.max_velocity],
+                           [lift.max_velocity * LIFT_ACCEL_PER_VEL])
+
+
+def command_fits(robot, side: str, msg) -> bool:
+    """An arm command an emulated arm of `robot` applies: its robot's name and its arm's joint count."""
+    return msg.robot == robot.name and len(msg.joints) == len(robot.arm(side).joints)

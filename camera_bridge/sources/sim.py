@@ -53,7 +53,8 @@ class SimCamera(CameraSource):
                 self.close()
                 raise DeviceError("no simulated world on sim/both/world: start `cdf sim` first (or give the scene)")
             scene = msg.scene
-        self._load(scene, msg.joints if msg is not None and msg.scene == scene else None)
+        same = msg is not None and msg.scene == scene
+        self._load(scene, msg.joints if same else None, msg.robot if same else "")
 
     def _connect(self) -> None:
         from cdf_fabric.pubsub import Latest, Subscription
@@ -69,14 +70,18 @@ class SimCamera(CameraSource):
         got = self._latest.get(STALE_S) if self._sub is not None else None
         return None if got is None else got.msg
 
-    def _load(self, scene: str, joints=None) -> None:
-        """Compile the scene; with a world state's joints, with the hand that world runs (workcell.build)."""
+    def _load(self, scene: str, joints=None, robot: str = "") -> None:
+        """Compile the scene; with a world state's joints and robot, with the hand and arms that world runs
+        (workcell.build.build_for_state)."""
         import mujoco
 
         from workcell.build import build, build_for_state
 
         self._mujoco = mujoco
-        self._model = build(scene) if joints is None else build_for_state(scene, joints)
+        try:
+            self._model = build(scene) if joints is None else build_for_state(scene, joints, robot)
+        except ValueError as exc:     # a world on a robot file this machine does not have
+            raise DeviceError(f"cannot build the simulated scene: {exc}") from exc
         self._data = mujoco.MjData(self._model)
         if mujoco.mj_name2id(self._model, mujoco.mjtObj.mjOBJ_CAMERA, self.camera) < 0:
             raise DeviceError(f"scene {scene} has no camera {self.camera!r} (head, left_wrist, right_wrist)")

@@ -27,6 +27,7 @@ import numpy as np
 from cdf_fabric.control import ask
 from cdf_fabric.hands import DEFAULT_HAND, hand_spec
 from cdf_fabric.heartbeat import heartbeat_path
+from cdf_fabric.messages import CLUTCH_ASKED
 from cdf_fabric.node import NodeIdentity
 from cdf_fabric.pubsub import Subscription
 from cdf_fabric.session import ZenohConfig, open_session
@@ -62,7 +63,7 @@ class DemoConfig:
 # The whole rig on one machine: uncapped, the glove loops run back to back at the line rate and two
 # gloves with their emulators take most of a 2-core machine, starving the rest of the rig.
 DEMO_GLOVE_HZ = 250
-SIM_POSE_TIMEOUT_MS = 500  # the sim demo's arm nodes: a stale pose releases the clutch after this (real rigs: 100)
+SIM_POSE_TIMEOUT_MS = 500  # the sim demo's arm nodes: a stale pose releases the clutch after this (`cdf arm` default: 100)
 DEMO_ARM_JOINTS = 7      # the shipped robot file (cdf_fabric/robot_models/agibot-like.toml): 7 per arm + the lift
 # the paper's cameras: a RealSense D455 on the head, a D405 on each wrist (emulated here)
 DEMO_CAMERAS = ("head", "left_wrist", "right_wrist")
@@ -153,7 +154,7 @@ class Watcher:
                 self.releases.append(f"{side}: {msg.reason} ({msg.detail})")
                 self.release_count += 1
             elif schema == "teleop.clutch":
-                if not msg.engaged and msg.reason not in ("start", "operator", "shutdown"):
+                if not msg.engaged and msg.reason not in CLUTCH_ASKED:
                     self.clutch_releases.append(f"{side}: {msg.reason}")
             elif schema == "hand.command":
                 if msg.holding:

@@ -48,7 +48,7 @@
   <worldbody>
     <body name="hand" childclass="shadow" gravcomp="1">
       <geom name="forearm" fromto="0 0 0 0.015 0 0" size="0.018" mass="0.10" rgba="0.15 0.15 0.17 1"/>
-      <body name="wrist" pos="0.020 0 0" gravcomp="1">
+      <body name="carpals" pos="0.020 0 0" gravcomp="1">
         <joint name="WRJ2" axis="0 0 1" range="-0.524 0.175"/>
         <geom fromto="0 0 0 0.008 0 0" size="0.016" mass="0.05" rgba="0.15 0.15 0.17 1"/>
         <body name="palm" pos="0.010 0 0" gravcomp="1">
