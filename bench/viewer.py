@@ -50,10 +50,15 @@ def run_once(seconds: float, cameras: str, tmp: Path, n: int, flush_s: str | Non
             raise RuntimeError("cdf demo --web printed no viewer URL")
         ready_s = time.monotonic() - t_demo
         threading_drain(demo)
-        probe = subprocess.run([sys.executable, "-m", "tests.helpers.viewer_probe", url, "--seconds", str(seconds),
-                                "--screenshot", str(tmp / f"viewer-{n}.png"), "--user-data-dir",
-                                str(tmp / f"chromium-{n}")], capture_output=True, text=True, cwd=REPO,
-                               timeout=seconds + 600)
+        try:
+            probe = subprocess.run([sys.executable, "-m", "tests.helpers.viewer_probe", url, "--seconds",
+                                    str(seconds), "--screenshot", str(tmp / f"viewer-{n}.png"), "--user-data-dir",
+                                    str(tmp / f"chromium-{n}")], capture_output=True, text=True, cwd=REPO,
+                                   timeout=seconds + 600)
+        except subprocess.TimeoutExpired as exc:      # a starved browser: say how far it got
+            progress = exc.stderr.decode() if isinstance(exc.stderr, bytes) else (exc.stderr or "")
+            return {"timeout_s": exc.timeout, "progress": progress.strip().splitlines()[-12:],
+                    "demo_ready_s": round(ready_s, 1)}
         if probe.returncode != 0:
             raise RuntimeError(probe.stderr[-3000:])
         report = json.loads(probe.stdout.strip().splitlines()[-1])
@@ -87,6 +92,10 @@ def main() -> int:
         for n, tick in enumerate([t for _ in range(args.repeats) for t in ticks]):
             print(f"--- run {n + 1}: flush tick {tick or 'monitor default'} s", flush=True)
             r = run_once(args.seconds, args.cameras, Path(tmpdir), n, tick)
+            if "timeout_s" in r:
+                print(f"run {n + 1}: the probe did not finish within {r['timeout_s']:.0f} s; its last progress:\n  "
+                      + "\n  ".join(r["progress"]), flush=True)
+                continue
             cps = r["checkpoints"]
             lags = [c["lag_s"] for c in cps if c.get("lag_s") is not None]
             tail = lags[len(lags) // 2:] or [float("nan")]

@@ -14,7 +14,14 @@ from episode_recorder.video import read_video  # noqa: E402
 from workcell.world import World  # noqa: E402
 
 
-def test_world_states_render_to_a_video_at_their_own_times(tmp_path):
+STEADY = [17] * 12                   # about 29 Hz of world states, not the 30 fps grid
+# a starved world publishes in bursts: states 2 ms apart, then 70 ms (at a 1/30 s encoder clock two of
+# them were one time, and the muxer refused the episode part-way through)
+BURSTY = [25, 1, 35, 25, 1, 35, 25, 1, 35, 25, 1, 35]
+
+
+@pytest.mark.parametrize("steps", [STEADY, BURSTY], ids=["steady", "bursty"])
+def test_world_states_render_to_a_video_at_their_own_times(tmp_path, steps):
     """`python -m workcell.render` in its own process (MuJoCo picks its GL back end, EGL, at import)."""
     w = World("cups", seed=4)
     w.set_wrist("left", (0.45, 0.2, 0.9), (-0.7071068, 0.0, 0.0, 0.7071068))
@@ -24,8 +31,10 @@ def test_world_states_render_to_a_video_at_their_own_times(tmp_path):
         [{"episode_index": 0, "sim": {"scene": "cups", "world_file": "sim/episode_1.jsonl"}}]))
     states = tmp_path / "sim" / "episode_1.jsonl"
     with open(states, "w") as f:
-        for k in range(12):
-            w.step(17)              # about 29 Hz of world states, not the 30 fps grid
+        times = []
+        for k, n in enumerate(steps):
+            w.step(n)
+            times.append(float(w.data.time))
             poses, joints = w.snapshot()
             f.write(json.dumps({"slot": k, "sim_time": float(w.data.time), "bodies": w.free_bodies,
                                 "poses": poses, "joints": joints}) + "\n")
@@ -37,5 +46,6 @@ def test_world_states_render_to_a_video_at_their_own_times(tmp_path):
     frames = read_video(out)
     assert len(frames) == 12 and frames[0][1].shape == (240, 320, 3)
     gaps = [b[0] - a[0] for a, b in zip(frames, frames[1:], strict=False)]
-    assert all(abs(g - 0.034) < 0.0015 for g in gaps), gaps
+    want = [b - a for a, b in zip(times, times[1:], strict=False)]
+    assert all(abs(g - t) < 0.0015 for g, t in zip(gaps, want, strict=True)), (gaps, want)
     assert frames[-1][1].std() > 10, "a real image, not a blank frame"

@@ -18,6 +18,7 @@ from fractions import Fraction
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+MS = Fraction(1, 1000)
 
 import av  # noqa: E402
 import mujoco  # noqa: E402
@@ -43,9 +44,11 @@ def render(scene: str, states: Path, camera: str, width: int, height: int, out: 
     renderer = mujoco.Renderer(model, height, width)
     frames, last_pts = 0, -1
     with av.open(str(out), "w", format="mp4") as container:
-        stream = container.add_stream("libx264", rate=30)
+        # The encoder's clock counts milliseconds (rate 1000: a time base, not a frame rate). Recorded
+        # states can be 2 ms apart, then 70 ms (a starved world publishes in bursts); at rate 30 two of
+        # them became one 1/30 s tick and the muxer refused the repeated time (EINVAL) mid-episode.
+        stream = container.add_stream("libx264", rate=1000)
         stream.width, stream.height, stream.pix_fmt = width, height, "yuv420p"
-        stream.time_base = Fraction(1, 1000)
         t0 = rows[0]["sim_time"] if rows else 0.0
         for row in rows:
             pts = round((row["sim_time"] - t0) * 1000)
@@ -54,7 +57,7 @@ def render(scene: str, states: Path, camera: str, width: int, height: int, out: 
             set_state(model, data, row["bodies"], row["poses"], row["joints"])
             renderer.update_scene(data, camera=camera)
             frame = av.VideoFrame.from_ndarray(renderer.render(), format="rgb24")
-            frame.pts, frame.time_base = pts, stream.time_base
+            frame.pts, frame.time_base = pts, MS
             container.mux(stream.encode(frame))
             last_pts = pts
             frames += 1
