@@ -13,7 +13,6 @@ pytest.importorskip("mujoco")
 from episode_recorder.video import read_video  # noqa: E402
 from workcell.world import World  # noqa: E402
 
-
 STEADY = [17] * 12                   # about 29 Hz of world states, not the 30 fps grid
 # a starved world publishes in bursts: states 2 ms apart, then 70 ms (at a 1/30 s encoder clock two of
 # them were one time, and the muxer refused the episode part-way through)
