@@ -1,6 +1,6 @@
 """The web viewer with the full rig: time to first data and how far behind it is after a minute.
 
-    python bench/viewer.py [--seconds 60] [--repeats 1] [--cameras on|off] [--flush-s 0.2,0.5]
+    python bench/viewer.py [--seconds 60] [--repeats 1] [--cameras on|off] [--arms auto|on|off] [--flush-s 0.2,0.5]
 
 Starts `cdf demo --web` (the whole emulated rig, cameras on) and opens the
 printed URL in headless Chromium (Debian's, through Playwright:
@@ -34,11 +34,12 @@ sys.path.insert(0, str(REPO / "bench"))
 from rig import free_port  # noqa: E402
 
 
-def run_once(seconds: float, cameras: str, tmp: Path, n: int, flush_s: str | None = None) -> dict:
+def run_once(seconds: float, cameras: str, tmp: Path, n: int, flush_s: str | None = None, arms: str = "auto") -> dict:
     ep = f"tcp/127.0.0.1:{free_port()}"
     env = dict(os.environ, **({"RERUN_FLUSH_TICK_SECS": flush_s} if flush_s else {}))
     demo = subprocess.Popen([sys.executable, "-m", "cdf_cli", "demo", "--web", "--listen", ep, "--port", str(free_port()),
-                             "--grpc-port", str(free_port()), "--web-host", "127.0.0.1", "--cameras", cameras],
+                             "--grpc-port", str(free_port()), "--web-host", "127.0.0.1", "--cameras", cameras,
+                             "--arms", arms],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=REPO, env=env)
     try:
         url, t_demo = None, time.monotonic()
@@ -85,13 +86,14 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--cameras", choices=("on", "off"), default="on")
+    ap.add_argument("--arms", choices=("auto", "on", "off"), default="auto", help="the demo's arms (default auto)")
     ap.add_argument("--flush-s", default=None, help="comma-separated batching ticks to compare (default: the monitor's)")
     args = ap.parse_args()
     ticks = args.flush_s.split(",") if args.flush_s else [None]
     with tempfile.TemporaryDirectory(prefix="cdf-bench-viewer-") as tmpdir:
         for n, tick in enumerate([t for _ in range(args.repeats) for t in ticks]):
             print(f"--- run {n + 1}: flush tick {tick or 'monitor default'} s", flush=True)
-            r = run_once(args.seconds, args.cameras, Path(tmpdir), n, tick)
+            r = run_once(args.seconds, args.cameras, Path(tmpdir), n, tick, args.arms)
             if "timeout_s" in r:
                 print(f"run {n + 1}: the probe did not finish within {r['timeout_s']:.0f} s; its last progress:\n  "
                       + "\n  ".join(r["progress"]), flush=True)
