@@ -100,6 +100,15 @@ def test_child_failing_at_startup_is_reported_at_once_with_its_error(supervisor_
     assert "router failed at startup (exit code 2)" in text and "port 7447 already in use" in text
 
 
+def test_a_child_may_have_its_own_ready_time(supervisor_factory) -> None:
+    sup, _ = supervisor_factory(ready_timeout_s=0.5)
+    # ready after 1.5 s: longer than the supervisor's 0.5 s, within the child's own 30 s
+    slow = [sys.executable, "-c", "import time; time.sleep(1.5); print('ready', flush=True); time.sleep(60)"]
+    sup.start(ChildSpec("slow-camera", slow, ready="ready", ready_timeout_s=30.0))
+    with pytest.raises(StartupError, match="did not become ready in 0 s|did not become ready in 1 s"):
+        sup.start(ChildSpec("slow-other", slow, ready="ready"))
+
+
 def test_config_is_validated() -> None:
     with pytest.raises(ConfigError, match="crash_limit"):
         SupervisorConfig(crash_limit=0)

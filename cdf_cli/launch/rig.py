@@ -54,7 +54,8 @@ READY = {"router": "listening", "emulate-glove": "ready", "emulate-hand": "ready
 # The monitor's 30 s: twice a demo on a saturated 2-core machine (tests running beside it) saw its niced
 # loop go 15 s without a beat and be killed, losing the recording; it drives nothing, so a real hang may
 # take that long to be caught.
-HANG_TIMEOUT_S = {"monitor": 30.0, "sim": 10.0}
+HANG_TIMEOUT_S = {"monitor": 30.0, "sim": 10.0,
+                  "sim-camera": 10.0}    # niced, and one render of a starved sim camera took over 3 s
 # The recorder's stop writes the episode still queued (its videos drained from the encoders first).
 STOP_TIMEOUT_S = {"monitor": 15.0, "record": 60.0}
 # The fabric identity (device name) of each kind that runs a node; emulators are not on the fabric.

@@ -78,6 +78,7 @@ class ChildSpec:
     # priority (the monitor): on a saturated machine it is starved for seconds by design, not hung.
     hang_timeout_s: float | None = None
     stop_timeout_s: float | None = None    # None: stop()'s timeout; longer for the same niced children
+    ready_timeout_s: float | None = None   # None: the supervisor's; longer for a niced child that compiles a lot
 
 
 @dataclass
@@ -179,8 +180,12 @@ class Supervisor:
             self._watch.start()
         return child
 
+    def _ready_timeout_s(self, child: Child) -> float:
+        return self.cfg.ready_timeout_s if child.spec.ready_timeout_s is None else child.spec.ready_timeout_s
+
     def _await_ready(self, child: Child) -> None:
-        deadline = time.monotonic() + self.cfg.ready_timeout_s
+        timeout_s = self._ready_timeout_s(child)
+        deadline = time.monotonic() + timeout_s
         proc = child.proc
         while not child.ready.wait(0.05):
             if proc.poll() is not None:
@@ -193,7 +198,7 @@ class Supervisor:
                 raise StartupError(f"{child.spec.name} failed at startup (exit code {proc.returncode}): "
                                    f"{self.last_error(child.spec.name)}")
             if time.monotonic() > deadline:
-                raise StartupError(f"{child.spec.name} did not become ready in {self.cfg.ready_timeout_s:.0f} s "
+                raise StartupError(f"{child.spec.name} did not become ready in {timeout_s:.0f} s "
                                    f"(last output: {self.last_error(child.spec.name)})")
 
     def _watchdog(self) -> None:
@@ -244,7 +249,7 @@ class Supervisor:
         beat = read_beat_ns(path)
         if beat is None or beat < child.started_ns:
             running = time.monotonic() - child.started
-            if running > self.cfg.ready_timeout_s + (child.spec.hang_timeout_s or self.cfg.hang_timeout_s):
+            if running > self._ready_timeout_s(child) + (child.spec.hang_timeout_s or self.cfg.hang_timeout_s):
                 return f"no heartbeat in {running:.1f} s since it started (hung)"
             return ""
         age = (time.time_ns() - beat) / 1e9
