@@ -279,6 +279,7 @@ class World:
             self.counters.refused_commands += 1
             return False
         arm.joints = np.clip(q, arm.lower, arm.upper)
+        self.data.qpos[arm.qadr] = arm.joints     # posed now; each step keeps it there (_pose_arms)
         return True
 
     def set_lift(self, position: float) -> bool:
@@ -287,11 +288,13 @@ class World:
             self.counters.refused_commands += 1
             return False
         self.lift_value = min(max(float(position), self.lift[2]), self.lift[3])
+        self.data.qpos[self.lift[0]] = self.lift_value
         return True
 
     # stepping ----------------------------------------------------------
     def _pose_arms(self) -> None:
-        """Stiff arms: joints where the driver measured them, at rest within the step."""
+        """Stiff arms: joints where the driver measured them, at rest (after every step and at a start;
+        set_arm / set_lift pose a new measurement at once)."""
         d = self.data
         for arm in self.arms.values():
             d.qpos[arm.qadr] = arm.joints
@@ -372,7 +375,6 @@ class World:
         alpha = dt / (CURRENT_TAU_S + dt)
         for _ in range(n):
             self.drives.step(self.model, self.data, dt)
-            self._pose_arms()
             self._mounts(dt)
             mujoco.mj_step(self.model, self.data)
             self._pose_arms()           # the integrator let a stiff arm sag for one step: back where it was measured

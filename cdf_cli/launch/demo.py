@@ -34,7 +34,7 @@ from cdf_fabric.session import ZenohConfig, open_session
 from cdf_fabric.streams import CLUTCH_QUERY, SIDES
 
 from . import demo_sim
-from .rig import HANG_TIMEOUT_S, STOP_TIMEOUT_S
+from .rig import HANG_TIMEOUT_S, READY_TIMEOUT_S, STOP_TIMEOUT_S
 from .supervisor import ChildSpec, StartupError, Supervisor, cdf_argv
 
 LEVEL_CHARS = ".12F"     # none, waveform 1, waveform 2, force feedback
@@ -64,9 +64,6 @@ class DemoConfig:
 # gloves with their emulators take most of a 2-core machine, starving the rest of the rig.
 DEMO_GLOVE_HZ = 250
 SIM_POSE_TIMEOUT_MS = 500  # the sim demo's arm nodes: a stale pose releases the clutch after this (`cdf arm` default: 100)
-# A sim camera is niced and compiles the scene (hands, arms) and its renderers before its first frame: among
-# the sim rig's ~18 starting processes on 2 cores that took over the supervisor's 20 s (the demo gave up).
-SIM_CAMERA_READY_S = 60.0
 DEMO_ARM_JOINTS = 7      # the shipped robot file (cdf_fabric/robot_models/agibot-like.toml): 7 per arm + the lift
 # the paper's cameras: a RealSense D455 on the head, a D405 on each wrist (emulated here)
 DEMO_CAMERAS = ("head", "left_wrist", "right_wrist")
@@ -264,7 +261,7 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
         for name in DEMO_CAMERAS:
             specs.append(ChildSpec(f"camera-{name}", cdf_argv("camera", "--name", name, *source, *zc),
                                    ready=f"-> camera/{name}/color", heartbeat=hb("camera", name),
-                                   ready_timeout_s=SIM_CAMERA_READY_S if sim else None,
+                                   ready_timeout_s=READY_TIMEOUT_S["sim-camera"] if sim else None,
                                    hang_timeout_s=HANG_TIMEOUT_S["sim-camera"] if sim else None))
     if cfg.record:
         # sim: the live renders are too slow for the dataset's 30 fps; the recorder keeps the world states instead

@@ -56,6 +56,9 @@ READY = {"router": "listening", "emulate-glove": "ready", "emulate-hand": "ready
 # take that long to be caught.
 HANG_TIMEOUT_S = {"monitor": 30.0, "sim": 10.0,
                   "sim-camera": 10.0}    # niced, and one render of a starved sim camera took over 3 s
+# Ready times that differ from the supervisor's 20 s: a niced sim camera compiles the scene (hands, arms) and
+# its renderers before its first frame; among the sim rig's ~18 starting processes on 2 cores that took longer.
+READY_TIMEOUT_S = {"sim-camera": 60.0}
 # The recorder's stop writes the episode still queued (its videos drained from the encoders first).
 STOP_TIMEOUT_S = {"monitor": 15.0, "record": 60.0}
 # The fabric identity (device name) of each kind that runs a node; emulators are not on the fabric.
