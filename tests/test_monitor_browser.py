@@ -6,8 +6,8 @@ data that keeps coming.  A second browser runs in its own network namespace and
 reaches the monitor through the host's address, as a remote operator's would.
 Screenshots are kept in the test's folder (printed as `artifact:`).
 
-Opt-in (CDF_BROWSER_TEST=1; `.ci/run` leaves it off): a software-rendered viewer
-costs a whole core for the test's duration.
+Opt-in on a developer's machine (CDF_BROWSER_TEST=1; `.ci/run` sets it): a
+software-rendered viewer costs a core for the test's few minutes.
 """
 
 from __future__ import annotations
@@ -38,11 +38,12 @@ pytestmark = [
 
 def _probe(url: str, tmp: Path, name: str, seconds: float, netns: str | None = None) -> dict:
     pytest.importorskip("playwright", reason="playwright (Python) not installed: pip install -e '.[test]'")
+    # one browser profile for every probe (they run one after the other): its caches stay warm
     args = [sys.executable, "-m", "tests.helpers.viewer_probe", url, "--seconds", str(seconds),
-            "--screenshot", str(tmp / f"{name}.png"), "--user-data-dir", str(tmp / f"chromium-{name}")]
+            "--screenshot", str(tmp / f"{name}.png"), "--user-data-dir", str(tmp / "chromium")]
     if netns:
         args = ["ip", "netns", "exec", netns, *args]
-    result = subprocess.run(args, capture_output=True, text=True, timeout=seconds + 240, cwd=REPO)
+    result = subprocess.run(args, capture_output=True, text=True, timeout=seconds + 420, cwd=REPO)
     assert result.returncode == 0, result.stderr[-3000:]
     report = json.loads(result.stdout.strip().splitlines()[-1])
     print(f"artifact: {report.get('screenshot')}  viewer {name}: {json.dumps(report)}")
@@ -56,6 +57,7 @@ def _check_live(report: dict) -> None:
     assert lags, "the viewer's own state never held any data time (window._handle.viewer_state())"
     last_two = [c["bytes"] for c in report["checkpoints"][-2:]]
     assert len(last_two) == 2 and last_two[1] > last_two[0], f"data stopped coming: {report['checkpoints']}"
+    assert "screenshot" in report, "the page drew no frame for a screenshot within 60 s"
     assert Path(report["screenshot"]).stat().st_size > 10_000, "screenshot of the viewer"
 
 
@@ -87,8 +89,11 @@ def remote_host():
 
 def test_web_viewer_is_connected_live_and_remote(remote_host, tmp_path):
     ep = endpoint(free_port())
+    # without cameras and arms: the viewer must have some of the 2 cores to draw in software (bench/viewer.py
+    # measures it with the whole rig)
     demo = subprocess.Popen([sys.executable, "-m", "cdf_cli", "demo", "--web", "--listen", ep, "--port", str(free_port()),
-                             "--grpc-port", str(free_port()), "--web-host", "127.0.0.1"],
+                             "--grpc-port", str(free_port()), "--web-host", "127.0.0.1", "--cameras", "off",
+                             "--arms", "off"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path)
     monitor = None
     try:
@@ -105,7 +110,7 @@ def test_web_viewer_is_connected_live_and_remote(remote_host, tmp_path):
         _check_live(remote)
         # stopping with a viewer that has fallen behind never blocks
         viewer = subprocess.Popen([sys.executable, "-m", "tests.helpers.viewer_probe", url.replace(HOST_IP, "127.0.0.1"),
-                                   "--seconds", "60", "--user-data-dir", str(tmp_path / "chromium-stop")],
+                                   "--seconds", "60", "--user-data-dir", str(tmp_path / "chromium")],
                                   cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         try:
             deadline = time.monotonic() + 90

@@ -13,16 +13,23 @@ so lag = now - that time.  The bytes are counted by
 wrapping the page's `fetch` (the viewer reads its gRPC-web stream through it),
 so they are what the viewer itself consumed, not merely what the socket got.
 Runs as its own process so it can be started inside another network namespace.
+
+The viewport is small by default (`--viewport`, 640x400): in software
+rendering (SwiftShader, no GPU) Chromium's GPU process rasterises every frame
+on the CPU, and that, not the data, bounds how fast the viewer ingests; at
+1024x640 on 2 shared cores it fell behind by about 0.5 s per second where
+640x400 caught up.  Reusing one `--user-data-dir` across probes keeps
+Chromium's caches (the viewer's wasm, compiled shaders) warm.
 """
 
 from __future__ import annotations
 
 import argparse
-import base64
 import json
 import sys
 import time
 
+from playwright.sync_api import TimeoutError as PlaywrightTimeout
 from playwright.sync_api import sync_playwright
 
 CHROMIUM = "/usr/bin/chromium"
@@ -103,8 +110,11 @@ def viewer_lag_s(page) -> float | None:
     return round((now - max(times)) / 1e9, 2) if times else None
 
 
+DEFAULT_VIEWPORT = (640, 400)
+
+
 def probe(url: str, seconds: float, screenshot: str | None, user_data_dir: str,
-          connect_timeout_s: float = 120.0) -> dict:
+          connect_timeout_s: float = 180.0, viewport: tuple[int, int] = DEFAULT_VIEWPORT) -> dict:
     """Load `url`; once data arrives (within connect_timeout_s) watch `seconds` more; report."""
     report: dict = {"url": url, "checkpoints": []}
     start = time.time()
@@ -115,12 +125,11 @@ def probe(url: str, seconds: float, screenshot: str | None, user_data_dir: str,
     step("starting playwright")
     with sync_playwright() as p:
         ctx = p.chromium.launch_persistent_context(user_data_dir, executable_path=CHROMIUM, headless=True,
-                                                   args=FLAGS, viewport={"width": 1024, "height": 640})
+                                                   args=FLAGS, viewport={"width": viewport[0], "height": viewport[1]})
         step("chromium launched")
         try:
             ctx.add_init_script(COUNT_STREAM)
             page = ctx.pages[0] if ctx.pages else ctx.new_page()
-            cdp = ctx.new_cdp_session(page)
             t0 = time.time()
             page.goto(url, timeout=60_000)
             step("page loaded")
@@ -141,10 +150,11 @@ def probe(url: str, seconds: float, screenshot: str | None, user_data_dir: str,
                     break
             if screenshot:
                 step("screenshot")
-                shot = cdp.send("Page.captureScreenshot", {"format": "png"})     # the viewer's canvas as drawn
-                with open(screenshot, "wb") as f:
-                    f.write(base64.b64decode(shot["data"]))
-                report["screenshot"] = screenshot
+                try:       # the viewer's canvas as drawn; a starved page may take long to draw one frame
+                    page.screenshot(path=screenshot, timeout=60_000)
+                    report["screenshot"] = screenshot
+                except PlaywrightTimeout:
+                    report["screenshot_timeout"] = True
         finally:
             step("closing chromium")
             ctx.close()
@@ -158,8 +168,11 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=30.0)
     ap.add_argument("--screenshot", default=None)
     ap.add_argument("--user-data-dir", required=True)
+    ap.add_argument("--viewport", default="x".join(map(str, DEFAULT_VIEWPORT)), help="WxH (default 640x400)")
     args = ap.parse_args()
-    print(json.dumps(probe(args.url, args.seconds, args.screenshot, args.user_data_dir)), flush=True)
+    width, height = (int(v) for v in args.viewport.lower().split("x"))
+    print(json.dumps(probe(args.url, args.seconds, args.screenshot, args.user_data_dir, viewport=(width, height))),
+          flush=True)
 
 
 if __name__ == "__main__":
