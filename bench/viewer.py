@@ -1,6 +1,7 @@
 """The web viewer with the full rig: time to first data and how far behind it is after a minute.
 
     python bench/viewer.py [--seconds 60] [--repeats 1] [--cameras on|off] [--arms auto|on|off] [--flush-s 0.2,0.5]
+                           [--viewport 640x400,1024x640]
 
 Starts `cdf demo --web` (the whole emulated rig, cameras on) and opens the
 printed URL in headless Chromium (Debian's, through Playwright:
@@ -13,6 +14,8 @@ The figure that counts is the lag after --seconds of data (target <= 2 s);
 printed with the median and max of the last half of the checkpoints.
 `--flush-s A,B,...` runs each rerun batching tick (RERUN_FLUSH_TICK_SECS for
 the monitor) in interleaved blocks, --repeats times: A, B, A, B, ...
+`--viewport WxH,...` likewise compares browser window sizes (default the
+probe's 640x400): without a GPU, Chromium rasterises every frame on the CPU.
 """
 
 from __future__ import annotations
@@ -34,7 +37,8 @@ sys.path.insert(0, str(REPO / "bench"))
 from rig import free_port  # noqa: E402
 
 
-def run_once(seconds: float, cameras: str, tmp: Path, n: int, flush_s: str | None = None, arms: str = "auto") -> dict:
+def run_once(seconds: float, cameras: str, tmp: Path, n: int, flush_s: str | None = None, arms: str = "auto",
+             viewport: str | None = None) -> dict:
     ep = f"tcp/127.0.0.1:{free_port()}"
     env = dict(os.environ, **({"RERUN_FLUSH_TICK_SECS": flush_s} if flush_s else {}))
     demo = subprocess.Popen([sys.executable, "-m", "cdf_cli", "demo", "--web", "--listen", ep, "--port", str(free_port()),
@@ -54,7 +58,8 @@ def run_once(seconds: float, cameras: str, tmp: Path, n: int, flush_s: str | Non
         try:
             probe = subprocess.run([sys.executable, "-m", "tests.helpers.viewer_probe", url, "--seconds",
                                     str(seconds), "--screenshot", str(tmp / f"viewer-{n}.png"), "--user-data-dir",
-                                    str(tmp / f"chromium-{n}")], capture_output=True, text=True, cwd=REPO,
+                                    str(tmp / f"chromium-{n}"), *(["--viewport", viewport] if viewport else [])],
+                                   capture_output=True, text=True, cwd=REPO,
                                    timeout=seconds + 600)
         except subprocess.TimeoutExpired as exc:      # a starved browser: say how far it got
             progress = exc.stderr.decode() if isinstance(exc.stderr, bytes) else (exc.stderr or "")
@@ -88,12 +93,16 @@ def main() -> int:
     ap.add_argument("--cameras", choices=("on", "off"), default="on")
     ap.add_argument("--arms", choices=("auto", "on", "off"), default="auto", help="the demo's arms (default auto)")
     ap.add_argument("--flush-s", default=None, help="comma-separated batching ticks to compare (default: the monitor's)")
+    ap.add_argument("--viewport", default=None, help="comma-separated browser sizes WxH to compare (default 640x400)")
     args = ap.parse_args()
     ticks = args.flush_s.split(",") if args.flush_s else [None]
+    viewports = args.viewport.split(",") if args.viewport else [None]
+    variants = [(t, v) for t in ticks for v in viewports]
     with tempfile.TemporaryDirectory(prefix="cdf-bench-viewer-") as tmpdir:
-        for n, tick in enumerate([t for _ in range(args.repeats) for t in ticks]):
-            print(f"--- run {n + 1}: flush tick {tick or 'monitor default'} s", flush=True)
-            r = run_once(args.seconds, args.cameras, Path(tmpdir), n, tick, args.arms)
+        for n, (tick, viewport) in enumerate([x for _ in range(args.repeats) for x in variants]):
+            print(f"--- run {n + 1}: flush tick {tick or 'monitor default'} s, viewport {viewport or 'probe default'}",
+                  flush=True)
+            r = run_once(args.seconds, args.cameras, Path(tmpdir), n, tick, args.arms, viewport)
             if "timeout_s" in r:
                 print(f"run {n + 1}: the probe did not finish within {r['timeout_s']:.0f} s; its last progress:\n  "
                       + "\n  ".join(r["progress"]), flush=True)

@@ -189,11 +189,16 @@ def test_the_producer_is_delivered_through_a_flood_from_another_client(fabric):
         routed(lambda: producer.put(GloveJoints(angles=[0.1] * 20, calib_hash="")), sub)
         first_seq = producer.sent
         sent = 0
-        for _ in range(100):                    # the producer at its pace, 100 flood samples between each
+        base = sub.received
+        for n in range(100):                    # the producer at its pace, 100 flood samples between each
             for _ in range(100):
                 raw.put(flood)
             producer.put(GloveJoints(angles=[0.1] * 20, calib_hash=""))
             sent += 1
+            # each round reaches the subscription before the next: the guard is what is tested, not the
+            # transport (on a starved machine a flood faster than the receiver reads fills the one TCP
+            # link, and Zenoh then drops the producer's drop-on-congestion samples before any guard)
+            wait_until(lambda n=n: sub.received >= base + 101 * (n + 1), 20, what=f"flood round {n} received")
         wait_until(lambda: sum(m.seq >= first_seq for m in got) >= sent, 20, interval=0.05,
                    detail=lambda: f"{sum(m.seq >= first_seq for m in got)} of {sent} producer samples, "
                                   f"drops {dict(sub.drops.by_reason)}",

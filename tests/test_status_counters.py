@@ -13,9 +13,14 @@ from cdf_fabric.session import ZenohConfig
 from glove_bridge.board import BoardConfig, GloveBoard
 from hand_bridges.driver import HandDriver
 
+MAX_READS = 300
+
 
 def _race(counters, read) -> tuple[list[Exception], int]:
-    """One thread inserts new keys and bumps a shared one while this thread reads as the status thread does."""
+    """One thread inserts new keys and bumps a shared one while this thread reads as the status thread does.
+
+    At most MAX_READS reads: each copies every key so far, and on a busy machine an unbounded reader
+    copied the growing dict for a minute (one CI run). An unlocked dict fails within a few reads."""
     done = threading.Event()
     errors: list[Exception] = []
 
@@ -27,7 +32,7 @@ def _race(counters, read) -> tuple[list[Exception], int]:
     t = threading.Thread(target=writer)
     t.start()
     reads = 0
-    while not done.is_set():
+    while not done.is_set() and reads + len(errors) < MAX_READS:
         try:
             read()
             reads += 1
