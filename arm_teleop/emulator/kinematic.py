@@ -28,6 +28,8 @@ class KinematicJoints:
         self.target = np.clip(np.asarray(target, float), self.lower, self.upper)
 
     def step(self, dt: float) -> None:
+        if not self.v.any() and np.array_equal(self.target, self.q):
+            return                      # at rest on its target: nothing moves (most cycles of a held arm)
         error = self.target - self.q
         # fastest speed from which the joint can still stop at the target
         v_stop = np.sqrt(2.0 * self.amax * np.abs(error))
@@ -44,12 +46,14 @@ class ForwardKinematics:
         self.model = mujoco.MjModel.from_xml_path(model_path)
         self.data = mujoco.MjData(self.model)
         self.qadr = [self.model.joint(j).qposadr[0] for j in joint_names]
+        self.fixed_adr = {name: int(self.model.joint(name).qposadr[0]) for name in fixed}
         for name, value in fixed.items():
-            self.data.qpos[self.model.joint(name).qposadr[0]] = value
+            self.data.qpos[self.fixed_adr[name]] = value
         self.site = self.model.site(ee_site).id
 
     def set_fixed(self, name: str, value: float) -> None:
-        self.data.qpos[self.model.joint(name).qposadr[0]] = value
+        """Set a joint that is not the arm's (the lift), given when this was made."""
+        self.data.qpos[self.fixed_adr[name]] = value
 
     def ee(self, q) -> tuple[np.ndarray, np.ndarray]:
         self.data.qpos[self.qadr] = q
