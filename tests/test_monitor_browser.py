@@ -27,23 +27,28 @@ from .conftest import endpoint, free_port, wait_for_line
 
 REPO = Path(__file__).resolve().parents[1]
 HOST_IP, REMOTE_IP = "10.232.0.1", "10.232.0.2"     # exist only on the veth pair this test creates
+PROBE_CONNECT_S = 150       # a starved software-rendered page took up to ~100 s to its first reading here
 
 pytestmark = [
     pytest.mark.skipif(os.environ.get("CDF_BROWSER_TEST") != "1",
-                       reason="drives a software-rendered browser for a minute: set CDF_BROWSER_TEST=1 and install chromium"),
+                       reason="drives a software-rendered browser for a few minutes: set CDF_BROWSER_TEST=1 (.ci/run does)"),
     pytest.mark.skipif(not Path("/usr/bin/chromium").exists(), reason="Debian's chromium is not installed"),
-    pytest.mark.timeout(900),
+    pytest.mark.timeout(720),     # it passed in 128-180 s here; two probes at their limits fail inside this
 ]
 
 
 def _probe(url: str, tmp: Path, name: str, seconds: float, netns: str | None = None) -> dict:
     pytest.importorskip("playwright", reason="playwright (Python) not installed: pip install -e '.[test]'")
-    # one browser profile for every probe (they run one after the other): its caches stay warm
     args = [sys.executable, "-m", "tests.helpers.viewer_probe", url, "--seconds", str(seconds),
-            "--screenshot", str(tmp / f"{name}.png"), "--user-data-dir", str(tmp / "chromium")]
+            "--connect-timeout", str(PROBE_CONNECT_S),
+            "--screenshot", str(tmp / f"{name}.png"), "--user-data-dir", str(tmp / f"chromium-{name}")]
     if netns:
         args = ["ip", "netns", "exec", netns, *args]
-    result = subprocess.run(args, capture_output=True, text=True, timeout=seconds + 420, cwd=REPO)
+    try:          # the probe's own limits: launch, PROBE_CONNECT_S for data, `seconds`, a screenshot
+        result = subprocess.run(args, capture_output=True, text=True, timeout=seconds + PROBE_CONNECT_S + 120, cwd=REPO)
+    except subprocess.TimeoutExpired as exc:
+        progress = exc.stderr.decode() if isinstance(exc.stderr, bytes) else (exc.stderr or "")
+        pytest.fail(f"viewer probe {name} did not finish in {exc.timeout:.0f} s; its progress:\n{progress[-3000:]}")
     assert result.returncode == 0, result.stderr[-3000:]
     report = json.loads(result.stdout.strip().splitlines()[-1])
     print(f"artifact: {report.get('screenshot')}  viewer {name}: {json.dumps(report)}")
@@ -110,7 +115,7 @@ def test_web_viewer_is_connected_live_and_remote(remote_host, tmp_path):
         _check_live(remote)
         # stopping with a viewer that has fallen behind never blocks
         viewer = subprocess.Popen([sys.executable, "-m", "tests.helpers.viewer_probe", url.replace(HOST_IP, "127.0.0.1"),
-                                   "--seconds", "60", "--user-data-dir", str(tmp_path / "chromium")],
+                                   "--seconds", "60", "--user-data-dir", str(tmp_path / "chromium-stop")],
                                   cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         try:
             deadline = time.monotonic() + 90

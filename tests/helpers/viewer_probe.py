@@ -1,6 +1,7 @@
 """Open a rerun web viewer URL in headless Chromium (Debian's, driven by Playwright) and report.
 
-    python -m tests.helpers.viewer_probe URL --seconds S --screenshot FILE.png
+    python -m tests.helpers.viewer_probe URL --user-data-dir DIR [--seconds S] [--screenshot FILE.png]
+                                         [--viewport WxH] [--connect-timeout S]
 
 Prints one JSON line: when the viewer opened its data stream (`ReadMessages`),
 when the first data arrived, the bytes the viewer had read at each 5 s
@@ -18,8 +19,7 @@ The viewport is small by default (`--viewport`, 640x400): in software
 rendering (SwiftShader, no GPU) Chromium's GPU process rasterises every frame
 on the CPU, and that, not the data, bounds how fast the viewer ingests; at
 1024x640 on 2 shared cores it fell behind by about 0.5 s per second where
-640x400 caught up.  Reusing one `--user-data-dir` across probes keeps
-Chromium's caches (the viewer's wasm, compiled shaders) warm.
+640x400 caught up (the rig without cameras and arms).
 """
 
 from __future__ import annotations
@@ -168,11 +168,21 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=30.0)
     ap.add_argument("--screenshot", default=None)
     ap.add_argument("--user-data-dir", required=True)
-    ap.add_argument("--viewport", default="x".join(map(str, DEFAULT_VIEWPORT)), help="WxH (default 640x400)")
+    ap.add_argument("--viewport", type=_size, default=DEFAULT_VIEWPORT, help="WxH (default 640x400)")
+    ap.add_argument("--connect-timeout", type=float, default=180.0, help="seconds to wait for the first data")
     args = ap.parse_args()
-    width, height = (int(v) for v in args.viewport.lower().split("x"))
-    print(json.dumps(probe(args.url, args.seconds, args.screenshot, args.user_data_dir, viewport=(width, height))),
-          flush=True)
+    print(json.dumps(probe(args.url, args.seconds, args.screenshot, args.user_data_dir, args.connect_timeout,
+                           args.viewport)), flush=True)
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not WxH (e.g. 640x400)") from None
+    if width < 100 or height < 100:
+        raise argparse.ArgumentTypeError(f"{text!r}: a viewer needs at least 100x100")
+    return width, height
 
 
 if __name__ == "__main__":
