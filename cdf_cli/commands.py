@@ -19,6 +19,16 @@ GROUPS = {
 }
 
 
+def wxh(text: str) -> tuple[int, int]:
+    """An image size argument "WxH" as (width, height); argparse's error for anything else (callers
+    check their own bounds)."""
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not WxH (e.g. 640x480)") from None
+    return width, height
+
+
 class Commands:
     """The `cdf` subcommand table handed to each module's `register`."""
 

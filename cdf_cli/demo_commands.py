@@ -9,7 +9,7 @@ from cdf_fabric.hands import DEFAULT_HAND, hand_types
 from cdf_fabric.messages import SIM_SCENES
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
 
-from .commands import Commands
+from .commands import Commands, wxh
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -39,10 +39,7 @@ def _arms(choice: str) -> bool:
 
 
 def _size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(x) for x in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not WxH (e.g. 640x480)") from None
+    w, h = wxh(text)
     if w < 64 or h < 48 or w % 2 or h % 2:
         raise argparse.ArgumentTypeError(f"{text}: width >= 64, height >= 48, both even")
     return w, h

@@ -32,6 +32,8 @@ import time
 from playwright.sync_api import TimeoutError as PlaywrightTimeout
 from playwright.sync_api import sync_playwright
 
+from cdf_cli.commands import wxh
+
 CHROMIUM = "/usr/bin/chromium"
 # As root in a container-like machine: no sandbox, no GPU (WebGL2 runs on SwiftShader), and no
 # background connections to Google's services (refused here, and noise).
@@ -176,10 +178,7 @@ def main() -> None:
 
 
 def _size(text: str) -> tuple[int, int]:
-    try:
-        width, height = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not WxH (e.g. 640x400)") from None
+    width, height = wxh(text)
     if width < 100 or height < 100:
         raise argparse.ArgumentTypeError(f"{text!r}: a viewer needs at least 100x100")
     return width, height
