@@ -6,6 +6,9 @@
    contacts are live): World.step(1) (drives, guard, current filter and
    mj_step) against a bare mujoco.mj_step of the same model and state; the
    ratio says what our per-step Python costs on top of MuJoCo.  >= 2000 steps.
+   The same with the shipped robot's arms (`cdf sim --arms`): the arms held
+   at home by the world (their joints posed after each step), the hands on
+   their flanges.
 2. In process: offscreen render (MUJOCO_GL=egl) of each camera (head,
    left_wrist, right_wrist) at the live demo size 160x120 and at 640x480,
    >= 200 renders each; ratio = one render / one physics step (how many
@@ -79,6 +82,26 @@ def physics(steps: int) -> float:
     print(f"  ratio World.step / mj_step: {a / b:.2f} (our drives + guard + current filter on top of MuJoCo); "
           f"a 2 ms step leaves {2.0 / a:.1f}x headroom for real time")
     return a
+
+
+def physics_arms(steps: int) -> None:
+    from cdf_fabric.robots import DEFAULT_ROBOT, load_robot
+
+    w = World("cups", seed=1, robot=load_robot(DEFAULT_ROBOT))
+    w.step(500)
+    ours, bare = [], []
+    for _ in range(steps):
+        t0 = time.perf_counter()
+        w.step(1)
+        t1 = time.perf_counter()
+        mujoco.mj_step(w.model, w.data)
+        t2 = time.perf_counter()
+        ours.append((t1 - t0) * 1e3)
+        bare.append((t2 - t1) * 1e3)
+    print("physics with the arms (cups scene, the shipped robot held at home, hands on its flanges):")
+    a = _stats("World.step(1), arms", ours)
+    b = _stats("bare mj_step (baseline)", bare)
+    print(f"  ratio World.step / mj_step with the arms: {a / b:.2f}")
 
 
 def rendering(renders: int, step_ms: float) -> None:
@@ -213,13 +236,14 @@ def full_rig(seconds: float) -> None:
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--steps", type=int, default=3000)
-    p.add_argument("--renders", type=int, default=200)
+    p.add_argument("--renders", type=int, default=200, help="per camera and size (>= 200)")
     p.add_argument("--seconds", type=float, default=40.0)
     p.add_argument("--no-rig", action="store_true", help="only the in-process parts")
     p.add_argument("--rig-only", action="store_true", help="only the full-rig part")
     args = p.parse_args()
     if not args.rig_only:
         step_ms = physics(max(2000, args.steps))
+        physics_arms(max(2000, args.steps))
         rendering(max(200, args.renders), step_ms)
     if not args.no_rig:
         full_rig(args.seconds)
