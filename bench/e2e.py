@@ -12,7 +12,11 @@
    sample -> command seen on the fabric, and, under the full rig, measures
    the Zenoh round trip against one raw UDP hop in interleaved blocks.
 2. Contact -> haptics latency by hop (bench/haptic_latency.py, 10 trials).
-3. Baselines after the demo, interleaved (ours, lab, ours, lab, ...;
+3. Each hand type alone (bench/hand_loop.py: router, glove emulator and
+   bridge, a hand emulator and `cdf hand`, --hand-seconds each; RY-H1 is not
+   in the demo): loop rate, glove sample -> first frame written, reply
+   timeouts, beside the line limit and our driver's exchange ceiling.
+4. Baselines after the demo, interleaved (ours, lab, ours, lab, ...;
    --repeats each): the lab host's approach for the glove (request, sleep
    5 ms, poll; it runs at 30 Hz) against our bridge cycle (bench/glove_loop.py).
 Every with/without figure is the median of the blocks with its spread
@@ -35,10 +39,11 @@ import time
 
 import fabric_latency
 import glove_loop
+import hand_loop
 import haptic_latency
 import numpy as np
 import psutil
-from rig import REPO, free_port  # noqa: I001
+from rig import REPO, Rig, free_port  # noqa: I001
 
 from cdf_fabric.errors import FabricConnectError
 from cdf_fabric.pubsub import Subscription
@@ -160,6 +165,29 @@ def glove_blocks(repeats: int, seconds: float) -> dict[str, list[dict]]:
     return out
 
 
+HAND_TARGET_HZ = {"ry-h2": 260.0, "ry-h1": 105.0}
+
+
+def hand_blocks(seconds: float) -> dict[str, dict]:
+    """Each hand type's bridge on its own emulated line, then our driver alone on a fresh one (the ceiling)."""
+    out: dict[str, dict] = {}
+    rig = Rig()
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            rig.router()
+            glove_link = os.path.join(tmp, "glove")
+            rig.start("emulate", "glove", "--link", glove_link, ready="ready")
+            rig.start("glove", "--side", "left", "--port", glove_link, "--connect", rig.endpoint, ready="running")
+            for hand in HAND_TARGET_HZ:
+                out[hand] = hand_loop.run_bridge(rig, tmp, hand, seconds)
+                ceiling = hand_loop.run_exchange_ceiling(rig, tmp, hand, seconds)
+                out[hand].update(line=ceiling["line"], ceiling=ceiling["ceiling"],
+                                 ceiling_timeouts=ceiling["timeouts"], ceiling_cycles=ceiling["cycles"])
+        finally:
+            rig.close()
+    return out
+
+
 def quiet(fn, *args):
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
@@ -204,7 +232,7 @@ def stat(statuses: dict, node: str, key: str) -> float:
     return float(st.stats.get(key, float("nan"))) if st is not None else float("nan")
 
 
-def targets(r: dict, glove: dict) -> list[tuple[str, str, bool | None]]:
+def targets(r: dict, glove: dict, hands: dict) -> list[tuple[str, str, bool | None]]:
     """(target, measured, met) for every issue-15 target this run measures."""
     st, out = r["statuses"], []
     for side in ("left", "right"):
@@ -233,6 +261,16 @@ def targets(r: dict, glove: dict) -> list[tuple[str, str, bool | None]]:
     ratios = [p99 / med for med, p99 in r["rtt"]["zenoh"]]
     out.append(("Zenoh round trip p99 <= 2x median under the full rig", f"{spread(ratios)}x (blocks)",
                 max(ratios) <= 2))
+    for hand, h in hands.items():
+        name = hand.upper()
+        where = f"(bench block, {name} alone; line limit {h['line']:.0f} Hz, driver-alone ceiling {h['ceiling']:.0f} Hz)"
+        out.append((f"{name} loop >= {HAND_TARGET_HZ[hand]:.0f} Hz {where}", f"{h['rate']:.0f} Hz",
+                    h["rate"] >= HAND_TARGET_HZ[hand]))
+        out.append((f"{name} glove sample -> first frame written median <= 1.5 ms, p99 <= 3 ms (bench block)",
+                    f"{h['p50']:.2f} / {h['p99']:.2f} ms", h["p50"] <= 1.5 and h["p99"] <= 3))
+        out.append((f"{name} zero reply timeouts on a fault-free line (bench block: bridge, then driver alone)",
+                    f"{h['timeouts']} in {h['cycles']} bridge cycles, {h['ceiling_timeouts']} in "
+                    f"{h['ceiling_cycles']} driver cycles", h["timeouts"] == 0 and h["ceiling_timeouts"] == 0))
     ours = [b["cpu_p50_us"] for b in glove["ours"]]
     out.append(("glove software CPU per cycle <= 100 us median (bench/glove_loop.py blocks)", f"{spread(ours)} us",
                 float(np.median(ours)) <= 100))
@@ -246,17 +284,19 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--repeats", type=int, default=3, help="interleaved blocks per with/without comparison")
+    parser.add_argument("--hand-seconds", type=float, default=8.0, help="each hand type's bench block")
     parser.add_argument("--out", default=os.path.join(REPO, "docs", "e2e-report"))
     args = parser.parse_args()
     load_start = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
         r = run_demo(args.seconds, tmp, args.repeats)
     glove = glove_blocks(args.repeats, 4.0)
+    hands = hand_blocks(args.hand_seconds)
     sys.argv = ["haptic_latency", "--trials", "10"]
     _, hops = quiet(haptic_latency.main)
     summary, statuses, cpu = r["summary"], r["statuses"], r["cpu"]
     files = plots(args.out, summary, cpu, hops)
-    goals = targets(r, glove)
+    goals = targets(r, glove, hands)
     rig_cpu = {k: v for k, v in cpu.items() if not k.startswith(EMULATOR_WORDS) and not k.startswith("demo ")}
     apart = {k: v for k, v in cpu.items() if k not in rig_cpu}
     lines = [f"# End-to-end report: `cdf demo`, {args.seconds:.0f} s", "",

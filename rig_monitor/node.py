@@ -50,7 +50,7 @@ class MonitorConfig:
     stop_timeout_s: float = 2.0     # a slow viewer may delay the stop this long, then its backlog is dropped
     # rerun batches rows into one chunk per entity per tick: a browser viewer ingests a bounded number of
     # chunks per drawn frame, so on a software-rendered page fewer, larger chunks are what keeps it live.
-    # None: rerun's default (0.2 s); web mode uses WEB_FLUSH_TICK_S.
+    # None: rerun's default (0.2 s) for a file or a local viewer; web mode uses WEB_FLUSH_TICK_S (1 s).
     flush_tick_s: float | None = None
     duration_s: float | None = None
     queue_size: int = 5000
@@ -83,16 +83,24 @@ class BoundedQueue:
         return out
 
 
-WEB_FLUSH_TICK_S = 0.5
+# A software-rendered browser viewer pays per chunk, not per row: at a 0.5 s tick the demo with arms left
+# it 82 s behind after 111 s on the page, at 1 s it was 1.7 s behind (docs/monitor-record.md, bench/viewer.py).
+WEB_FLUSH_TICK_S = 1.0
+FLUSH_TICK_ENV = "RERUN_FLUSH_TICK_SECS"     # rerun's own variable, read by the recording stream rr.init makes
+
+
+def set_flush_tick(cfg: MonitorConfig, environ=os.environ) -> str | None:
+    """Set rerun's batching tick for this process: an explicit --flush-s wins over the environment, the
+    environment over the web default (None for a file or a local viewer: rerun's own 0.2 s). Returns it."""
+    if cfg.flush_tick_s is not None:
+        environ[FLUSH_TICK_ENV] = str(cfg.flush_tick_s)
+    elif cfg.mode == "web":
+        environ.setdefault(FLUSH_TICK_ENV, str(WEB_FLUSH_TICK_S))
+    return environ.get(FLUSH_TICK_ENV)
 
 
 def _open_sink(cfg: MonitorConfig) -> str:
-    # read by the recording stream rr.init creates; an explicit --flush-s wins over the environment, the
-    # environment (RERUN_FLUSH_TICK_SECS, rerun's own variable) over the web default
-    if cfg.flush_tick_s is not None:
-        os.environ["RERUN_FLUSH_TICK_SECS"] = str(cfg.flush_tick_s)
-    elif cfg.mode == "web":
-        os.environ.setdefault("RERUN_FLUSH_TICK_SECS", str(WEB_FLUSH_TICK_S))
+    set_flush_tick(cfg)
     rr.init("cdf_rig", spawn=False)
     bp = blueprint()
     if cfg.mode == "save":
