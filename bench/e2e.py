@@ -165,20 +165,14 @@ def glove_blocks(repeats: int, seconds: float) -> dict[str, list[dict]]:
     return out
 
 
-HAND_TARGET_HZ = {"ry-h2": 260.0, "ry-h1": 105.0}
-
-
 def hand_blocks(seconds: float) -> dict[str, dict]:
     """Each hand type's bridge on its own emulated line, then our driver alone on a fresh one (the ceiling)."""
     out: dict[str, dict] = {}
     rig = Rig()
     with tempfile.TemporaryDirectory() as tmp:
         try:
-            rig.router()
-            glove_link = os.path.join(tmp, "glove")
-            rig.start("emulate", "glove", "--link", glove_link, ready="ready")
-            rig.start("glove", "--side", "left", "--port", glove_link, "--connect", rig.endpoint, ready="running")
-            for hand in HAND_TARGET_HZ:
+            hand_loop.start_glove(rig, tmp)
+            for hand in hand_loop.TARGET_HZ:
                 out[hand] = hand_loop.run_bridge(rig, tmp, hand, seconds)
                 ceiling = hand_loop.run_exchange_ceiling(rig, tmp, hand, seconds)
                 out[hand].update(line=ceiling["line"], ceiling=ceiling["ceiling"],
@@ -245,7 +239,8 @@ def targets(r: dict, glove: dict, hands: dict) -> list[tuple[str, str, bool | No
         hz = stat(st, h, "loop_hz")
         p50, p99 = stat(st, h, "glove_to_command_p50_us") / 1000, stat(st, h, "glove_to_command_p99_us") / 1000
         n = stat(st, h, "glove_to_command_n")
-        out.append((f"{h} RY-H2 loop >= 260 Hz", f"{hz:.0f} Hz", hz >= 260))
+        goal = hand_loop.TARGET_HZ["ry-h2"]        # the demo's hands are RY-H2
+        out.append((f"{h} RY-H2 loop >= {goal:.0f} Hz", f"{hz:.0f} Hz", hz >= goal))
         out.append((f"{h} glove sample -> first frame written median <= 1.5 ms", f"{p50:.2f} ms (n={n:.0f})",
                     p50 <= 1.5))
         out.append((f"{h} glove sample -> first frame written p99 <= 3 ms", f"{p99:.2f} ms (n={n:.0f})", p99 <= 3))
@@ -264,8 +259,8 @@ def targets(r: dict, glove: dict, hands: dict) -> list[tuple[str, str, bool | No
     for hand, h in hands.items():
         name = hand.upper()
         where = f"(bench block, {name} alone; line limit {h['line']:.0f} Hz, driver-alone ceiling {h['ceiling']:.0f} Hz)"
-        out.append((f"{name} loop >= {HAND_TARGET_HZ[hand]:.0f} Hz {where}", f"{h['rate']:.0f} Hz",
-                    h["rate"] >= HAND_TARGET_HZ[hand]))
+        out.append((f"{name} loop >= {hand_loop.TARGET_HZ[hand]:.0f} Hz {where}", f"{h['rate']:.0f} Hz",
+                    h["rate"] >= hand_loop.TARGET_HZ[hand]))
         out.append((f"{name} glove sample -> first frame written median <= 1.5 ms, p99 <= 3 ms (bench block)",
                     f"{h['p50']:.2f} / {h['p99']:.2f} ms", h["p50"] <= 1.5 and h["p99"] <= 3))
         out.append((f"{name} zero reply timeouts on a fault-free line (bench block: bridge, then driver alone)",

@@ -36,6 +36,16 @@ from hand_bridges.models import RY_H2
 from hand_bridges.retarget import load_retargeter
 from hand_bridges.ruiyan import FRAME_LEN, FrameScanner, control_payload, frame
 
+TARGET_HZ = {"ry-h2": 260.0, "ry-h1": 105.0}     # issue 15's loop-rate targets on the emulated line
+
+
+def start_glove(rig: Rig, tmp: str) -> None:
+    """The router, a glove emulator (cycling motions) and its bridge: the glove samples a hand bridge follows."""
+    rig.router()
+    glove_link = os.path.join(tmp, "glove")
+    rig.start("emulate", "glove", "--link", glove_link, ready="ready")
+    rig.start("glove", "--side", "left", "--port", glove_link, "--connect", rig.endpoint, ready="running")
+
 
 def run_bridge(rig: Rig, tmp: str, hand: str, seconds: float) -> dict[str, float]:
     link = os.path.join(tmp, f"hand-{hand}")
@@ -127,11 +137,8 @@ def main() -> int:
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
         try:
-            rig.router()
-            glove_link = os.path.join(tmp, "glove")
-            rig.start("emulate", "glove", "--link", glove_link, ready="ready")
-            rig.start("glove", "--side", "left", "--port", glove_link, "--connect", rig.endpoint, ready="running")
-            for hand in ("ry-h2", "ry-h1"):
+            start_glove(rig, tmp)
+            for hand in TARGET_HZ:
                 results[hand] = run_bridge(rig, tmp, hand, args.seconds)
                 results[f"{hand}-ceiling"] = run_exchange_ceiling(rig, tmp, hand, args.seconds)
             results["lab"] = run_lab_approach(rig, tmp, args.seconds)
@@ -139,10 +146,9 @@ def main() -> int:
             rig.close()
     print(f"hand emulators at 460800 baud, glove bridge running back to back, {args.seconds:.0f} s each, "
           f"{os.cpu_count()}-core machine")
-    targets = {"ry-h2": 260.0, "ry-h1": 105.0}
-    for hand in ("ry-h2", "ry-h1"):
+    for hand in TARGET_HZ:
         r, c = results[hand], results[f"{hand}-ceiling"]
-        print(f"{hand}: loop {r['rate']:.0f} Hz (target {targets[hand]:.0f}); glove sample -> hand command written: "
+        print(f"{hand}: loop {r['rate']:.0f} Hz (target {TARGET_HZ[hand]:.0f}); glove sample -> hand command written: "
               f"median {r['p50']:.2f} ms, p99 {r['p99']:.2f} ms; reply timeouts {r['timeouts']} in {r['cycles']} cycles")
         print(f"  line limit {c['line']:.0f} Hz; exchange ceiling (driver alone, this process) {c['ceiling']:.0f} Hz, "
               f"{c['timeouts']} timeouts in {c['cycles']} cycles; bridge / ceiling {r['rate'] / c['ceiling']:.2f}, "

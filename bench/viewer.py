@@ -1,7 +1,7 @@
 """The web viewer with the full rig: time to first data and how far behind it is after a minute.
 
     python bench/viewer.py [--seconds 60] [--repeats 1] [--cameras on|off] [--arms auto|on|off] [--flush-s 0.2,0.5]
-                           [--viewport 640x400,1024x640]
+                           [--viewport 640x400,1024x640] [--remote]
 
 Starts `cdf demo --web` (the whole emulated rig, cameras on) and opens the
 printed URL in headless Chromium (Debian's, through Playwright:
@@ -16,11 +16,14 @@ printed with the median and max of the last half of the checkpoints.
 the monitor) in interleaved blocks, --repeats times: A, B, A, B, ...
 `--viewport WxH,...` likewise compares browser window sizes (default the
 probe's 640x400): without a GPU, Chromium rasterises every frame on the CPU.
+`--remote` (root) opens the page from a browser in another network namespace,
+through the host's address (tests/helpers/netns.py), as a remote operator's.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import signal
@@ -36,13 +39,15 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / "bench"))
 from rig import free_port  # noqa: E402
 
+from tests.helpers.netns import HOST_IP, NamespaceUnavailable, veth_namespace  # noqa: E402
+
 
 def run_once(seconds: float, cameras: str, tmp: Path, n: int, flush_s: str | None = None, arms: str = "auto",
-             viewport: str | None = None) -> dict:
+             viewport: str | None = None, netns: str | None = None) -> dict:
     ep = f"tcp/127.0.0.1:{free_port()}"
     env = dict(os.environ, **({"RERUN_FLUSH_TICK_SECS": flush_s} if flush_s else {}))
     demo = subprocess.Popen([sys.executable, "-m", "cdf_cli", "demo", "--web", "--listen", ep, "--port", str(free_port()),
-                             "--grpc-port", str(free_port()), "--web-host", "127.0.0.1", "--cameras", cameras,
+                             "--grpc-port", str(free_port()), "--web-host", HOST_IP if netns else "127.0.0.1", "--cameras", cameras,
                              "--arms", arms],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=REPO, env=env)
     try:
@@ -56,7 +61,8 @@ def run_once(seconds: float, cameras: str, tmp: Path, n: int, flush_s: str | Non
         ready_s = time.monotonic() - t_demo
         threading_drain(demo)
         try:
-            probe = subprocess.run([sys.executable, "-m", "tests.helpers.viewer_probe", url, "--seconds",
+            probe = subprocess.run([*(["ip", "netns", "exec", netns] if netns else []),
+                                    sys.executable, "-m", "tests.helpers.viewer_probe", url, "--seconds",
                                     str(seconds), "--screenshot", str(tmp / f"viewer-{n}.png"), "--user-data-dir",
                                     str(tmp / f"chromium-{n}"), *(["--viewport", viewport] if viewport else [])],
                                    capture_output=True, text=True, cwd=REPO,
@@ -94,15 +100,27 @@ def main() -> int:
     ap.add_argument("--arms", choices=("auto", "on", "off"), default="auto", help="the demo's arms (default auto)")
     ap.add_argument("--flush-s", default=None, help="comma-separated batching ticks to compare (default: the monitor's)")
     ap.add_argument("--viewport", default=None, help="comma-separated browser sizes WxH to compare (default 640x400)")
+    ap.add_argument("--remote", action="store_true", help="the browser in another network namespace (needs root)")
     args = ap.parse_args()
+    try:
+        return run(args)
+    except NamespaceUnavailable as exc:
+        print(f"bench/viewer.py --remote: {exc}", file=sys.stderr)
+        return 2
+
+
+def run(args: argparse.Namespace) -> int:
+    """Every variant --repeats times, interleaved; prints each run's figures."""
     ticks = args.flush_s.split(",") if args.flush_s else [None]
     viewports = args.viewport.split(",") if args.viewport else [None]
     variants = [(t, v) for t in ticks for v in viewports]
-    with tempfile.TemporaryDirectory(prefix="cdf-bench-viewer-") as tmpdir:
+    with tempfile.TemporaryDirectory(prefix="cdf-bench-viewer-") as tmpdir, \
+            (veth_namespace() if args.remote else contextlib.nullcontext()) as netns:
         for n, (tick, viewport) in enumerate([x for _ in range(args.repeats) for x in variants]):
-            print(f"--- run {n + 1}: flush tick {tick or 'monitor default'} s, viewport {viewport or 'probe default'}",
+            print(f"--- run {n + 1}: flush tick {tick or 'monitor default'} s, viewport {viewport or 'probe default'}, "
+                  f"browser {'remote (' + HOST_IP + ' from ' + netns + ')' if netns else 'local'}",
                   flush=True)
-            r = run_once(args.seconds, args.cameras, Path(tmpdir), n, tick, args.arms, viewport)
+            r = run_once(args.seconds, args.cameras, Path(tmpdir), n, tick, args.arms, viewport, netns)
             if "timeout_s" in r:
                 print(f"run {n + 1}: the probe did not finish within {r['timeout_s']:.0f} s; its last progress:\n  "
                       + "\n  ".join(r["progress"]), flush=True)

@@ -6,6 +6,7 @@ import argparse
 import os
 
 from cdf_fabric.session import add_zenoh_args, zenoh_config_from_args
+from rig_monitor.web import WEB_FLUSH_TICK_S
 
 from .commands import Commands
 
@@ -40,7 +41,8 @@ def register(sub: Commands) -> None:
                    help="log each stream at most this often (default 10: the viewer's data budget)")
     p.add_argument("--flush-s", type=float, default=None, metavar="S",
                    help="rerun batching tick: rows reach the viewer in one chunk per entity every S s "
-                        "(default 0.5 with --web, where fewer larger chunks keep a browser viewer live; else 0.2)")
+                        f"(default {WEB_FLUSH_TICK_S:g} with --web, where fewer larger chunks keep a browser viewer live; "
+                        "else rerun's 0.2)")
     p.add_argument("--robot", action="append", default=[], metavar="ROBOT_FILE",
                    help="robot file (TOML beside its MJCF) of an arm to draw that is not shipped; repeatable "
                         "(the shipped robots are always known)")

@@ -31,7 +31,7 @@ from cdf_fabric.streams import stream_for_key
 from . import images
 from .layout import blueprint
 from .rerun_log import RigLogger
-from .web import viewer_url
+from .web import WEB_FLUSH_TICK_S, viewer_url
 
 log = logging.getLogger(__name__)
 
@@ -50,7 +50,7 @@ class MonitorConfig:
     stop_timeout_s: float = 2.0     # a slow viewer may delay the stop this long, then its backlog is dropped
     # rerun batches rows into one chunk per entity per tick: a browser viewer ingests a bounded number of
     # chunks per drawn frame, so on a software-rendered page fewer, larger chunks are what keeps it live.
-    # None: rerun's default (0.2 s) for a file or a local viewer; web mode uses WEB_FLUSH_TICK_S (1 s).
+    # None: rerun's default (0.2 s) for a file or a local viewer; web mode uses WEB_FLUSH_TICK_S.
     flush_tick_s: float | None = None
     duration_s: float | None = None
     queue_size: int = 5000
@@ -83,9 +83,6 @@ class BoundedQueue:
         return out
 
 
-# A software-rendered browser viewer pays per chunk, not per row: at a 0.5 s tick the demo with arms left
-# it 82 s behind after 111 s on the page, at 1 s it was 1.7 s behind (docs/monitor-record.md, bench/viewer.py).
-WEB_FLUSH_TICK_S = 1.0
 FLUSH_TICK_ENV = "RERUN_FLUSH_TICK_SECS"     # rerun's own variable, read by the recording stream rr.init makes
 
 

@@ -1,8 +1,13 @@
-"""The web viewer's address: what `cdf monitor --web` and `cdf demo --web` print."""
+"""The web viewer's address (what `cdf monitor --web` and `cdf demo --web` print) and its batching tick."""
 
 from __future__ import annotations
 
 import socket
+
+# rerun's batching tick for a browser viewer (s). A software-rendered viewer pays per chunk, not per row:
+# with the demo's arms on, 1 s read 35-60 % fewer bytes than 0.5 s and left the viewer less far behind
+# (median 28 s against 80 s over 3 interleaved pairs; docs/monitor-record.md, bench/viewer.py --flush-s).
+WEB_FLUSH_TICK_S = 1.0
 
 
 def viewer_url(host: str | None, web_port: int, grpc_port: int) -> str:

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -24,9 +23,9 @@ from pathlib import Path
 import pytest
 
 from .conftest import endpoint, free_port, wait_for_line
+from .helpers.netns import HOST_IP, REMOTE_IP, NamespaceUnavailable, veth_namespace
 
 REPO = Path(__file__).resolve().parents[1]
-HOST_IP, REMOTE_IP = "10.232.0.1", "10.232.0.2"     # exist only on the veth pair this test creates
 PROBE_CONNECT_S = 150       # a starved software-rendered page took up to ~100 s to its first reading here
 
 pytestmark = [
@@ -74,22 +73,11 @@ def _url(proc: subprocess.Popen, prefix: str) -> str:
 @pytest.fixture
 def remote_host():
     """A network namespace joined to the host by a veth pair: another machine on the LAN."""
-    if os.geteuid() != 0 or shutil.which("ip") is None:
-        pytest.skip("needs root and iproute2 to create a network namespace")
-    ns, host_if, ns_if = f"cdfbr{os.getpid()}", f"cdfh{os.getpid()}", f"cdfr{os.getpid()}"
-    steps = [["netns", "add", ns], ["link", "add", host_if, "type", "veth", "peer", "name", ns_if],
-             ["link", "set", ns_if, "netns", ns], ["addr", "add", f"{HOST_IP}/24", "dev", host_if],
-             ["link", "set", host_if, "up"], ["-n", ns, "addr", "add", f"{REMOTE_IP}/24", "dev", ns_if],
-             ["-n", ns, "link", "set", ns_if, "up"], ["-n", ns, "link", "set", "lo", "up"]]
     try:
-        for step in steps:
-            result = subprocess.run(["ip", *step], capture_output=True, text=True, timeout=10)
-            if result.returncode != 0:
-                pytest.skip(f"cannot create a network namespace here: ip {' '.join(step)}: {result.stderr.strip()}")
-        yield ns
-    finally:
-        subprocess.run(["ip", "link", "del", host_if], capture_output=True, timeout=10)
-        subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=10)
+        with veth_namespace(HOST_IP, REMOTE_IP) as ns:
+            yield ns
+    except NamespaceUnavailable as exc:
+        pytest.skip(str(exc))
 
 
 def test_web_viewer_is_connected_live_and_remote(remote_host, tmp_path):

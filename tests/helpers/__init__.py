@@ -10,5 +10,8 @@
 - glove_budget.py: the glove model's error budget against the emulator's geometry.
 - procs.py: `kill_tree` for process trees started outside the `procs` fixture.
 - talker.py: a stand-alone publisher process (run as a script).
+- viewer_probe.py: headless Chromium on a web viewer URL, its lag and a screenshot (run as a script;
+  the browser test and bench/viewer.py).
+- netns.py: `veth_namespace`, another host on a veth pair (the browser test, bench/viewer.py --remote).
 How fast things run is for bench/, not for tests: tests count work, not time.
 """
