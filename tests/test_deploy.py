@@ -15,7 +15,7 @@ import psutil
 import pytest
 import yaml
 
-from cdf_cli.launch.rig import host_children, load_rig
+from cdf_cli.launch.rig import READY_TIMEOUT_S, host_children, load_rig, parse_rig
 from cdf_cli.main import build_parser
 
 from .conftest import endpoint, free_port, wait_for_line
@@ -48,6 +48,19 @@ def test_example_rigs_parse_and_map_to_valid_commands():
         for host in rig.hosts:
             for spec in host_children(rig, host):
                 parser.parse_args(spec.argv[3:])       # argv = python -m cdf_cli ...: must be a valid command
+
+
+def test_a_sim_camera_in_a_rig_file_gets_the_allowances_cdf_demo_gives_it():
+    # a niced renderer compiles the scene before its first frame: the same 60 s whichever command starts it
+    rig = parse_rig({"hosts": {"pc": {}}, "nodes": [
+        {"name": "cam-sim", "kind": "camera", "host": "pc", "side": "head", "source": "sim"},
+        {"name": "cam-emu", "kind": "camera", "host": "pc", "side": "wrist"},
+        {"name": "mon", "kind": "monitor", "host": "pc"}]}, "test.toml")
+    specs = {spec.name: spec for spec in host_children(rig, "pc")}
+    assert specs["cam-sim"].ready_timeout_s == READY_TIMEOUT_S["sim-camera"] > 20
+    assert specs["cam-sim"].hang_timeout_s is not None
+    assert specs["cam-emu"].ready_timeout_s is None and specs["cam-emu"].hang_timeout_s is None
+    assert specs["mon"].hang_timeout_s is not None and specs["mon"].stop_timeout_s is not None
 
 
 def test_launch_supervises_restarts_and_stops_cleanly(tmp_path):

@@ -17,13 +17,14 @@ import os
 from fractions import Fraction
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-MS = Fraction(1, 1000)
+os.environ.setdefault("MUJOCO_GL", "egl")     # before mujoco is imported: it picks its GL backend then
 
 import av  # noqa: E402
 import mujoco  # noqa: E402
 
 from .build import build, build_for_state, set_state  # noqa: E402
+
+MS = Fraction(1, 1000)
 
 
 def episode_world(dataset: Path, episode: int) -> tuple[str, Path]:

@@ -34,7 +34,7 @@ from cdf_fabric.session import ZenohConfig, open_session
 from cdf_fabric.streams import CLUTCH_QUERY, SIDES
 
 from . import demo_sim
-from .rig import HANG_TIMEOUT_S, READY_TIMEOUT_S, STOP_TIMEOUT_S
+from .rig import STOP_TIMEOUT_S, allowances
 from .supervisor import ChildSpec, StartupError, Supervisor, cdf_argv
 
 LEVEL_CHARS = ".12F"     # none, waveform 1, waveform 2, force feedback
@@ -215,14 +215,13 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
         sink = ["--save", rrd] if rrd else []
     if sink:
         specs.append(ChildSpec("monitor", cdf_argv("monitor", *sink, *zc), ready="cdf monitor",
-                               heartbeat=hb("monitor"), hang_timeout_s=HANG_TIMEOUT_S["monitor"],
-                               stop_timeout_s=STOP_TIMEOUT_S["monitor"]))
+                               heartbeat=hb("monitor"), **allowances("monitor")))
     sim = cfg.sim_scene
     hands = _bridge_hands(cfg)
     on_bus = hand_spec(hands).bus == "ruiyan"   # the simulated Shadow has no bus to emulate: the world is its bus
     if sim:
         specs.append(ChildSpec("sim", cdf_argv(*demo_sim.sim_argv(sim, cfg.sim_seed, zc, hands, cfg.arms)), ready="running scene",
-                               heartbeat=hb("sim"), hang_timeout_s=HANG_TIMEOUT_S["sim"]))
+                               heartbeat=hb("sim"), **allowances("sim")))
     for side in SIDES:
         glove_link, hand_link = os.path.join(tmp, f"glove-{side}"), os.path.join(tmp, f"hand-{side}")
         glove_extra = demo_sim.glove_emulator_args(tmp, side) if sim else []
@@ -261,8 +260,7 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
         for name in DEMO_CAMERAS:
             specs.append(ChildSpec(f"camera-{name}", cdf_argv("camera", "--name", name, *source, *zc),
                                    ready=f"-> camera/{name}/color", heartbeat=hb("camera", name),
-                                   ready_timeout_s=READY_TIMEOUT_S["sim-camera"] if sim else None,
-                                   hang_timeout_s=HANG_TIMEOUT_S["sim-camera"] if sim else None))
+                                   **allowances("camera", "sim" if sim else "emulated")))
     if cfg.record:
         # sim: the live renders are too slow for the dataset's 30 fps; the recorder keeps the world states instead
         cams = ["--cameras", ",".join(DEMO_CAMERAS)] if cfg.cameras and not sim else []
@@ -271,7 +269,7 @@ def build_children(cfg: DemoConfig, tmp: str, listen: list[str], connect: str, r
         task = f"sim {sim}: scripted operator (seed {cfg.sim_seed})" if sim else "demo: reach, grasp, release"
         specs.append(ChildSpec("recorder", cdf_argv("record", "--out", cfg.record, "--hands", hands,
                                                     "--task", task, *cams, *zc),
-                               ready="ready", heartbeat=hb("recorder"), stop_timeout_s=STOP_TIMEOUT_S["record"]))
+                               ready="ready", heartbeat=hb("recorder"), **allowances("record")))
     return specs
 
 

@@ -194,6 +194,18 @@ def node_argv(node: NodeEntry, connect: list[str], listen: list[str], namespace:
     return cdf_argv(*args, *node.args)
 
 
+def allowance_key(kind: str, source: str | None = None) -> str:
+    """The key of a node's timeout allowances: its kind, but a simulated camera (a renderer) is its own."""
+    return "sim-camera" if kind == "camera" and source == "sim" else kind
+
+
+def allowances(kind: str, source: str | None = None) -> dict[str, float | None]:
+    """ChildSpec's ready, hang and stop timeouts for a node (None: the supervisor's own)."""
+    key = allowance_key(kind, source)
+    return {"ready_timeout_s": READY_TIMEOUT_S.get(key), "hang_timeout_s": HANG_TIMEOUT_S.get(key),
+            "stop_timeout_s": STOP_TIMEOUT_S.get(key)}
+
+
 def _need(node: NodeEntry, what: str) -> str:
     value = getattr(node, what)
     if not value:
@@ -215,7 +227,7 @@ def host_children(rig: Rig, host: str, connect: list[str] | None = None, listen:
     if not nodes:
         raise ConfigError(f"no node of the rig runs on host {host!r}")
     return [ChildSpec(n.name, node_argv(n, connect, listen, ns), ready=READY[n.kind], heartbeat=node_heartbeat(n, ns),
-                      hang_timeout_s=HANG_TIMEOUT_S.get(n.kind), stop_timeout_s=STOP_TIMEOUT_S.get(n.kind))
+                      **allowances(n.kind, n.source))
             for n in nodes]
 
 
