@@ -171,12 +171,9 @@ def hand_blocks(seconds: float) -> dict[str, dict]:
     rig = Rig()
     with tempfile.TemporaryDirectory() as tmp:
         try:
-            hand_loop.start_glove(rig, tmp)
-            for hand in hand_loop.TARGET_HZ:
-                out[hand] = hand_loop.run_bridge(rig, tmp, hand, seconds)
-                ceiling = hand_loop.run_exchange_ceiling(rig, tmp, hand, seconds)
-                out[hand].update(line=ceiling["line"], ceiling=ceiling["ceiling"],
-                                 ceiling_timeouts=ceiling["timeouts"], ceiling_cycles=ceiling["cycles"])
+            for hand, (bridge, ceiling) in hand_loop.run_hands(rig, tmp, seconds).items():
+                out[hand] = {**bridge, "line": ceiling["line"], "ceiling": ceiling["ceiling"],
+                             "ceiling_timeouts": ceiling["timeouts"], "ceiling_cycles": ceiling["cycles"]}
         finally:
             rig.close()
     return out

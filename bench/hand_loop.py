@@ -47,6 +47,13 @@ def start_glove(rig: Rig, tmp: str) -> None:
     rig.start("glove", "--side", "left", "--port", glove_link, "--connect", rig.endpoint, ready="running")
 
 
+def run_hands(rig: Rig, tmp: str, seconds: float) -> dict[str, tuple[dict[str, float], dict[str, float]]]:
+    """Per hand type: its bridge following the glove, then our driver alone (the ceiling), `seconds` each."""
+    start_glove(rig, tmp)
+    return {hand: (run_bridge(rig, tmp, hand, seconds), run_exchange_ceiling(rig, tmp, hand, seconds))
+            for hand in TARGET_HZ}
+
+
 def run_bridge(rig: Rig, tmp: str, hand: str, seconds: float) -> dict[str, float]:
     link = os.path.join(tmp, f"hand-{hand}")
     emu = rig.start("emulate", "hand", hand, "--link", link, "--object", "index:0.6", ready="ready")
@@ -134,29 +141,23 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=10.0)
     args = parser.parse_args()
     rig = Rig()
-    results = {}
     with tempfile.TemporaryDirectory() as tmp:
         try:
-            start_glove(rig, tmp)
-            for hand in TARGET_HZ:
-                results[hand] = run_bridge(rig, tmp, hand, args.seconds)
-                results[f"{hand}-ceiling"] = run_exchange_ceiling(rig, tmp, hand, args.seconds)
-            results["lab"] = run_lab_approach(rig, tmp, args.seconds)
+            hands = run_hands(rig, tmp, args.seconds)
+            lab = run_lab_approach(rig, tmp, args.seconds)
         finally:
             rig.close()
     print(f"hand emulators at 460800 baud, glove bridge running back to back, {args.seconds:.0f} s each, "
           f"{os.cpu_count()}-core machine")
-    for hand in TARGET_HZ:
-        r, c = results[hand], results[f"{hand}-ceiling"]
+    for hand, (r, c) in hands.items():
         print(f"{hand}: loop {r['rate']:.0f} Hz (target {TARGET_HZ[hand]:.0f}); glove sample -> hand command written: "
               f"median {r['p50']:.2f} ms, p99 {r['p99']:.2f} ms; reply timeouts {r['timeouts']} in {r['cycles']} cycles")
         print(f"  line limit {c['line']:.0f} Hz; exchange ceiling (driver alone, this process) {c['ceiling']:.0f} Hz, "
               f"{c['timeouts']} timeouts in {c['cycles']} cycles; bridge / ceiling {r['rate'] / c['ceiling']:.2f}, "
               f"bridge / line {r['rate'] / c['line']:.2f}")
-    lab = results["lab"]
     print(f"lab driver approach (40 Hz, send six, sleep, read once), RY-H2: loop {lab['rate']:.0f} Hz; "
           f"glove sample -> command median {lab['p50']:.2f} ms, p99 {lab['p99']:.2f} ms")
-    h2 = results["ry-h2"]
+    h2 = hands["ry-h2"][0]
     print(f"ratio (lab / ours), RY-H2: latency median {lab['p50'] / h2['p50']:.1f}x, p99 {lab['p99'] / h2['p99']:.1f}x; "
           f"rate {h2['rate'] / lab['rate']:.1f}x")
     return 0

@@ -64,8 +64,8 @@ def grasping_world() -> World:
     return w
 
 
-def physics(steps: int) -> float:
-    w = grasping_world()
+def _step_times(w: World, steps: int) -> tuple[list[float], list[float]]:
+    """ms per World.step(1) and per bare mj_step of the same model, alternating, `steps` of each."""
     ours, bare = [], []
     for _ in range(steps):
         t0 = time.perf_counter()
@@ -75,6 +75,12 @@ def physics(steps: int) -> float:
         t2 = time.perf_counter()
         ours.append((t1 - t0) * 1e3)
         bare.append((t2 - t1) * 1e3)
+    return ours, bare
+
+
+def physics(steps: int) -> float:
+    w = grasping_world()
+    ours, bare = _step_times(w, steps)
     print(f"physics, cups scene, left hand closed on a cup ({w.data.ncon} contacts), timestep "
           f"{w.model.opt.timestep * 1e3:.0f} ms:")
     a = _stats("World.step(1)", ours)
@@ -89,15 +95,7 @@ def physics_arms(steps: int) -> None:
 
     w = World("cups", seed=1, robot=load_robot(DEFAULT_ROBOT))
     w.step(500)
-    ours, bare = [], []
-    for _ in range(steps):
-        t0 = time.perf_counter()
-        w.step(1)
-        t1 = time.perf_counter()
-        mujoco.mj_step(w.model, w.data)
-        t2 = time.perf_counter()
-        ours.append((t1 - t0) * 1e3)
-        bare.append((t2 - t1) * 1e3)
+    ours, bare = _step_times(w, steps)
     print("physics with the arms (cups scene, the shipped robot held at home, hands on its flanges):")
     a = _stats("World.step(1), arms", ours)
     b = _stats("bare mj_step (baseline)", bare)

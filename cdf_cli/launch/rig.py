@@ -194,14 +194,10 @@ def node_argv(node: NodeEntry, connect: list[str], listen: list[str], namespace:
     return cdf_argv(*args, *node.args)
 
 
-def allowance_key(kind: str, source: str | None = None) -> str:
-    """The key of a node's timeout allowances: its kind, but a simulated camera (a renderer) is its own."""
-    return "sim-camera" if kind == "camera" and source == "sim" else kind
-
-
 def allowances(kind: str, source: str | None = None) -> dict[str, float | None]:
-    """ChildSpec's ready, hang and stop timeouts for a node (None: the supervisor's own)."""
-    key = allowance_key(kind, source)
+    """ChildSpec's ready, hang and stop timeouts for a node (None: the supervisor's own), keyed by its
+    kind; a simulated camera (a renderer) has its own."""
+    key = "sim-camera" if kind == "camera" and source == "sim" else kind
     return {"ready_timeout_s": READY_TIMEOUT_S.get(key), "hang_timeout_s": HANG_TIMEOUT_S.get(key),
             "stop_timeout_s": STOP_TIMEOUT_S.get(key)}
 
