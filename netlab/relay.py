@@ -6,8 +6,11 @@ forwards every Ethernet frame received on one interface out of the other
 split the connection and hide loss from TCP). Each frame is released
 delay +- jitter after it arrived (uniform); frames of one direction keep their
 order unless --reorder. During a stall every frame is held until the stall
-ends. SIGUSR1 starts an extra stall of --kick-ms (default --stall-ms) now (for tests), SIGTERM
-prints the counters as one JSON line and exits. Loss and bandwidth are not
+ends. SIGUSR1 starts an extra stall of --kick-ms (default --stall-ms) now (for tests). Every
+stall is reported as one JSON line on stdout when it starts (`{"stall_ns": wall clock,
+"ms": length, "cause": "profile" | "kick", "new": false when the link was already held}`), so
+a test can tell its own stalls from the profile's. SIGTERM prints the counters as one JSON line
+and exits. Loss and bandwidth are not
 done here (iptables statistic and tc tbf do them in the kernel).
 """
 
@@ -46,6 +49,7 @@ class Relay:
         self.last_release = [0.0, 0.0]
         self.order = 0
         self.stall_until = 0.0
+        self.stall_events: list[dict] = []      # started, not yet printed (a signal handler must not print)
         self.next_stall = self._schedule_stall(time.monotonic())
         self.counters = {"frames": 0, "bytes": 0, "stalls": 0, "send_errors": 0, "receive_errors": 0, "max_queue": 0}
         self.running = True
@@ -55,10 +59,17 @@ class Relay:
             return float("inf")
         return now + self.stall_every * self.rng.uniform(0.8, 1.2)
 
-    def stall_now(self, length_s: float | None = None) -> None:
+    def stall_now(self, length_s: float | None = None, cause: str = "profile") -> None:
         now = time.monotonic()
-        self.stall_until = max(self.stall_until, now + (self.stall_len if length_s is None else length_s))
+        length = self.stall_len if length_s is None else length_s
+        self.stall_events.append({"stall_ns": time.time_ns(), "ms": round(length * 1e3, 3), "cause": cause,
+                                  "new": now >= self.stall_until})
+        self.stall_until = max(self.stall_until, now + length)
         self.counters["stalls"] += 1
+
+    def report_stalls(self) -> None:
+        while self.stall_events:
+            print(json.dumps(self.stall_events.pop(0)), flush=True)
 
     def _receive(self, index: int, now: float) -> None:
         sock = self.socks[index]
@@ -105,6 +116,7 @@ class Relay:
             for sock in ready:
                 self._receive(self.socks.index(sock), now)
             self._release(now)
+            self.report_stalls()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -128,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
     kick = None if args.kick_ms is None else args.kick_ms / 1e3
-    signal.signal(signal.SIGUSR1, lambda s, f: relay.stall_now(kick))
+    signal.signal(signal.SIGUSR1, lambda s, f: relay.stall_now(kick, cause="kick"))
     print("relay running", flush=True)
     relay.run()
     print(json.dumps(relay.counters), flush=True)

@@ -10,11 +10,13 @@ removes every interface, rule and queue, so the host is left as it was.
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import signal
 import subprocess
 import sys
+import threading
 import uuid
 from dataclasses import dataclass, field
 
@@ -49,6 +51,8 @@ class LinkLab:
     kick_ms: float = 150.0          # length of a stall started by `stall()`
     relay: subprocess.Popen | None = None
     relay_counters: str = ""
+    stalls: list[dict] = field(default_factory=list)    # every stall the relay started (netlab.relay)
+    _reader: threading.Thread | None = None
 
     @property
     def operator(self) -> str:
@@ -118,6 +122,25 @@ class LinkLab:
         line = self.relay.stdout.readline()
         if "relay running" not in line:
             raise ConfigError(f"network lab: relay did not start: {line}{self.relay.stderr.read()}")
+        self._reader = threading.Thread(target=self._read_relay, args=(self.relay.stdout,), daemon=True)
+        self._reader.start()
+
+    def _read_relay(self, stdout) -> None:
+        """Stall reports as they come; the last line (the counters) when the relay exits."""
+        for line in stdout:
+            try:
+                item = json.loads(line)
+            except ValueError:
+                continue
+            if "stall_ns" in item:
+                self.stalls.append(item)
+            else:
+                self.relay_counters = line.strip()
+
+    def profile_stalls_between(self, t0_ns: int, t1_ns: int) -> list[dict]:
+        """Stalls the profile itself started (not `stall()`) between two wall-clock times, each one
+        that began while the link was flowing (a stall inside another adds no gap of its own)."""
+        return [s for s in list(self.stalls) if s["cause"] == "profile" and s["new"] and t0_ns <= s["stall_ns"] <= t1_ns]
 
     def stall(self) -> None:
         """Start one stall of `kick_ms` now (frames held, then released in a burst)."""
@@ -138,11 +161,14 @@ class LinkLab:
             if self.relay.poll() is None:
                 self.relay.send_signal(signal.SIGTERM)
                 try:
-                    out, _ = self.relay.communicate(timeout=5)
-                    self.relay_counters = out.strip().splitlines()[-1] if out.strip() else ""
+                    self.relay.wait(timeout=5)
                 except subprocess.TimeoutExpired:
                     self.relay.kill()
-                    self.relay.communicate()
+                    self.relay.wait()
+            if self._reader is not None:
+                self._reader.join(timeout=5)        # the counters line is read before stdout closes
+            self.relay.stdout.close()
+            self.relay.stderr.close()
             self.relay = None
         for ns in (self.operator, self.robot, self.link):
             _run("ip", "netns", "del", ns)

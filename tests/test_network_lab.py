@@ -187,6 +187,7 @@ def test_rig_over_wifi_holds_on_stalls_releases_once_and_recovers(procs, tmp_pat
     # stalls of 600 ms started by the test: longer than the hand's 200 ms stale timeout
     with LinkLab(PROFILES["wifi"], kick_ms=600.0) as lab, stopping(procs):
         commands, status, releases = rig(procs, lab, [router], [router], {"robot": router}, tmp_path)
+        haptics = next(p for p in procs if "haptics" in p.proc.args)
         start = time.time_ns()
         wait_until(lambda: len(fresh_commands_after(commands, start)) > 100, 30, "glove -> hand across the link")
         for _ in range(2):
@@ -194,11 +195,22 @@ def test_rig_over_wifi_holds_on_stalls_releases_once_and_recovers(procs, tmp_pat
             t_stall = time.time_ns()
             lab.stall()
             t_end = t_stall + 600_000_000
+            wait_until(lambda t0=t_stall: any(s["cause"] == "kick" and s["stall_ns"] >= t0 for s in lab.stalls), 5,
+                       "the relay to report the stall it was asked for")
             wait_until(lambda t_end=t_end: len(fresh_commands_after(commands, t_end)) > 20, 10,
                        "hand commands from fresh glove samples after the stall")
             wait_until(lambda before=holds_before: stale_holds(status) > before, 5, "a stale hold counted for the stall")
-            during = [t for t, _ in releases.messages("haptics.release") if t_stall <= t <= t_end + 500_000_000]
-            assert len(during) <= 1, f"haptics chattered: {len(during)} releases in one stall"
+            window_end = t_end + 500_000_000
+            during = [(t, m) for t, m in releases.messages("haptics.release") if t_stall <= t <= window_end]
+            # the profile's own 150 ms stalls (every ~10 s) are stalls too: one of them starting in the
+            # window, after this stall released the link, is allowed its own release
+            stalls = 1 + len(lab.profile_stalls_between(t_stall, window_end))
+            haptics_log = [(round((t - t_stall) / 1e6), line.strip()) for t, line in haptics.lines
+                           if t >= t_stall and ("RELEASE" in line or "active again" in line)]
+            assert len(during) <= stalls, (
+                f"haptics chattered: {len(during)} releases in {stalls} stall(s) (ms after the first began): "
+                f"{[((t - t_stall) / 1e6, m['reason'], m['detail']) for t, m in during]}; haptics said: {haptics_log}; "
+                f"relay stalls: {[((s['stall_ns'] - t_stall) / 1e6, s) for s in lab.stalls if s['stall_ns'] >= t_stall]}")
         assert all(p.proc.poll() is None for p in procs), "a process died on the impaired link"
 
 
