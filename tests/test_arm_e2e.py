@@ -73,7 +73,9 @@ def clutch(router, action):
 
 
 def test_clutch_follow_clamp_and_stale_release(procs, router, zsession):
-    arm = procs.cdf("arm", "--side", "left", "--backend", "emulated", "--connect", router)
+    # 500 ms pose timeout: the wrist thread below shares the pytest process, and a loaded machine's
+    # scheduling gap past the default 100 ms would release the clutch before the test silences the wrist
+    arm = procs.cdf("arm", "--side", "left", "--backend", "emulated", "--pose-timeout-ms", "500", "--connect", router)
     wait_for_line(arm, "running", timeout=30)
     session = zsession(router)
     states = Keep(session, ARM_STATE, ARM_STATE.key("left"))

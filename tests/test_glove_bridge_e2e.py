@@ -179,12 +179,15 @@ def test_faults_5pct_drop_1pct_corrupt_for_30s(procs, router, tmp_path, zsession
 
 
 def test_unplugged_port_is_reopened(procs, router, tmp_path, zsession):
-    # unplugged 5 s after the emulator starts (the bridge is running well before), for 1.5 s
-    _, link = start_glove_emulator(procs, tmp_path, "--disconnect-after", "5", "--reconnect-after", "1.5")
+    # unplugged (SIGUSR2) once joints flow to the test, for 1.5 s: a timed unplug could come before a
+    # slow machine has the bridge running and the test subscribed
+    emulator, link = start_glove_emulator(procs, tmp_path, "--reconnect-after", "1.5")
     bridge = start_bridge(procs, router, link)
     session = zsession(router)
     joints = Collector(session, "glove/left/joints", GLOVE_JOINTS)
     status = Collector(session, "glove/left/status", NODE_STATUS)
+    joints.wait_for(lambda m: True, timeout=15, what="joints before the unplug")
+    emulator.send_signal(signal.SIGUSR2)
     degraded = status.wait_for(lambda m: m.health == "degraded", timeout=15, what="a degraded status")
     t_degraded = next(t for t, m in list(status.items) if m is degraded)
     recovered = wait_until(lambda: next((m for t, m in list(status.items) if t > t_degraded and m.health == "ok"

@@ -152,6 +152,7 @@ def test_replies_that_came_in_time_are_read_after_the_bridge_was_off_the_cpu(pro
     wait_for_line(bridge, "running")
     status = Collector(zsession(router), "hand/left/status", NODE_STATUS)
     status.wait_for(lambda m: m.counters.get("bus_cycles", 0) > 50, timeout=10, what="the bus cycling")
+    before = status.items[-1][1].counters        # what start-up on a loaded machine already counted
     for _ in range(40):
         bridge.send_signal(signal.SIGSTOP)
         time.sleep(0.015)                 # the fault's duration (off the CPU), not a synchronisation
@@ -162,5 +163,5 @@ def test_replies_that_came_in_time_are_read_after_the_bridge_was_off_the_cpu(pro
     last = status.items[-1][1]
     # about half the stops land in a reply wait (21 timeouts of 40 stops before the fix); a loaded
     # machine may delay the emulator itself now and then, which is a real timeout
-    assert last.counters.get("bus_reply_timeouts", 0) < 5, last.counters
-    assert last.counters.get("bus_unexpected_frames", 0) < 5, last.counters
+    for counter in ("bus_reply_timeouts", "bus_unexpected_frames"):
+        assert last.counters.get(counter, 0) - before.get(counter, 0) < 5, (before, last.counters)

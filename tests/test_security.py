@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-import time
 
 from .conftest import free_port, json_lines, wait_for_line
 
@@ -47,16 +46,17 @@ def test_unauthenticated_client_cannot_connect_and_roles_are_enforced(procs, tmp
     tcp = subprocess.run([sys.executable, "-m", "cdf_cli", "echo", "**", "--connect", f"tcp/127.0.0.1:{port}",
                           "--duration", "1"], capture_output=True, text=True, timeout=30)
     assert tcp.returncode == 2, "plain TCP must not be accepted"
-    # the observer sees what the roles may publish, and nothing else
-    monitor = procs.cdf("echo", "*/*/command", "--config", str(lab / "monitor.json5"), "--duration", "6")
-    time.sleep(1.0)
+    # the observer sees what the roles may publish, and nothing else: it stops after 100 commands, all
+    # published while the impostor was already running (it starts first); 60 s is only a backstop
+    monitor = procs.cdf("echo", "*/*/command", "--config", str(lab / "monitor.json5"), "--count", "100",
+                        "--duration", "60")
     # a glove-side node running a hand bridge (shadow-sim) tries to publish hand/left/**: denied by the router
     impostor = procs.cdf("hand", "shadow-sim", "--side", "left", "--config", str(lab / "glove-laptop.json5"))
     wait_for_line(impostor, "running")
     # the real hand-side node publishes hand/right/**: allowed
     genuine = procs.cdf("hand", "shadow-sim", "--side", "right", "--config", str(lab / "hand-robot.json5"))
     wait_for_line(genuine, "running")
-    out, _ = monitor.communicate(timeout=30)
+    out, _ = monitor.communicate(timeout=90)
     keys = {line["key"] for line in json_lines(out)}
     assert "hand/right/command" in keys, f"allowed publisher not delivered: {keys}"
     assert "hand/left/command" not in keys, "a glove certificate published hand/**"

@@ -191,7 +191,10 @@ def _hand_position(msg) -> np.ndarray:
 def test_the_wrist_moves_the_simulated_hand_through_the_arm(procs, router, zsession, tmp_path):
     sim = procs.cdf("sim", "--scene", "empty", "--arms", "--connect", router)
     wait_for_line(sim, "arms of agibot-like", timeout=60)
-    arm = procs.cdf("arm", "--side", "left", "--backend", "zenoh", "--allow-uncalibrated", "--connect", router)
+    # the test's wrist thread shares the pytest process: a 1 s pose timeout, so a loaded machine's
+    # scheduling gap is not a stale-pose release (the release itself: tests/test_arm_e2e.py)
+    arm = procs.cdf("arm", "--side", "left", "--backend", "zenoh", "--allow-uncalibrated", "--pose-timeout-ms",
+                    "1000", "--connect", router)
     wait_for_line(arm, "running", timeout=60)
     session = zsession(router)
     worlds = Collector(session, SIM_WORLD.key("both"), SIM_WORLD)
@@ -230,7 +233,7 @@ def test_the_wrist_moves_the_simulated_hand_through_the_arm(procs, router, zsess
     toml = toml.replace('model = "agibot_like.xml"', f'model = "{DEFAULT_ROBOT.parent / "agibot_like.xml"}"')
     (tmp_path / "lab.toml").write_text(toml)
     other = procs.cdf("arm", "--side", "right", "--robot", str(tmp_path / "lab.toml"), "--backend", "zenoh",
-                      "--allow-uncalibrated", "--connect", router)
+                      "--allow-uncalibrated", "--pose-timeout-ms", "1000", "--connect", router)
     wait_for_line(other, "running", timeout=60)
     right_wrist = Wrist(session, HOME["right"][0], side="right")
     try:

@@ -44,7 +44,8 @@ class LinkConfig:
     drop_pct: % of requests that get no reply; corrupt_pct: % of replies with one
     bit flipped; delay_ms: extra delay before every reply; disconnect_after_s:
     remove the port (as if unplugged) after this many seconds, and bring it
-    back after reconnect_after_s more (None: stay gone).
+    back after reconnect_after_s more (None: stay gone). `PtyDevice.unplug` does
+    the same on demand (a test unplugs once the client is known to be running).
     """
 
     link: str
@@ -85,6 +86,7 @@ class PtyDevice:
         self.counters = LinkCounters()
         self._rng = np.random.default_rng(cfg.seed)
         self._t0 = time.monotonic()
+        self._unplug_asked = False            # set by `unplug` (maybe from a signal handler)
         self._clock = time.monotonic          # injectable for tests of the line-time model
         self._sleep = _sleep_precise
         self._master: int | None = None
@@ -124,6 +126,10 @@ class PtyDevice:
                 os.close(fd)
         self._master = self._slave = None
 
+    def unplug(self) -> None:
+        """Unplug now, then replug after `reconnect_after_s` as the schedule would; safe in a signal handler."""
+        self._unplug_asked = True
+
     # serving ---------------------------------------------------------------
     def serve(self) -> None:
         """Answer requests until stopped, honouring the disconnect schedule."""
@@ -134,6 +140,7 @@ class PtyDevice:
                 self._serve_until(None if until is None else self._t0 + until)
                 if self.stop.is_set():
                     break
+                self._unplug_asked = False
                 self.counters.disconnects += 1
                 log.warning("emulated unplug of %s", self.cfg.link)
                 self.close()
@@ -149,7 +156,7 @@ class PtyDevice:
         buf = b""
         last_rx = 0.0
         while not self.stop.is_set():
-            if deadline is not None and time.monotonic() >= deadline:
+            if self._unplug_asked or (deadline is not None and time.monotonic() >= deadline):
                 return
             timeout = self.cfg.gap_s if buf else 0.05
             ready, _, _ = select.select([self._master], [], [], timeout)

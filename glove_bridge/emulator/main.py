@@ -62,6 +62,7 @@ def run_glove_emulator(cfg: GloveEmulatorConfig) -> int:
             print(f"pose {hand.override}", flush=True)
 
         signal.signal(signal.SIGUSR1, next_pose)
+    signal.signal(signal.SIGUSR2, lambda *_: device.unplug())
     tty_name = device.open()
     print(f"cdf emulate glove: ready {cfg.link.link} -> {tty_name} at {cfg.link.baud} baud", flush=True)
     device.serve()
