@@ -107,7 +107,7 @@ def test_release_on_stale_hand_data(procs, router, tmp_path, zsession):
     commands = Collector(session, "haptics/left/command", HAPTICS_COMMAND)
     events = _release_events(session)
     commands.wait(5)
-    assert not commands.latest().released
+    wait_until(lambda: not commands.latest().released, 10, "an active command before the kill")
     t_kill = time.monotonic()
     hand.send_signal(signal.SIGKILL)
     stale = wait_until(lambda: [t for t, m in list(events.items) if m.reason == "stale_hand" and t > t_kill], 5,
