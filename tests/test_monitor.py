@@ -27,6 +27,7 @@ def test_monitor_rrd_has_every_stream_at_consistent_rates(procs, router, tmp_pat
     rows: Counter[str] = Counter()
     static: set[str] = set()
     series: dict[str, list[str]] = {}
+    status_lines: list[tuple[int, str]] = []
     for chunk in RrdReader(rrd).stream().collect().stream():
         if chunk.is_static:
             static.add(chunk.entity_path)
@@ -35,6 +36,11 @@ def test_monitor_rrd_has_every_stream_at_consistent_rates(procs, router, tmp_pat
                 series[chunk.entity_path] = names[-1]
         else:
             rows[chunk.entity_path] += chunk.num_rows
+        if chunk.entity_path == "/log/status":
+            batch = chunk.to_record_batch()
+            stamps = batch.column("log_time").cast("int64").to_pylist()
+            status_lines += [(t, text) for t, texts in zip(stamps, batch.column("TextLog:text").to_pylist(),
+                                                           strict=True) for text in texts]
     expected = ["/left/glove/joints_rad", "/left/hand/position_rad/command", "/left/hand/position_rad/measured",
                 "/left/hand/current_A", "/left/hand/force_N", "/left/haptics/level", "/left/haptics/ff_mode",
                 "/left/haptics/tension_N", "/left/tracker/valid", "/world/left/operator", "/world/left/robot",
@@ -51,5 +57,13 @@ def test_monitor_rrd_has_every_stream_at_consistent_rates(procs, router, tmp_pat
     assert 0 < rows["/stats/rate_hz"] <= 5, "stats once a second, one entity for every stream's rate"
     assert "glove/left/joints" in series["/stats/rate_hz"] and "hand/left/current" in series["/stats/latency_ms"]
     assert not [k for k in series["/stats/rate_hz"] if k.endswith("/status")], "status is not plotted"
-    assert rows["/log/status"] <= 8, "status lines only on a health change, not one per node per second"
+    # status lines only on a health change, not one per node per second: no node says the same twice in
+    # a row (a node whose health flaps on a loaded machine may say more, each one a change)
+    health: dict[str, str] = {}
+    for _, text in sorted(status_lines):
+        node, said = text.split(": ", 1)
+        now = said.split(",", 1)[0]
+        assert health.get(node) != now, f"{node} logged {now} twice in a row: {sorted(status_lines)}"
+        health[node] = now
+    assert {"glove/left", "hand/left", "haptics/left", "tracker/both"} <= set(health), health
     assert "dropped by the monitor 0" in out
