@@ -66,7 +66,9 @@ def _register_emulator(emulate_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--drop-pct", type=float, default=0.0, help="%% of requests left unanswered")
     p.add_argument("--corrupt-pct", type=float, default=0.0, help="%% of replies with one bit flipped")
     p.add_argument("--delay-ms", type=float, default=0.0, help="extra delay before every reply")
-    p.add_argument("--disconnect-after", type=float, default=None, metavar="S", help="unplug after S seconds (SIGUSR2 unplugs at once)")
+    p.add_argument("--disconnect-after", type=float, default=None, metavar="S",
+                   help="unplug after S seconds (or at SIGUSR2; one unplug per run); without --reconnect-after "
+                        "the emulator then exits")
     p.add_argument("--reconnect-after", type=float, default=None, metavar="S",
                    help="after an unplug (--disconnect-after or SIGUSR2): plug back in S seconds later")
     p.add_argument("--seed", type=int, default=1, help="random seed of noise and faults")

@@ -60,6 +60,8 @@ class Relay:
         return now + self.stall_every * self.rng.uniform(0.8, 1.2)
 
     def stall_now(self, length_s: float | None = None, cause: str = "profile") -> None:
+        """Hold every frame from now for `length_s` (default the profile's stall); recorded for `report_stalls`.
+        Called from the SIGUSR1 handler too, so it only records: printing there could re-enter print."""
         now = time.monotonic()
         length = self.stall_len if length_s is None else length_s
         self.stall_events.append({"stall_ns": time.time_ns(), "ms": round(length * 1e3, 3), "cause": cause,
@@ -68,6 +70,7 @@ class Relay:
         self.counters["stalls"] += 1
 
     def report_stalls(self) -> None:
+        """Print each stall started since the last call as one JSON line (the module docstring's format)."""
         while self.stall_events:
             print(json.dumps(self.stall_events.pop(0)), flush=True)
 

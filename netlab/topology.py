@@ -11,11 +11,13 @@ removes every interface, rule and queue, so the host is left as it was.
 from __future__ import annotations
 
 import json
+import logging
 import os
 import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import uuid
 from dataclasses import dataclass, field
@@ -23,6 +25,8 @@ from dataclasses import dataclass, field
 from cdf_fabric.errors import ConfigError
 
 from .profiles import LinkProfile
+
+log = logging.getLogger(__name__)
 
 OPERATOR_IP, ROBOT_IP = "10.77.0.1", "10.77.0.2"
 
@@ -43,7 +47,10 @@ def lab_unavailable() -> str | None:
 
 @dataclass
 class LinkLab:
-    """A built lab; use as a context manager (`with LinkLab(profile) as lab:`)."""
+    """A built lab; use as a context manager (`with LinkLab(profile) as lab:`).
+
+    While it runs, `stalls` holds every stall the relay started (its JSON reports, see netlab.relay);
+    after `down`, `relay_counters` is the relay's counters line."""
 
     profile: LinkProfile
     name: str = field(default_factory=lambda: "cdf" + uuid.uuid4().hex[:6])
@@ -51,8 +58,9 @@ class LinkLab:
     kick_ms: float = 150.0          # length of a stall started by `stall()`
     relay: subprocess.Popen | None = None
     relay_counters: str = ""
-    stalls: list[dict] = field(default_factory=list)    # every stall the relay started (netlab.relay)
-    _reader: threading.Thread | None = None
+    stalls: list[dict] = field(default_factory=list, init=False, repr=False)  # every stall the relay started
+    _reader: threading.Thread | None = field(default=None, init=False, repr=False)
+    _relay_err: object = field(default=None, init=False, repr=False)       # the relay's stderr (a temp file)
 
     @property
     def operator(self) -> str:
@@ -117,11 +125,13 @@ class LinkLab:
                 "--seed", str(self.seed)]
         if p.reorder:
             argv.append("--reorder")
-        self.relay = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        # stderr into a file, not a pipe: nobody reads it while the relay runs, and a full pipe would block it
+        self._relay_err = tempfile.TemporaryFile(mode="w+")
+        self.relay = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=self._relay_err, text=True,
                                       cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
         line = self.relay.stdout.readline()
         if "relay running" not in line:
-            raise ConfigError(f"network lab: relay did not start: {line}{self.relay.stderr.read()}")
+            raise ConfigError(f"network lab: relay did not start: {line}{self._relay_errors()}")
         self._reader = threading.Thread(target=self._read_relay, args=(self.relay.stdout,), daemon=True)
         self._reader.start()
 
@@ -136,6 +146,12 @@ class LinkLab:
                 self.stalls.append(item)
             else:
                 self.relay_counters = line.strip()
+
+    def _relay_errors(self) -> str:
+        if self._relay_err is None:
+            return ""
+        self._relay_err.seek(0)
+        return self._relay_err.read().strip()
 
     def profile_stalls_between(self, t0_ns: int, t1_ns: int) -> list[dict]:
         """Stalls the profile itself started (not `stall()`) between two wall-clock times, each one
@@ -168,8 +184,12 @@ class LinkLab:
             if self._reader is not None:
                 self._reader.join(timeout=5)        # the counters line is read before stdout closes
             self.relay.stdout.close()
-            self.relay.stderr.close()
+            if self.relay.returncode not in (0, -signal.SIGKILL):
+                log.warning("network lab: relay exited %s: %s", self.relay.returncode, self._relay_errors())
             self.relay = None
+        if self._relay_err is not None:
+            self._relay_err.close()
+            self._relay_err = None
         for ns in (self.operator, self.robot, self.link):
             _run("ip", "netns", "del", ns)
 

@@ -187,9 +187,10 @@ def test_unplugged_port_is_reopened(procs, router, tmp_path, zsession):
     joints = Collector(session, "glove/left/joints", GLOVE_JOINTS)
     status = Collector(session, "glove/left/status", NODE_STATUS)
     joints.wait_for(lambda m: True, timeout=15, what="joints before the unplug")
+    t_unplug = time.monotonic()
     emulator.send_signal(signal.SIGUSR2)
-    degraded = status.wait_for(lambda m: m.health == "degraded", timeout=15, what="a degraded status")
-    t_degraded = next(t for t, m in list(status.items) if m is degraded)
+    t_degraded = wait_until(lambda: next((t for t, m in list(status.items) if t > t_unplug and m.health == "degraded"),
+                                         None), 15, "a degraded status after the unplug")
     recovered = wait_until(lambda: next((m for t, m in list(status.items) if t > t_degraded and m.health == "ok"
                                          and m.counters.get("board_reopens", 0) >= 1), None),
                            15, "an ok status after the replug, with a reopen counted")

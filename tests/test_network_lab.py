@@ -55,11 +55,13 @@ class Proc:
         stop_all([self])
 
 
-def wait_until(predicate, timeout: float, what: str) -> None:
+def wait_until(predicate, timeout: float, what: str):
+    """The predicate's first truthy value, polled until `timeout` s have passed."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        if predicate():
-            return
+        value = predicate()
+        if value:
+            return value
         time.sleep(0.05)
     raise AssertionError(f"timed out waiting for {what}")
 
@@ -195,22 +197,30 @@ def test_rig_over_wifi_holds_on_stalls_releases_once_and_recovers(procs, tmp_pat
             t_stall = time.time_ns()
             lab.stall()
             t_end = t_stall + 600_000_000
-            wait_until(lambda t0=t_stall: any(s["cause"] == "kick" and s["stall_ns"] >= t0 for s in lab.stalls), 5,
-                       "the relay to report the stall it was asked for")
+            kick = wait_until(lambda t0=t_stall: next((s for s in lab.stalls if s["cause"] == "kick"
+                                                       and s["stall_ns"] >= t0), None), 5,
+                              "the relay to report the stall it was asked for")
             wait_until(lambda t_end=t_end: len(fresh_commands_after(commands, t_end)) > 20, 10,
                        "hand commands from fresh glove samples after the stall")
             wait_until(lambda before=holds_before: stale_holds(status) > before, 5, "a stale hold counted for the stall")
             window_end = t_end + 500_000_000
             during = [(t, m) for t, m in releases.messages("haptics.release") if t_stall <= t <= window_end]
-            # the profile's own 150 ms stalls (every ~10 s) are stalls too: one of them starting in the
-            # window, after this stall released the link, is allowed its own release
-            stalls = 1 + len(lab.profile_stalls_between(t_stall, window_end))
+            # the profile's own 150 ms stalls (every ~10 s) are stalls too: one that begins while the link
+            # flows, in the window or in the second before it (its release may arrive in the window), is
+            # allowed its own release. At most one release per stall, each after its stall began: the
+            # i-th release comes after the i-th stall's start
+            profile = lab.profile_stalls_between(t_stall - 1_000_000_000, window_end)
+            starts = sorted([kick["stall_ns"]] + [st["stall_ns"] for st in profile])
+            release_times = sorted(t for t, _ in during)
+            matched = len(release_times) <= len(starts) and all(
+                r > s for r, s in zip(release_times, starts, strict=False))
             haptics_log = [(round((t - t_stall) / 1e6), line.strip()) for t, line in haptics.lines
                            if t >= t_stall and ("RELEASE" in line or "active again" in line)]
-            assert len(during) <= stalls, (
-                f"haptics chattered: {len(during)} releases in {stalls} stall(s) (ms after the first began): "
-                f"{[((t - t_stall) / 1e6, m['reason'], m['detail']) for t, m in during]}; haptics said: {haptics_log}; "
-                f"relay stalls: {[((s['stall_ns'] - t_stall) / 1e6, s) for s in lab.stalls if s['stall_ns'] >= t_stall]}")
+            assert matched, (
+                f"haptics chattered: {len(during)} releases for {len(starts)} stall(s) (ms after the first "
+                f"began): {[((t - t_stall) / 1e6, m['reason'], m['detail']) for t, m in during]}; "
+                f"haptics said: {haptics_log}; relay stalls: "
+                f"{[((st['stall_ns'] - t_stall) / 1e6, st) for st in lab.stalls if st['stall_ns'] >= t_stall]}")
         assert all(p.proc.poll() is None for p in procs), "a process died on the impaired link"
 
 

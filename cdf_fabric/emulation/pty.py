@@ -127,8 +127,11 @@ class PtyDevice:
         self._master = self._slave = None
 
     def unplug(self) -> None:
-        """Unplug now, then replug after `reconnect_after_s` as the schedule would; safe in a signal handler."""
-        self._unplug_asked = True
+        """Unplug now, then replug after `reconnect_after_s` (None: stay gone, and `serve` returns); safe in a
+        signal handler. Ignored while unplugged. The one unplug of the run: a later `disconnect_after_s` is
+        not done."""
+        if self._master is not None:
+            self._unplug_asked = True
 
     # serving ---------------------------------------------------------------
     def serve(self) -> None:
@@ -147,6 +150,7 @@ class PtyDevice:
                 if self.cfg.reconnect_after_s is None or self.stop.wait(self.cfg.reconnect_after_s):
                     break
                 self.open()
+                self._unplug_asked = False           # asked while unplugged: nothing to do
                 log.warning("emulated replug of %s", self.cfg.link)
                 self.cfg.disconnect_after_s = None   # one unplug per run
         finally:
