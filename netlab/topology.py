@@ -156,7 +156,8 @@ class LinkLab:
     def profile_stalls_between(self, t0_ns: int, t1_ns: int) -> list[dict]:
         """Stalls the profile itself started (not `stall()`) between two wall-clock times, each one
         that began while the link was flowing (a stall inside another adds no gap of its own)."""
-        return [s for s in list(self.stalls) if s["cause"] == "profile" and s["new"] and t0_ns <= s["stall_ns"] <= t1_ns]
+        return [s for s in list(self.stalls)
+                if s["cause"] == "profile" and s["new"] and t0_ns <= s["stall_ns"] <= t1_ns]
 
     def stall(self) -> None:
         """Start one stall of `kick_ms` now (frames held, then released in a burst)."""

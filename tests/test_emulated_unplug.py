@@ -3,36 +3,21 @@ unplug asked while it is away does nothing (it must not unplug the replugged por
 
 from __future__ import annotations
 
-import os
-import select
-import termios
 import threading
-import tty
 from pathlib import Path
+
+import serial
 
 from cdf_fabric.emulation.pty import LinkConfig, PtyDevice
 
 from .helpers.wait import wait_until
 
 
-def _exchange(link: Path, request: bytes, timeout_s: float = 5.0) -> bytes:
-    """Open the port as a client would, send `request`, return what comes back within timeout_s."""
-    fd = os.open(os.path.realpath(link), os.O_RDWR | os.O_NOCTTY)
-    try:
-        tty.setraw(fd)
-        attrs = termios.tcgetattr(fd)
-        attrs[4] = attrs[5] = termios.B500000            # the device's rate (LinkConfig's default baud)
-        termios.tcsetattr(fd, termios.TCSANOW, attrs)
-        os.write(fd, request)
-        got = b""
-        while len(got) < len(request):
-            ready, _, _ = select.select([fd], [], [], timeout_s)
-            if not ready:
-                break
-            got += os.read(fd, 64)
-        return got
-    finally:
-        os.close(fd)
+def _exchange(link: Path, request: bytes) -> bytes:
+    """Open the port as a client would (at the device's baud), send `request`, return what comes back."""
+    with serial.Serial(str(link), LinkConfig.baud, timeout=5) as port:
+        port.write(request)
+        return port.read(len(request))
 
 
 def test_unplug_now_replug_later_and_an_unplug_asked_while_away_is_ignored(tmp_path):

@@ -18,6 +18,8 @@ import pytest
 from netlab.profiles import PROFILES
 from netlab.topology import OPERATOR_IP, ROBOT_IP, LinkLab, lab_unavailable
 
+from .helpers.wait import wait_until as wait_for_condition
+
 pytestmark = pytest.mark.skipif(lab_unavailable() is not None, reason=f"network lab: {lab_unavailable()}")
 
 
@@ -56,14 +58,8 @@ class Proc:
 
 
 def wait_until(predicate, timeout: float, what: str):
-    """The predicate's first truthy value, polled until `timeout` s have passed."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(0.05)
-    raise AssertionError(f"timed out waiting for {what}")
+    """helpers.wait.wait_until, polling every 50 ms: the predicates here parse every echo line so far."""
+    return wait_for_condition(predicate, timeout, what, interval=0.05)
 
 
 def stop_all(started: list[Proc]) -> None:

@@ -143,14 +143,13 @@ class PtyDevice:
                 self._serve_until(None if until is None else self._t0 + until)
                 if self.stop.is_set():
                     break
-                self._unplug_asked = False
                 self.counters.disconnects += 1
                 log.warning("emulated unplug of %s", self.cfg.link)
                 self.close()
                 if self.cfg.reconnect_after_s is None or self.stop.wait(self.cfg.reconnect_after_s):
                     break
                 self.open()
-                self._unplug_asked = False           # asked while unplugged: nothing to do
+                self._unplug_asked = False           # this unplug's request, or one asked while unplugged: done
                 log.warning("emulated replug of %s", self.cfg.link)
                 self.cfg.disconnect_after_s = None   # one unplug per run
         finally:
