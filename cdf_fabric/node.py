@@ -105,6 +105,7 @@ class Node:
         self._status_thread: threading.Thread | None = None
         self._started = time.monotonic()
         self._signals: StopSignals | None = None
+        self.on_stop_signal: Callable[[int], None] | None = None    # told first, in the signal watcher thread
 
     # lifecycle -----------------------------------------------------------
     def open(self) -> Node:
@@ -130,6 +131,8 @@ class Node:
     def _on_signal(self, signum: int) -> None:
         """Runs in the signal watcher thread (stop_signals.py), just before the stop is set."""
         log.info("%s: signal %d, stopping", self.identity.name, signum)
+        if self.on_stop_signal is not None:
+            self.on_stop_signal(signum)
         if not self.stop.is_set() and self.stop_grace_s is not None:
             try:
                 faulthandler.dump_traceback_later(self.stop_grace_s, exit=True)

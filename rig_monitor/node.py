@@ -128,14 +128,45 @@ def _disconnect(cfg: MonitorConfig) -> bool:
     return not done.is_alive()
 
 
-def log_batch(batch: list, rig_logger: RigLogger, node: Node, namespace: str) -> None:
+class StopTimeline:
+    """Where a stop's time went: from the signal (or the end of --duration) to each phase's end."""
+
+    def __init__(self):
+        self.start: float | None = None
+        self.phases: list[tuple[str, float]] = []
+
+    def signalled(self, signum: int) -> None:
+        self.start = time.monotonic()
+
+    def mark(self, phase: str) -> None:
+        now = time.monotonic()
+        if self.start is None:
+            self.start = now
+        self.phases.append((phase, now))
+
+    def __str__(self) -> str:
+        if self.start is None or not self.phases:
+            return "stop took 0.0 s"
+        parts, previous = [], self.start
+        for phase, at in self.phases:
+            parts.append(f"{phase} {at - previous:.2f} s")
+            previous = at
+        return f"stop took {previous - self.start:.2f} s ({', '.join(parts)})"
+
+
+def log_batch(batch: list, rig_logger: RigLogger, node: Node, namespace: str,
+              stop_early: threading.Event | None = None) -> int:
     """Decode and log queued samples, beating the heartbeat for each one.
 
     The monitor runs niced: on a saturated machine one batch may take many
     seconds of wall time, and it is starved, not hung (a beat per batch let
-    the supervisor kill a working monitor mid-episode).
+    the supervisor kill a working monitor mid-episode).  Once `stop_early` is
+    set the rest of the batch is left unlogged (a stopping web monitor drops
+    its viewer's backlog anyway); returns how many samples were left.
     """
-    for key, payload, recv_ns in batch:
+    for index, (key, payload, recv_ns) in enumerate(batch):
+        if stop_early is not None and stop_early.is_set():
+            return len(batch) - index
         node.beat()
         plain = strip_namespace(key, namespace)
         spec = stream_for_key(plain)
@@ -149,6 +180,7 @@ def log_batch(batch: list, rig_logger: RigLogger, node: Node, namespace: str) ->
         except Exception as exc:  # a logging bug must not stop monitoring of everything else
             node.counters["log_errors"] += 1
             log.debug("could not log %s: %s", key, exc)
+    return 0
 
 
 def run_monitor(cfg: MonitorConfig, zenoh_cfg: ZenohConfig) -> int:
@@ -172,7 +204,12 @@ def run_monitor(cfg: MonitorConfig, zenoh_cfg: ZenohConfig) -> int:
             last_taken[key] = now
             queue.put((key, sample.payload.to_bytes(), now))
 
+    unlogged = 0
+    timeline = StopTimeline()
     with Node(NodeIdentity("monitor", "both"), zenoh_cfg, stop_grace_s=None) as node:   # a stop flushes the recording
+        node.on_stop_signal = timeline.signalled
+        # a file or a local viewer gets every queued row; a stopping web monitor leaves at once
+        stop_early = node.stop if cfg.mode == "web" else None
         subscriber = node.raw_subscriber("**", on_sample)
         node.extra_counters = lambda: {"monitor_dropped": queue.dropped, "logged": rig_logger.logged}
         node.set_health("ok")
@@ -183,15 +220,19 @@ def run_monitor(cfg: MonitorConfig, zenoh_cfg: ZenohConfig) -> int:
             while not node.stop.is_set() and (end is None or time.monotonic() < end):
                 queue.ready.wait(0.05)
                 node.beat()
-                log_batch(queue.drain(), rig_logger, node, zenoh_cfg.namespace)
+                unlogged += log_batch(queue.drain(), rig_logger, node, zenoh_cfg.namespace, stop_early)
                 if time.monotonic() >= next_stats:
                     rig_logger.log_stats(queue.dropped, dict(seen))
                     seen.clear()
                     next_stats += 1.0
         finally:
+            timeline.mark("logging")
             subscriber.undeclare()
+    timeline.mark("fabric")
     flushed = _disconnect(cfg)
-    print(f"cdf monitor: stopped; logged {rig_logger.logged}, dropped by the monitor {queue.dropped}", flush=True)
+    timeline.mark("viewer")
+    print(f"cdf monitor: stopped; logged {rig_logger.logged}, dropped by the monitor {queue.dropped}, "
+          f"left unlogged at the stop {unlogged + len(queue.drain())}; {timeline}", flush=True)
     if not flushed:
         print(f"cdf monitor: a viewer was still reading after {cfg.stop_timeout_s:g} s; its backlog is dropped",
               flush=True)

@@ -22,6 +22,8 @@ from pathlib import Path
 
 import pytest
 
+from cdf_cli.launch.rig import STOP_TIMEOUT_S
+
 from .conftest import endpoint, free_port, wait_for_line
 from .helpers.netns import HOST_IP, REMOTE_IP, NamespaceUnavailable, veth_namespace
 
@@ -114,8 +116,13 @@ def test_web_viewer_is_connected_live_and_remote(remote_host, tmp_path):
             monitor.send_signal(signal.SIGINT)
             code = monitor.wait(30)
             stop_s = time.monotonic() - t0
-            print(f"monitor stop with a viewer attached: {stop_s:.1f} s")
-            assert code == 0 and stop_s < 5.0, f"exit {code} after {stop_s:.1f} s"
+            stopped = [line for line in monitor.stdout.read().splitlines() if "stopped;" in line]
+            print(f"monitor stop with a viewer attached: {stop_s:.1f} s; {stopped}")
+            # the contract: it exits 0 by itself before a supervisor (cdf demo, cdf launch) would kill it, which
+            # a disconnect that waits for the viewer never did; 0.01-0.5 s here, 9.6 s once on a loaded CI machine
+            patience = STOP_TIMEOUT_S["monitor"]
+            assert code == 0 and stop_s < patience, f"exit {code} after {stop_s:.1f} s (a supervisor waits " \
+                                                    f"{patience:g} s); the monitor said {stopped}"
         finally:
             viewer.kill()
             viewer.wait(10)

@@ -7,6 +7,7 @@ supervisor killed it mid-episode (CI: "monitor: heartbeat stopped 15.1 s ago").
 
 from __future__ import annotations
 
+import threading
 import time
 from types import SimpleNamespace
 
@@ -46,3 +47,32 @@ def test_a_long_batch_keeps_the_heartbeat_fresh(tmp_path):
     assert sum(node.drops.snapshot().values()) >= 1
     # each item is logged after a beat of its own: the beat advances through the batch
     assert len(set(logger.beats_seen)) == 25, logger.beats_seen
+
+
+class StoppingLogger:
+    """Logs normally and asks for a stop after `stop_after` items, as a signal arriving mid-batch would."""
+
+    def __init__(self, stop, stop_after):
+        self.stop, self.stop_after, self.handled = stop, stop_after, 0
+
+    def handle(self, key, msg, recv_ns):
+        self.handled += 1
+        if self.handled == self.stop_after:
+            self.stop.set()
+
+
+def test_a_stop_mid_batch_leaves_the_rest_unlogged_when_asked():
+    """A stopping web monitor must not spend a starved CPU's seconds on a backlog its viewer loses anyway."""
+    payload = m.GloveJoints(angles=[0.0] * 20, calib_hash="abcd").encode()
+    batch = [("glove/left/joints", payload, time.time_ns())] * 40
+    node = SimpleNamespace(beat=lambda: None, drops=DropCounter(), counters=Counters())
+
+    stop = threading.Event()
+    logger = StoppingLogger(stop, stop_after=5)
+    assert log_batch(batch, logger, node, "", stop_early=stop) == 35
+    assert logger.handled == 5
+
+    stop = threading.Event()      # a file or a local viewer (no stop_early): every queued row is logged
+    logger = StoppingLogger(stop, stop_after=5)
+    assert log_batch(batch, logger, node, "") == 0
+    assert logger.handled == 40
