@@ -226,8 +226,10 @@ def run_monitor(cfg: MonitorConfig, zenoh_cfg: ZenohConfig) -> int:
                     seen.clear()
                     next_stats += 1.0
         finally:
-            timeline.mark("logging")
             subscriber.undeclare()
+        if stop_early is None:
+            log_batch(queue.drain(), rig_logger, node, zenoh_cfg.namespace)     # a file gets what was queued
+        timeline.mark("logging")
     timeline.mark("fabric")
     flushed = _disconnect(cfg)
     timeline.mark("viewer")
