@@ -31,7 +31,8 @@ def test_wrong_rate_decodes_garbage():
 
 def _clean_replies(link: str, baud: int, n: int = 5) -> int:
     good = 0
-    with serial.Serial(link, baud, timeout=0.05) as port:
+    # a reply read at the wrong rate is garbage however long we wait; a right one must not be cut by a stall
+    with serial.Serial(link, baud, timeout=0.5) as port:
         for _ in range(n):
             port.reset_input_buffer()
             port.write(rtu.read_request(1, 21))

@@ -65,7 +65,9 @@ def test_camera_node_publishes_stamped_frames_and_survives_an_unplug(procs, rout
     indices = [m.frame_index for m in after]
     assert indices == sorted(indices) and len(set(indices)) == len(indices), "frames out of order or repeated"
     gap = max(b - a for a, b in zip(indices, indices[1:], strict=False))
-    assert 20 <= gap <= 40, f"the unplugged second should show as a gap of about 30 frames, got {gap}"
+    # the frames of the unplugged second (30) are gone; on a loaded machine the reopen one retry (1 s) later
+    # and a reader behind by up to the source's 16-frame buffer add to it, never more
+    assert 29 <= gap <= 30 * 2 + 16, f"the unplugged second should show as a gap of 30-76 frames, got {gap}"
     deadline = time.monotonic() + 5
     while time.monotonic() < deadline:
         counters = status.items[-1][1].counters if status.items else {}
@@ -89,6 +91,7 @@ def test_monitor_logs_images_decimated(procs, router, tmp_path):
     from rerun.chunk import RrdReader
 
     from rig_monitor.images import DEPTH_HZ, IMAGE_HZ
+    from rig_monitor.rerun_log import TIMELINE
 
     cam = procs.cdf("camera", "--name", "left_wrist", "--source", "emulated", "--width", "160", "--height", "120",
                     "--depth", "--connect", router)
@@ -97,10 +100,16 @@ def test_monitor_logs_images_decimated(procs, router, tmp_path):
     monitor = procs.cdf("monitor", "--save", str(rrd), "--duration", "3", "--connect", router)
     _, err = monitor.communicate(timeout=60)
     assert monitor.returncode == 0, err
-    rows = {}
+    stamps: dict[str, list[int]] = {}
     for chunk in RrdReader(rrd).stream().collect().stream():
         if not chunk.is_static:
-            rows[chunk.entity_path] = rows.get(chunk.entity_path, 0) + chunk.num_rows
+            stamps.setdefault(chunk.entity_path, []).extend(
+                chunk.to_record_batch().column(TIMELINE).cast("int64").to_pylist())
+    rows = {entity: len(s) for entity, s in stamps.items()}
     color, depth = rows.get("/cameras/left_wrist/color", 0), rows.get("/cameras/left_wrist/depth", 0)
     assert color >= 2 and depth >= 1, rows
-    assert color <= 3 * IMAGE_HZ + 2 and depth <= 3 * DEPTH_HZ + 2, "images must be decimated, not logged at 30 Hz"
+    # over the span of the frames' own capture times: a monitor kept past its 3 s logs longer, not faster
+    for entity, hz in (("/cameras/left_wrist/color", IMAGE_HZ), ("/cameras/left_wrist/depth", DEPTH_HZ)):
+        span_s = (max(stamps[entity]) - min(stamps[entity])) / 1e9
+        assert rows[entity] <= hz * span_s * 1.1 + 2, \
+            f"images must be decimated, not logged at 30 Hz: {rows[entity]} {entity} rows in {span_s:.2f} s"

@@ -162,10 +162,25 @@ def test_compose_rig_runs_for_real():
 
         # one whole episode, recorded while doctor measures the rates, read back from the host
         _recorder(rig, "start")
-        out = _until("every node live in cdf doctor (inside the compose network)", lambda: _doctor(rig), 90, 2)
-        rates = _rates(out)
-        slow = {k: rates.get(k, 0.0) for k, least in STREAMS.items() if rates.get(k, 0.0) < least}
-        assert not slow, f"streams below rate: {slow}\n{out}"
+        def slow_streams(out: str) -> dict[str, float]:
+            rates = _rates(out)
+            return {k: rates.get(k, 0.0) for k, least in STREAMS.items() if rates.get(k, 0.0) < least}
+
+        # a 3 s doctor window right after start-up may still hold route set-up: measure again, a few times
+        measured: list[str] = []
+
+        def live_at_rate() -> str:
+            out = _doctor(rig)
+            if out:
+                measured.append(out)
+            return out if out and not slow_streams(out) else ""
+
+        try:
+            _until("every node live in cdf doctor (inside the compose network), streams at rate",
+                   live_at_rate, 90, 2)
+        except AssertionError:
+            last = measured[-1] if measured else "(no doctor run saw every node live)"
+            raise AssertionError(f"streams below rate: {slow_streams(last) if measured else ''}\n{last}") from None
         _recorder(rig, "stop", timeout_s=120)
         dataset = _volume_dir(rig) / "episodes"
         _until("episode 0 in the volume", lambda: _episodes(dataset) >= 1, 120)

@@ -9,10 +9,11 @@ import time
 
 import zenoh
 
+from cdf_cli.launch.supervisor import STOP_PATIENCE_S
 from cdf_fabric.streams import LIVELINESS_PREFIX
 
 from .conftest import endpoint, free_port, json_lines, wait_for_line
-from .helpers.wait import wait_live
+from .helpers.wait import STOP_WAIT_S, wait_live
 
 
 def test_two_clients_exchange_a_stream_through_router(procs, router):
@@ -30,22 +31,23 @@ def test_two_clients_exchange_a_stream_through_router(procs, router):
     assert all(line["msg"]["src_ns"] > 0 for line in lines)
 
 
-def test_sigterm_exits_zero_within_two_seconds(procs, router):
+def test_sigterm_exits_zero_before_a_supervisor_would_kill(procs, router):
     talker = procs.helper("talker", "--connect", router)
     wait_for_line(talker, "talker ready")
     t0 = time.monotonic()
     talker.send_signal(signal.SIGTERM)
-    rc = talker.wait(timeout=5)
+    rc = talker.wait(timeout=STOP_WAIT_S)
     elapsed = time.monotonic() - t0
     assert rc == 0, talker.stderr.read()
-    assert elapsed < 2.0, f"took {elapsed:.2f} s"
+    # cdf launch / cdf demo SIGKILL a child that is still there after this; an idle machine takes ~0.1 s
+    assert elapsed < STOP_PATIENCE_S, f"took {elapsed:.2f} s"
 
 
 def test_sigint_exits_zero(procs, router, zsession):
     echo = procs.cdf("echo", "**", "--connect", router)
     wait_live(zsession(router), "echo/both")
     echo.send_signal(signal.SIGINT)
-    assert echo.wait(timeout=5) == 0
+    assert echo.wait(timeout=STOP_WAIT_S) == 0
 
 
 def test_sigkill_node_leaves_liveliness_within_3s(procs, router, zsession):

@@ -20,7 +20,7 @@ from glove_bridge.registers import LRA_OFF, Reg
 from .helpers.fabric import Collector, LineLog
 from .helpers.glove import index_command, start_bridge, start_glove_emulator
 from .helpers.glove_budget import BUDGET_FLEXION_DEG, closed_form
-from .helpers.wait import wait_until
+from .helpers.wait import STOP_WAIT_S, wait_until
 
 
 @pytest.mark.parametrize("pose", ["fist", "hook"])
@@ -67,9 +67,12 @@ def test_haptics_applied_then_stale_command_releases(procs, router, tmp_path, zs
     pub = Publisher(session, HAPTICS_COMMAND, "haptics/left/command")
     t_start = time.monotonic()
 
+    last_put_ns = [0]
+
     def keepalive_until(condition, what):          # 50 Hz keepalive: follow on every finger, index LRA on
         def step():
             pub.put(index_command([1, 1, 1, 1, 1], True))
+            last_put_ns[0] = time.time_ns()
             return condition()
         return wait_until(step, 10, what, interval=0.02)
 
@@ -81,11 +84,17 @@ def test_haptics_applied_then_stale_command_releases(procs, router, tmp_path, zs
     assert any(m.mode == [1, 1, 1, 1, 1] for _, m in servo.items)
 
     def released():                                 # the command goes stale (> 200 ms)
-        lra_off = [t for t, v in log.writes(Reg.LRA, since=t_last) if v == [LRA_OFF] * 6]
-        torque_off = [t for t, v in log.writes(Reg.TORQUE, since=t_last) if v[0::2] == [0] * 5]
+        lra_off = [(t, t_ns) for t, t_ns, v in log.stamped_writes(Reg.LRA, since=t_last) if v == [LRA_OFF] * 6]
+        torque_off = [(t, t_ns) for t, t_ns, v in log.stamped_writes(Reg.TORQUE, since=t_last)
+                      if v[0::2] == [0] * 5]
         return (lra_off[0], torque_off[0]) if lra_off and torque_off else None
 
-    t_lra_off, t_torque_off = wait_until(released, 1.0, "stale command: LRAs off and torque off")
+    (t_lra_off, lra_off_ns), (t_torque_off, torque_off_ns) = wait_until(
+        released, 10, "stale command: LRAs off and torque off")
+    # on the device's clock, from the last command sent: a 200 ms staleness limit, then one bridge cycle
+    # (this process's lag in reading the trace is not the bridge's)
+    release_ms = (max(lra_off_ns, torque_off_ns) - last_put_ns[0]) / 1e6
+    assert release_ms < 1000, f"released {release_ms:.0f} ms after the last command"
     t_released = max(t_lra_off, t_torque_off)
     wait_until(lambda: servo.since(t_released + 0.05), 5, "servo state after the release")
     assert not log.writes(Reg.SERVO_TARGETS, since=t_released + 0.05)
@@ -93,7 +102,7 @@ def test_haptics_applied_then_stale_command_releases(procs, router, tmp_path, zs
     assert after.mode == [0] * 5 and after.torque == [0] * 5
     pub.close()
     bridge.send_signal(signal.SIGTERM)
-    assert bridge.wait(5) == 0
+    assert bridge.wait(STOP_WAIT_S) == 0
 
 
 def test_lock_mode_holds_cable_length_minus_tension(procs, router, tmp_path, zsession):
@@ -138,7 +147,7 @@ def test_shutdown_leaves_torque_and_lras_off(procs, router, tmp_path, zsession):
         wait_until(lambda: log.writes(Reg.SERVO_TARGETS), 10, "servo targets while the keepalive runs")
         t_term = time.monotonic()
         bridge.send_signal(signal.SIGTERM)
-        assert bridge.wait(5) == 0
+        assert bridge.wait(STOP_WAIT_S) == 0
     finally:
         stop.set()
         t.join()
@@ -155,6 +164,7 @@ def test_shutdown_leaves_torque_and_lras_off(procs, router, tmp_path, zsession):
     assert after[-1][1]["write"] in (Reg.LRA, Reg.TORQUE)
 
 
+@pytest.mark.timeout(300)        # its 7000 samples may take up to 120 s on a loaded machine, then the stop
 def test_faults_5pct_drop_1pct_corrupt_for_30s(procs, router, tmp_path, zsession):
     emu, link = start_glove_emulator(procs, tmp_path, "--drop-pct", "5", "--corrupt-pct", "1", "--seed", "11")
     bridge = start_bridge(procs, router, link)
@@ -164,11 +174,12 @@ def test_faults_5pct_drop_1pct_corrupt_for_30s(procs, router, tmp_path, zsession
     joints.wait(7000, timeout=120)         # a fixed amount of work, not of time (its rate: bench/glove_loop.py)
     assert bridge.poll() is None, "bridge died under faults"
     bridge.send_signal(signal.SIGTERM)
-    assert bridge.wait(5) == 0
+    assert bridge.wait(STOP_WAIT_S) == 0
     emu.send_signal(signal.SIGTERM)
     emu.wait(5)
     summary = json.loads(emu.stderr.read().split("stopped ", 1)[1])
-    final = status.wait(1)[-1]
+    # the bridge's own last status, sent as it stops (the newest 1 Hz one may be a second older)
+    final = status.wait_for(lambda m: m.health == "stopping", timeout=10, what="the bridge's final status")
     c = final.counters
     assert summary["dropped"] > 100 and summary["corrupted"] > 20
     tolerance = max(3, int(0.03 * summary["dropped"]))

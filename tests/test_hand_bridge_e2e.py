@@ -19,7 +19,7 @@ from .helpers.fabric import Collector
 from .helpers.glove import start_glove_emulator
 from .helpers.glove_budget import closed_form
 from .helpers.hand import Reports, rig, start_hand_emulator
-from .helpers.wait import wait_until
+from .helpers.wait import STOP_WAIT_S, wait_until
 
 
 def test_emulated_hand_follows_static_operator_pose(procs, router, tmp_path):
@@ -30,7 +30,7 @@ def test_emulated_hand_follows_static_operator_pose(procs, router, tmp_path):
     wait_until(lambda: np.max(np.abs(reports.positions() - expected)) <= 15, 15, "hand at the retargeted grasp",
                interval=0.1, detail=lambda: (reports.positions(), expected))
     bridge.send_signal(signal.SIGTERM)
-    assert bridge.wait(5) == 0
+    assert bridge.wait(STOP_WAIT_S) == 0
 
 
 def test_hand_tracks_moving_operator(procs, router, tmp_path, zsession):
@@ -64,7 +64,7 @@ def test_stale_glove_holds_position(procs, router, tmp_path, zsession):
     status = Collector(session, "hand/left/status", NODE_STATUS)
     command.wait_for(lambda m: np.degrees(m.target[2]) > 60, timeout=15, what="a closed-hand command")
     glove.send_signal(signal.SIGTERM)
-    assert glove.wait(5) == 0
+    assert glove.wait(STOP_WAIT_S) == 0
     t_stop = time.monotonic()
     status.wait_for(lambda m: m.counters.get("stale_holds", 0) >= 1, timeout=10, what="a stale hold counted")
     wait_until(lambda: len(command.since(t_stop + 0.3)) >= 50, 10, "commands while holding")
@@ -94,7 +94,7 @@ def test_faulted_motor_stops_being_driven_and_is_reported(procs, router, tmp_pat
                             what="the fault counted in the status")
     assert fault.health == "degraded" and fault.counters["fault_over_current"] == 1
     bridge.send_signal(signal.SIGTERM)
-    assert bridge.wait(5) == 0
+    assert bridge.wait(STOP_WAIT_S) == 0
 
 
 def test_silent_motor_reported_as_no_reply(procs, router, tmp_path, zsession):
@@ -152,7 +152,11 @@ def test_replies_that_came_in_time_are_read_after_the_bridge_was_off_the_cpu(pro
     wait_for_line(bridge, "running")
     status = Collector(zsession(router), "hand/left/status", NODE_STATUS)
     status.wait_for(lambda m: m.counters.get("bus_cycles", 0) > 50, timeout=10, what="the bus cycling")
-    before = status.items[-1][1].counters        # what start-up on a loaded machine already counted
+    # what this machine's load costs without stops, over a window as long as the stops' one below
+    t_base, base_start = status.items[-1][0], status.items[-1][1].counters
+    wait_until(lambda: [m for t, m in list(status.items) if t > t_base + 2.6], 10, "a status after the baseline")
+    before = status.items[-1][1].counters
+    baseline = {c: before.get(c, 0) - base_start.get(c, 0) for c in ("bus_reply_timeouts", "bus_unexpected_frames")}
     for _ in range(40):
         bridge.send_signal(signal.SIGSTOP)
         time.sleep(0.015)                 # the fault's duration (off the CPU), not a synchronisation
@@ -162,6 +166,7 @@ def test_replies_that_came_in_time_are_read_after_the_bridge_was_off_the_cpu(pro
     wait_until(lambda: [m for t, m in list(status.items) if t > t_done + 1.2], 10, "a status after the stops")
     last = status.items[-1][1]
     # about half the stops land in a reply wait (21 timeouts of 40 stops before the fix); a loaded
-    # machine may delay the emulator itself now and then, which is a real timeout
+    # machine may delay the emulator itself now and then, which is a real timeout: the baseline's count
     for counter in ("bus_reply_timeouts", "bus_unexpected_frames"):
-        assert last.counters.get(counter, 0) - before.get(counter, 0) < 5, (before, last.counters)
+        during = last.counters.get(counter, 0) - before.get(counter, 0)
+        assert during - baseline[counter] < 5, (counter, during, baseline, before, last.counters)

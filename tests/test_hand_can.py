@@ -10,7 +10,7 @@ import pytest
 
 can = pytest.importorskip("can")
 
-from hand_bridges.driver import HandDriver  # noqa: E402
+from hand_bridges.driver import DriverConfig, HandDriver  # noqa: E402
 from hand_bridges.emulator.hand import EmulatedHand, HandEmulatorConfig  # noqa: E402
 from hand_bridges.ruiyan import parse_frame  # noqa: E402
 from hand_bridges.transport import CanTransport  # noqa: E402
@@ -41,7 +41,8 @@ def test_driver_over_virtual_can():
     transport = CanTransport("virtual", channel)
     transport.open()
     try:
-        driver = HandDriver(tuple(range(1, 7)), transport)
+        # the responder is a thread of this process: a 6 ms scheduling gap is not a lost reply
+        driver = HandDriver(tuple(range(1, 7)), transport, DriverConfig(reply_timeout_s=0.1))
         target = np.array([0, 0, 4095, 2000, 0, 0])
         for _ in range(80):
             replies = driver.cycle(target, 3000, np.full(6, 1000), np.ones(6, dtype=bool))

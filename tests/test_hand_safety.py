@@ -13,7 +13,7 @@ from cdf_fabric.streams import NODE_STATUS
 from .conftest import wait_for_line
 from .helpers.fabric import Collector
 from .helpers.hand import Reports, rig, start_hand_emulator
-from .helpers.wait import wait_until
+from .helpers.wait import STOP_WAIT_S, wait_until
 
 
 def _latest_status(status):
@@ -40,7 +40,7 @@ def test_latched_fault_is_not_cleared_at_start(procs, router, tmp_path, zsession
     assert last["3"][2] == 5, "the latched over-current must survive the bridge's start"
     assert last["3"][3] == first["3"][3] == 0, "a faulted motor gets no 0xAA command"
     bridge.send_signal(signal.SIGTERM)
-    assert bridge.wait(5) == 0
+    assert bridge.wait(STOP_WAIT_S) == 0
     assert "clearing latched faults" not in bridge.stderr.read()
 
 
@@ -53,7 +53,7 @@ def test_clear_faults_flag_clears_once_and_logs(procs, router, tmp_path, zsessio
     assert st.counters.get("faults_cleared_at_start", 0) == 1
     assert st.counters.get("fault_over_current", 0) == 0
     bridge.send_signal(signal.SIGTERM)
-    assert bridge.wait(5) == 0
+    assert bridge.wait(STOP_WAIT_S) == 0
     err = bridge.stderr.read()
     assert err.count("clearing latched faults at start (--clear-faults): motor 3 over-current") == 1, err
 
@@ -117,7 +117,7 @@ def test_can_bus_error_degrades_and_recovers(router):
     can = pytest.importorskip("can")
     from cdf_fabric.node import Node, NodeIdentity
     from cdf_fabric.session import ZenohConfig
-    from hand_bridges.driver import HandDriver
+    from hand_bridges.driver import DriverConfig, HandDriver
     from hand_bridges.node import HandBridge, HandBridgeConfig, make_transport
 
     channel = f"cdf-fault-{time.monotonic_ns()}"
@@ -127,7 +127,9 @@ def test_can_bus_error_degrades_and_recovers(router):
     transport.open()
     node = Node(NodeIdentity("hand", "left"), ZenohConfig(connect=[router]), handle_signals=False).open()
     try:
-        bridge = HandBridge(cfg, node, HandDriver(bridge_ids := (1, 2, 3, 4, 5, 6), transport))
+        # the virtual motors answer from a thread of this process: a 6 ms scheduling gap is not a lost reply
+        bridge = HandBridge(cfg, node, HandDriver(bridge_ids := (1, 2, 3, 4, 5, 6), transport,
+                                                  DriverConfig(reply_timeout_s=0.1)))
         bridge.start()
         _steps(bridge, 20)
         assert node.health == "ok" and node.counters["bus_errors"] == 0

@@ -17,7 +17,7 @@ from .conftest import wait_for_line
 from .helpers.fabric import Collector, LineLog
 from .helpers.glove import start_glove_emulator
 from .helpers.hand import start_hand_emulator
-from .helpers.wait import wait_until
+from .helpers.wait import STOP_WAIT_S, wait_until
 
 
 def full_rig(procs, router, tmp_path, haptics_args=(), objects=("index:0.4",)):
@@ -72,7 +72,7 @@ def test_contact_drives_lra_then_servo_lock_then_releases(procs, router, tmp_pat
     assert servo.since(t_open + 1.0)[-1].mode[1] == 1, "back to transparent following"
     for proc in (haptics, hand, glove):
         proc.send_signal(signal.SIGTERM)
-        assert proc.wait(5) == 0
+        assert proc.wait(STOP_WAIT_S) == 0
 
 
 def _release_events(session):
@@ -108,11 +108,14 @@ def test_release_on_stale_hand_data(procs, router, tmp_path, zsession):
     events = _release_events(session)
     commands.wait(5)
     wait_until(lambda: not commands.latest().released, 10, "an active command before the kill")
-    t_kill = time.monotonic()
+    t_kill, t_kill_ns = time.monotonic(), time.time_ns()
     hand.send_signal(signal.SIGKILL)
-    stale = wait_until(lambda: [t for t, m in list(events.items) if m.reason == "stale_hand" and t > t_kill], 5,
-                       "a stale_hand release event")
-    assert stale[0] - t_kill < 0.5
+    stale = wait_until(lambda: [(t, m) for t, m in list(events.items) if m.reason == "stale_hand" and t > t_kill],
+                       10, "a stale_hand release event")
+    # when haptics published it (its own stamp), not when this process got to read it
+    release_ms = (stale[0][1].pub_ns - t_kill_ns) / 1e6
+    assert release_ms < 500, f"released {release_ms:.0f} ms after the hand stopped"
+    stale = [t for t, _ in stale]
     commands.wait_for(lambda m: m.released and m.reason == "stale_hand", timeout=5, what="a stale_hand release")
     torque = wait_until(lambda: writes.writes(Reg.TORQUE, since=stale[0]), 5, "a torque write after the release")
     assert torque[-1][1][0::2] == [0] * 5, "glove torque must be off after the release"

@@ -6,9 +6,13 @@ from collections import Counter
 
 from rerun.chunk import RrdReader
 
+from rig_monitor.rerun_log import TIMELINE
+
 from .conftest import wait_for_line
 from .helpers.glove import start_glove_emulator
 from .helpers.hand import start_hand_emulator
+
+DECIMATED = ("/left/glove/joints_rad", "/left/hand/position_rad/command", "/world/left/wrist")
 
 
 def test_monitor_rrd_has_every_stream_at_consistent_rates(procs, router, tmp_path):
@@ -28,6 +32,7 @@ def test_monitor_rrd_has_every_stream_at_consistent_rates(procs, router, tmp_pat
     static: set[str] = set()
     series: dict[str, list[str]] = {}
     status_lines: list[tuple[int, str]] = []
+    source_ns: dict[str, list[int]] = {}
     for chunk in RrdReader(rrd).stream().collect().stream():
         if chunk.is_static:
             static.add(chunk.entity_path)
@@ -36,6 +41,9 @@ def test_monitor_rrd_has_every_stream_at_consistent_rates(procs, router, tmp_pat
                 series[chunk.entity_path] = names[-1]
         else:
             rows[chunk.entity_path] += chunk.num_rows
+            if chunk.entity_path in DECIMATED:
+                stamps = chunk.to_record_batch().column(TIMELINE).cast("int64").to_pylist()
+                source_ns.setdefault(chunk.entity_path, []).extend(stamps)
         if chunk.entity_path == "/log/status":
             batch = chunk.to_record_batch()
             stamps = batch.column("log_time").cast("int64").to_pylist()
@@ -49,10 +57,14 @@ def test_monitor_rrd_has_every_stream_at_consistent_rates(procs, router, tmp_pat
     missing = [e for e in expected if rows[e] == 0]
     assert not missing, f"missing entities: {missing}; have {sorted(rows)}"
     assert "/left/glove/joints_rad" in static, "series names are logged once, statically"
-    # 4 s at <= 50 Hz per stream (the glove publishes 250 Hz, the monitor decimates): upper bounds only,
-    # a loaded machine may log less (how much: bench/monitor_recorder.py)
-    for entity in ("/left/glove/joints_rad", "/left/hand/position_rad/command", "/world/left/wrist"):
-        assert 0 < rows[entity] <= 215, f"{entity}: {rows[entity]} rows"
+    # <= 50 Hz per stream (the glove publishes 250 Hz, the monitor decimates), over the span of the rows'
+    # own source times: a monitor that a loaded machine keeps past its 4 s logs for longer, not faster.
+    # Upper bounds only, a loaded machine may log less (how much: bench/monitor_recorder.py)
+    for entity in DECIMATED:
+        stamps = sorted(source_ns.get(entity, []))
+        assert len(stamps) == rows[entity] > 1, f"{entity}: {rows[entity]} rows"
+        span_s = (stamps[-1] - stamps[0]) / 1e9
+        assert rows[entity] <= 50 * span_s * 1.05 + 5, f"{entity}: {rows[entity]} rows in {span_s:.2f} s"
     assert 0 < rows["/world/left/operator"] <= 50, "3D skeletons at 10 Hz, one entity per hand"
     assert 0 < rows["/stats/rate_hz"] <= 5, "stats once a second, one entity for every stream's rate"
     assert "glove/left/joints" in series["/stats/rate_hz"] and "hand/left/current" in series["/stats/latency_ms"]

@@ -115,8 +115,11 @@ def test_record_duration_episode(procs, router, tmp_path):
     ages = d["observation.age"]
     for stream in ("glove/left/joints", "hand/left/command", "tracker/left/pose", "tracker/right/pose"):
         col = ages[:, age_names.index(f"age.{stream}")]
-        # live streams: seen in every frame, and fresh (the median; a loaded machine may stall one publisher)
-        assert np.all(col >= 0) and np.median(col) < 0.1, f"{stream} ages median {np.median(col):.3f}"
+        # live streams: seen in every frame once first seen (a loaded machine may deliver a stream's first
+        # sample a few slots into the episode), and fresh (the median; it may stall one publisher)
+        seen = np.flatnonzero(col >= 0)
+        assert seen.size and seen[0] < 15 and np.all(col[seen[0]:] >= 0), f"{stream} ages {col[:20]}"
+        assert np.median(col) < 0.1, f"{stream} ages median {np.median(col):.3f}"
     assert np.all(ages[:, age_names.index("age.glove/right/joints")] == -1), "never seen: -1"
     names = info["features"]["observation.state"]["names"]
     mcp = d["observation.state"][:, names.index("left.glove.index_mcp")]

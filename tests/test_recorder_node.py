@@ -46,7 +46,8 @@ def _frames_in_status(session) -> int:
 def test_a_stalled_recorder_keeps_every_slot_on_the_grid(procs, router, tmp_path):
     _tracker(procs, router)
     out = tmp_path / "ds"
-    rec = procs.cdf("record", "--out", str(out), "--fps", "30", "--duration", "3", "--connect", router)
+    # 5 s: the stall below lands inside the episode even when this process reads the line late
+    rec = procs.cdf("record", "--out", str(out), "--fps", "30", "--duration", "5", "--connect", router)
     wait_for_line(rec, "recording (", timeout=20)
     time.sleep(0.5)
     rec.send_signal(signal.SIGSTOP)                 # the machine stalls for 1 s mid-episode
@@ -54,7 +55,7 @@ def test_a_stalled_recorder_keeps_every_slot_on_the_grid(procs, router, tmp_path
     rec.send_signal(signal.SIGCONT)
     assert rec.wait(30) == 0, rec.stderr.read()
     d = _data(out)
-    assert len(d["timestamp"]) == 90, "3 s of wall time at 30 fps: every slot, none squeezed out"
+    assert len(d["timestamp"]) == 150, "5 s of wall time at 30 fps: every slot, none squeezed out"
     assert np.allclose(np.diff(d["timestamp"]), 1 / 30, atol=1e-4), "timestamps on the fps grid (LeRobot's check)"
     sample_t = d["observation.timing"][:, 0]
     late = d["observation.timing"][:, 1]
@@ -64,7 +65,7 @@ def test_a_stalled_recorder_keeps_every_slot_on_the_grid(procs, router, tmp_path
     clear = np.abs(lag - 1 / 30) > 2e-3                       # away from the threshold (float32 rounding)
     assert np.array_equal(late[clear] > 0, lag[clear] > 1 / 30), "late means sampled more than a period late"
     qa = json.loads((out / "meta/cdf_episodes.json").read_text())[0]["qa"]
-    assert qa["late_slots"] == int(late.sum()) and qa["slots"] == 90
+    assert qa["late_slots"] == int(late.sum()) and qa["slots"] == 150
 
 
 def test_slow_disk_stalls_no_query_and_no_sampling(procs, router, tmp_path, zsession):

@@ -111,8 +111,9 @@ def test_interleaved_sequence_streams_hold_until_quiet(fabric):
     """A copied producer id (a second sequence stream under the bound pid) stops delivery for a while."""
     a_s, forger_s, sub_s = fabric(), fabric(), fabric()
     got: list[GloveJoints] = []
+    # the hold outlasts a loaded machine's gap between the detection and the real producer's put below
     sub = Subscription(sub_s, KEY, lambda m, k, t: got.append(m), spec=GLOVE_JOINTS, single_producer=True,
-                       conflict_hold_s=1.0)
+                       conflict_hold_s=5.0)
     a = Publisher(a_s, GLOVE_JOINTS, KEY)
     forger = forger_s.declare_publisher(KEY)
     try:

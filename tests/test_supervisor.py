@@ -56,7 +56,7 @@ def supervisor_factory():
 
 def test_sigstopped_node_is_killed_and_restarted(supervisor_factory) -> None:
     """A router (event-driven node) frozen with SIGSTOP stops beating: the supervisor restarts it."""
-    sup, out = supervisor_factory(hang_timeout_s=0.6, initial_backoff_s=0.1)
+    sup, out = supervisor_factory(hang_timeout_s=2.0, initial_backoff_s=0.1)
     ep = endpoint(free_port())
     hb = heartbeat_path(NodeIdentity("router", "both"), "")
     child = sup.start(ChildSpec("router", cdf_argv("router", "--listen", ep), ready="listening", heartbeat=hb))

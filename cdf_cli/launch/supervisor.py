@@ -43,6 +43,9 @@ class StartupError(FabricError, RuntimeError):
     """A child failed before it became ready; the message carries the child's own error."""
 
 
+STOP_PATIENCE_S = 5.0     # a child not exited this long after SIGTERM is killed (unless its spec says longer)
+
+
 @dataclass(frozen=True)
 class SupervisorConfig:
     """How children are kept running (defaults suit a lab rig)."""
@@ -289,7 +292,7 @@ class Supervisor:
         """Children no longer restarted, with the reason."""
         return {c.spec.name: c.given_up for c in self.children if c.given_up}
 
-    def stop(self, timeout_s: float = 5.0) -> dict[str, int]:
+    def stop(self, timeout_s: float = STOP_PATIENCE_S) -> dict[str, int]:
         """SIGTERM children in reverse start order, then SIGKILL stragglers; returns the final exit codes."""
         with self._state:
             self.stopping.set()

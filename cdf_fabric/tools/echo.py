@@ -20,9 +20,10 @@ def _short(value: object) -> str:
     raise TypeError(f"{type(value).__name__} is not JSON serializable")
 
 
-def _line(key: str, msg: Message) -> str:
-    return json.dumps({"key": key, "schema": msg.SCHEMA, "msg": msg.to_dict()}, separators=(",", ":"),
-                      default=_short)
+def _line(key: str, msg: Message, recv_ns: int) -> str:
+    """One sample as JSON; `recv_ns` is when this process received it (wall clock, like the header's stamps)."""
+    return json.dumps({"key": key, "schema": msg.SCHEMA, "recv_ns": recv_ns, "msg": msg.to_dict()},
+                      separators=(",", ":"), default=_short)
 
 
 def run_echo(zenoh_cfg: ZenohConfig, key_expr: str, count: int | None = None,
@@ -36,7 +37,7 @@ def run_echo(zenoh_cfg: ZenohConfig, key_expr: str, count: int | None = None,
             with lock:
                 if count is not None and seen >= count:
                     return          # samples still arriving while the node shuts down
-                out.write(_line(key, msg) + "\n")
+                out.write(_line(key, msg, recv_ns) + "\n")
                 out.flush()
                 seen += 1
                 if count is not None and seen >= count:

@@ -59,12 +59,18 @@ class LineLog:
             pass
 
     def writes(self, address: int, since: float = 0.0) -> list[tuple[float, list[int]]]:
+        """(arrival time in this process, values) of each traced write to `address` that arrived after `since`."""
+        return [(t, values) for t, _, values in self.stamped_writes(address, since)]
+
+    def stamped_writes(self, address: int, since: float = 0.0) -> list[tuple[float, int, list[int]]]:
+        """As `writes`, with the emulator's own wall-clock stamp (ns) of each write: the device's view of
+        when it happened, free of this process's lag in reading the lines."""
         out = []
         for t, line in list(self.lines):
             if t >= since and line.startswith("{"):
                 d = json.loads(line)
                 if d.get("write") == address:
-                    out.append((t, d["values"]))
+                    out.append((t, d["t_ns"], d["values"]))
         return out
 
 

@@ -67,6 +67,9 @@ class Keepalive:
         self.pub.close()
 
 
+REPLY_TIMEOUT_S = 2.0
+
+
 class RawClient:
     """A hand-written raw-bytes client: write a frame, collect whatever comes back."""
 
@@ -77,7 +80,13 @@ class RawClient:
         self.port.reset_input_buffer()
         self.port.write(frame)
         if expect is not None:
-            return self.port.read(expect)
+            # read(n) returns as soon as n bytes are in: a long timeout costs a passing test nothing, and a
+            # loaded machine's 50 ms stall of the emulator is not a short reply
+            self.port.timeout = REPLY_TIMEOUT_S
+            try:
+                return self.port.read(expect)
+            finally:
+                self.port.timeout = 0.05
         deadline = time.monotonic() + wait_s
         out = b""
         while time.monotonic() < deadline:

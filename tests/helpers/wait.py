@@ -11,7 +11,14 @@ import time
 from collections.abc import Callable
 from typing import IO, TypeVar
 
+from cdf_fabric.node import STOP_GRACE_S
+
 T = TypeVar("T")
+
+# How long a test waits for a signalled node to exit: a node that hangs in its stop dumps its stacks and exits 1
+# at STOP_GRACE_S (so `wait(STOP_WAIT_S) == 0` still fails on a hang), and a loaded machine's slow but clean
+# stop is not a failure.
+STOP_WAIT_S = STOP_GRACE_S + 5.0
 
 
 def wait_until(condition: Callable[[], T], timeout: float = 10.0, what: str = "condition",
