@@ -136,13 +136,18 @@ class StopTimeline:
         self.phases: list[tuple[str, float]] = []
 
     def signalled(self, signum: int) -> None:
-        self.start = time.monotonic()
+        """The first stop signal starts the clock (Ctrl-C and a supervisor's SIGTERM may both come)."""
+        if self.start is None:
+            self.start = time.monotonic()
+
+    def stopping(self) -> None:
+        """The loop has ended: the clock starts here if no signal started it (the end of --duration)."""
+        if self.start is None:
+            self.start = time.monotonic()
 
     def mark(self, phase: str) -> None:
-        now = time.monotonic()
-        if self.start is None:
-            self.start = now
-        self.phases.append((phase, now))
+        self.stopping()
+        self.phases.append((phase, time.monotonic()))
 
     def __str__(self) -> str:
         if self.start is None or not self.phases:
@@ -206,8 +211,9 @@ def run_monitor(cfg: MonitorConfig, zenoh_cfg: ZenohConfig) -> int:
 
     unlogged = 0
     timeline = StopTimeline()
-    with Node(NodeIdentity("monitor", "both"), zenoh_cfg, stop_grace_s=None) as node:   # a stop flushes the recording
-        node.on_stop_signal = timeline.signalled
+    node = Node(NodeIdentity("monitor", "both"), zenoh_cfg, stop_grace_s=None)   # a stop flushes the recording
+    node.on_stop_signal = timeline.signalled          # before open: a signal while connecting is timed too
+    with node:
         # a file or a local viewer gets every queued row; a stopping web monitor leaves at once
         stop_early = node.stop if cfg.mode == "web" else None
         subscriber = node.raw_subscriber("**", on_sample)
@@ -226,6 +232,7 @@ def run_monitor(cfg: MonitorConfig, zenoh_cfg: ZenohConfig) -> int:
                     seen.clear()
                     next_stats += 1.0
         finally:
+            timeline.stopping()
             subscriber.undeclare()
         if stop_early is None:
             log_batch(queue.drain(), rig_logger, node, zenoh_cfg.namespace)     # a file gets what was queued

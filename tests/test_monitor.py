@@ -12,7 +12,8 @@ from .conftest import wait_for_line
 from .helpers.glove import start_glove_emulator
 from .helpers.hand import start_hand_emulator
 
-DECIMATED = ("/left/glove/joints_rad", "/left/hand/position_rad/command", "/world/left/wrist")
+DECIMATED = {"/left/glove/joints_rad": 50, "/left/hand/position_rad/command": 50, "/world/left/wrist": 50,
+             "/world/left/operator": 10}      # entity: its most rows per second of source time
 
 
 def test_monitor_rrd_has_every_stream_at_consistent_rates(procs, router, tmp_path):
@@ -60,12 +61,11 @@ def test_monitor_rrd_has_every_stream_at_consistent_rates(procs, router, tmp_pat
     # <= 50 Hz per stream (the glove publishes 250 Hz, the monitor decimates), over the span of the rows'
     # own source times: a monitor that a loaded machine keeps past its 4 s logs for longer, not faster.
     # Upper bounds only, a loaded machine may log less (how much: bench/monitor_recorder.py)
-    for entity in DECIMATED:
+    for entity, hz in DECIMATED.items():      # 3D skeletons at 10 Hz, one entity per hand
         stamps = sorted(source_ns.get(entity, []))
         assert len(stamps) == rows[entity] > 1, f"{entity}: {rows[entity]} rows"
         span_s = (stamps[-1] - stamps[0]) / 1e9
-        assert rows[entity] <= 50 * span_s * 1.05 + 5, f"{entity}: {rows[entity]} rows in {span_s:.2f} s"
-    assert 0 < rows["/world/left/operator"] <= 50, "3D skeletons at 10 Hz, one entity per hand"
+        assert rows[entity] <= hz * span_s * 1.05 + 5, f"{entity}: {rows[entity]} rows in {span_s:.2f} s"
     assert 0 < rows["/stats/rate_hz"] <= 5, "stats once a second, one entity for every stream's rate"
     assert "glove/left/joints" in series["/stats/rate_hz"] and "hand/left/current" in series["/stats/latency_ms"]
     assert not [k for k in series["/stats/rate_hz"] if k.endswith("/status")], "status is not plotted"

@@ -119,7 +119,7 @@ def test_record_duration_episode(procs, router, tmp_path):
         # sample a few slots into the episode), and fresh (the median; it may stall one publisher)
         seen = np.flatnonzero(col >= 0)
         assert seen.size and seen[0] < 15 and np.all(col[seen[0]:] >= 0), f"{stream} ages {col[:20]}"
-        assert np.median(col) < 0.1, f"{stream} ages median {np.median(col):.3f}"
+        assert np.median(col[seen[0]:]) < 0.1, f"{stream} ages median {np.median(col[seen[0]:]):.3f}"
     assert np.all(ages[:, age_names.index("age.glove/right/joints")] == -1), "never seen: -1"
     names = info["features"]["observation.state"]["names"]
     mcp = d["observation.state"][:, names.index("left.glove.index_mcp")]

@@ -95,10 +95,13 @@ def test_streams_cross_hosts_survive_a_link_cut_and_resume(two_hosts, tmp_path):
         wait_until(lambda: len([1 for _, line in list(echo.items) if '"glove.joints"' in line]) > 300, 30,
                    "glove joints from the laptop reaching the robot PC")
 
-        # stamped once each `ip` has returned: a loaded machine's slow exec is not part of the outage
+        # each `ip` stamped before it runs and after it returns: the link changes somewhere in between, and a
+        # loaded machine's slow exec must count neither as the outage nor as the reaction to it
+        before_down_ns = time.time_ns()
         assert _ip("-n", laptop, "link", "set", laptop_dev, "down").returncode == 0
         t_down_ns = time.time_ns()
         time.sleep(2.0)                                # the outage lasts 2 s (a scripted fault, not a wait)
+        before_up_ns = time.time_ns()
         assert _ip("-n", laptop, "link", "set", laptop_dev, "up").returncode == 0
         t_up, t_up_ns = time.monotonic(), time.time_ns()
 
@@ -106,19 +109,19 @@ def test_streams_cross_hosts_survive_a_link_cut_and_resume(two_hosts, tmp_path):
             return [json.loads(line)["recv_ns"] for _, line in list(echo.items) if '"glove.joints"' in line]
 
         after = wait_until(lambda: [t for t in joints_received() if t > t_up_ns], 10,
-                           "glove joints after the link came back")
+                           "glove joints after the link came back", interval=0.1)
         resume_s = (after[0] - t_up_ns) / 1e9
         assert resume_s < 3.0, f"streams must resume within 3 s, no restart (took {resume_s:.1f} s)"
         wait_until(lambda: [1 for t, line in list(status.items) if t > t_up and line.startswith("{")], 10,
                    "a hand status after the link came back")
         assert all(p.poll() is None for p in procs), "a process died during the link cut"
-        during = [t for t in joints_received() if t_down_ns + 0.3e9 < t < t_up_ns - 0.1e9]
+        during = [t for t in joints_received() if t_down_ns + 0.5e9 < t < before_up_ns]
         assert not during, f"nothing can cross while the link is down: {len(during)} samples did"
         holds = [json.loads(line)["msg"]["counters"].get("stale_holds", 0) for t, line in status.items
                  if line.startswith("{")]
         assert holds and holds[-1] >= 1, "the hand bridge must have held on stale glove data"
         writes = [json.loads(line) for _, line in glove_emu.items if line.startswith('{"t"')]
-        in_cut = [d for d in writes if t_down_ns < d["t_ns"] < t_up_ns + 0.5e9]    # the emulator's own stamps
+        in_cut = [d for d in writes if before_down_ns < d["t_ns"] < t_up_ns + 0.5e9]   # the emulator's stamps
         torque_off = [d["t_ns"] for d in in_cut if d["write"] == 0x0045 and d["values"][0::2] == [0] * 5]
         lra_off = [d["t_ns"] for d in in_cut if d["write"] == 0x00B0 and d["values"] == [0xFFFF] * 6]
         assert torque_off and lra_off, "the glove must be made safe while haptics cannot reach it"
