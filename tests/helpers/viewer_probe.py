@@ -3,6 +3,8 @@
     python -m tests.helpers.viewer_probe URL --user-data-dir DIR [--seconds S] [--screenshot FILE.png]
                                          [--viewport WxH] [--connect-timeout S]
 
+Watches for `--seconds` after the first data arrives, and on until the viewer's
+own state holds some of it (bounded by `--connect-timeout` + `--seconds`).
 Prints one JSON line: when the viewer opened its data stream (`ReadMessages`),
 when the first data arrived, the bytes the viewer had read at each 5 s
 checkpoint with the viewer's lag then, and whether the screenshot was taken.
@@ -117,7 +119,8 @@ DEFAULT_VIEWPORT = (640, 400)
 
 def probe(url: str, seconds: float, screenshot: str | None, user_data_dir: str,
           connect_timeout_s: float = 180.0, viewport: tuple[int, int] = DEFAULT_VIEWPORT) -> dict:
-    """Load `url`; once data arrives (within connect_timeout_s) watch `seconds` more; report."""
+    """Load `url`; once data arrives watch `seconds` more, and on until the viewer holds some of it (all within
+    connect_timeout_s + seconds); report."""
     report: dict = {"url": url, "checkpoints": []}
     start = time.time()
 
@@ -148,7 +151,11 @@ def probe(url: str, seconds: float, screenshot: str | None, user_data_dir: str,
                     report["first_data_s"] = round(state["first"] / 1000 - t0, 1)
                     report["last_data_age_s"] = round(now - state["last"] / 1000, 1)
                     watch_until = watch_until or now + seconds        # from the first data on, watch `seconds`
-                if (watch_until and now >= watch_until) or now - t0 > connect_timeout_s + seconds:
+                # done once `seconds` have passed since the first data and the viewer has ingested some (its
+                # state holds a data time): bytes read are not yet data shown, and a page drawing in software
+                # may take a minute to get there (or never, which the limit reports)
+                ingested = any(c["lag_s"] is not None for c in report["checkpoints"])
+                if (watch_until and now >= watch_until and ingested) or now - t0 > connect_timeout_s + seconds:
                     break
             if screenshot:
                 step("screenshot")
