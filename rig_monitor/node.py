@@ -135,18 +135,14 @@ class StopTimeline:
         self.start: float | None = None
         self.phases: list[tuple[str, float]] = []
 
-    def signalled(self, signum: int) -> None:
-        """The first stop signal starts the clock (Ctrl-C and a supervisor's SIGTERM may both come)."""
-        if self.start is None:
-            self.start = time.monotonic()
-
-    def stopping(self) -> None:
-        """The loop has ended: the clock starts here if no signal started it (the end of --duration)."""
+    def begin(self) -> None:
+        """Start the clock unless it runs: at the first stop signal (Ctrl-C and a supervisor's SIGTERM may
+        both come), else when the loop ends (the end of --duration)."""
         if self.start is None:
             self.start = time.monotonic()
 
     def mark(self, phase: str) -> None:
-        self.stopping()
+        self.begin()
         self.phases.append((phase, time.monotonic()))
 
     def __str__(self) -> str:
@@ -212,7 +208,7 @@ def run_monitor(cfg: MonitorConfig, zenoh_cfg: ZenohConfig) -> int:
     unlogged = 0
     timeline = StopTimeline()
     node = Node(NodeIdentity("monitor", "both"), zenoh_cfg, stop_grace_s=None)   # a stop flushes the recording
-    node.on_stop_signal = timeline.signalled          # before open: a signal while connecting is timed too
+    node.on_stop_signal = lambda signum: timeline.begin()    # before open: a signal while connecting is timed
     with node:
         # a file or a local viewer gets every queued row; a stopping web monitor leaves at once
         stop_early = node.stop if cfg.mode == "web" else None
@@ -232,7 +228,7 @@ def run_monitor(cfg: MonitorConfig, zenoh_cfg: ZenohConfig) -> int:
                     seen.clear()
                     next_stats += 1.0
         finally:
-            timeline.stopping()
+            timeline.begin()
             subscriber.undeclare()
         if stop_early is None:
             log_batch(queue.drain(), rig_logger, node, zenoh_cfg.namespace)     # a file gets what was queued

@@ -110,14 +110,14 @@ def test_release_on_stale_hand_data(procs, router, tmp_path, zsession):
     wait_until(lambda: not commands.latest().released, 10, "an active command before the kill")
     t_kill, t_kill_ns = time.monotonic(), time.time_ns()
     hand.send_signal(signal.SIGKILL)
-    stale = wait_until(lambda: [(t, m) for t, m in list(events.items) if m.reason == "stale_hand" and t > t_kill],
-                       10, "a stale_hand release event")
+    t_stale, stale = wait_until(lambda: next(((t, m) for t, m in list(events.items)
+                                              if m.reason == "stale_hand" and t > t_kill), None),
+                                10, "a stale_hand release event")
     # when haptics published it (its own stamp), not when this process got to read it
-    release_ms = (stale[0][1].pub_ns - t_kill_ns) / 1e6
+    release_ms = (stale.pub_ns - t_kill_ns) / 1e6
     assert release_ms < 500, f"released {release_ms:.0f} ms after the hand stopped"
-    stale = [t for t, _ in stale]
     commands.wait_for(lambda m: m.released and m.reason == "stale_hand", timeout=5, what="a stale_hand release")
-    torque = wait_until(lambda: writes.writes(Reg.TORQUE, since=stale[0]), 5, "a torque write after the release")
+    torque = wait_until(lambda: writes.writes(Reg.TORQUE, since=t_stale), 5, "a torque write after the release")
     assert torque[-1][1][0::2] == [0] * 5, "glove torque must be off after the release"
 
 

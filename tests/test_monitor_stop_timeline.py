@@ -14,9 +14,9 @@ def _phases(text: str) -> dict[str, float]:
 
 def test_a_second_signal_does_not_restart_the_clock():
     timeline = StopTimeline()
-    timeline.signalled(2)              # Ctrl-C ...
+    timeline.begin()                   # Ctrl-C ...
     time.sleep(0.05)                   # the stop's own work (a duration being measured, not a synchronisation)
-    timeline.signalled(15)             # ... then the supervisor's SIGTERM
+    timeline.begin()                   # ... then the supervisor's SIGTERM
     timeline.mark("logging")
     timeline.mark("fabric")
     text = str(timeline)
@@ -26,7 +26,7 @@ def test_a_second_signal_does_not_restart_the_clock():
 
 def test_without_a_signal_the_clock_starts_when_the_loop_ends():
     timeline = StopTimeline()
-    timeline.stopping()                # the end of --duration
+    timeline.begin()                   # the end of --duration
     time.sleep(0.05)                   # the final drain of a --save monitor
     timeline.mark("logging")
     assert _phases(str(timeline))["logging"] >= 0.05, str(timeline)

@@ -16,6 +16,8 @@ import uuid
 
 import pytest
 
+from glove_bridge.registers import LRA_OFF, Reg
+
 from .helpers.wait import wait_until
 
 LAPTOP_IP, ROBOT_IP = "10.231.0.1", "10.231.0.2"
@@ -122,8 +124,8 @@ def test_streams_cross_hosts_survive_a_link_cut_and_resume(two_hosts, tmp_path):
         assert holds and holds[-1] >= 1, "the hand bridge must have held on stale glove data"
         writes = [json.loads(line) for _, line in glove_emu.items if line.startswith('{"t"')]
         in_cut = [d for d in writes if before_down_ns < d["t_ns"] < t_up_ns + 0.5e9]   # the emulator's stamps
-        torque_off = [d["t_ns"] for d in in_cut if d["write"] == 0x0045 and d["values"][0::2] == [0] * 5]
-        lra_off = [d["t_ns"] for d in in_cut if d["write"] == 0x00B0 and d["values"] == [0xFFFF] * 6]
+        torque_off = [d["t_ns"] for d in in_cut if d["write"] == Reg.TORQUE and d["values"][0::2] == [0] * 5]
+        lra_off = [d["t_ns"] for d in in_cut if d["write"] == Reg.LRA and d["values"] == [LRA_OFF] * 6]
         assert torque_off and lra_off, "the glove must be made safe while haptics cannot reach it"
         release_s = (min(torque_off) - t_down_ns) / 1e9
         assert release_s < 1.0, f"torque off {release_s:.2f} s after the cut"
