@@ -4,8 +4,9 @@
 
 Full emulated bimanual rig (router, 2 glove emulators + bridges, 2 RY-H2
 emulators + bridges, tracker, haptics).  Phase 1: no monitor; phase 2: with
-`cdf monitor --save`; the glove sample -> hand command latency comes from the
-hand bridges' own measurement (status stats).  Phase 3: `cdf record` at 30 fps
+`cdf monitor --save`, and the monitor's CPU share over that phase; the glove
+sample -> hand command latency comes from the hand bridges' own measurement
+(status stats).  Phase 3: `cdf record` at 30 fps
 for --seconds; its CPU share from /proc.
 """
 
@@ -66,7 +67,9 @@ def main() -> int:
             monitor = rig.start("monitor", "--save", os.path.join(tmp, "m.rrd"), "--connect", rig.endpoint,
                                 ready="cdf monitor")
             time.sleep(2)
+            m0, tm0 = cpu_seconds(monitor.pid), time.monotonic()
             with_monitor = latency(rig, args.seconds)
+            m1, tm1 = cpu_seconds(monitor.pid), time.monotonic()
             rig.stop(monitor)
             rec = rig.start("record", "--out", os.path.join(tmp, "ds"), "--connect", rig.endpoint, ready="ready")
             from cdf_fabric.session import ZenohConfig as Z
@@ -85,6 +88,7 @@ def main() -> int:
         b, w = base[side], with_monitor[side]
         print(f"  {side}: without monitor median {b[0]:.2f} ms p99 {b[1]:.2f} ms | with monitor median {w[0]:.2f} ms "
               f"p99 {w[1]:.2f} ms | ratio median {w[0] / b[0]:.2f}, p99 {w[1] / b[1]:.2f}")
+    print(f"monitor (--save, niced) while the rig runs: {100 * (m1 - m0) / (tm1 - tm0):.1f} % of one core")
     print(f"recorder at 30 fps: {100 * (c1 - c0) / (t1 - t0):.1f} % of one core")
     return 0
 
